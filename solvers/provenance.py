@@ -1,0 +1,83 @@
+"""Machine, versions and command recorded beside every number written to results/."""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "pandas", "pystokes", "dask", "distributed")
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+            cwd=Path(__file__).resolve().parent,
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True,
+            timeout=5, cwd=Path(__file__).resolve().parent,
+        )
+        return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except Exception:
+        return "unknown"
+
+
+def provenance(command: str | None = None) -> dict:
+    """A JSON-able record: when, which command, which machine, which versions."""
+    import numba
+
+    versions = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return {
+        "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": command if command is not None else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "git_commit": _git_commit(),
+        "machine": {
+            "cpu": _cpu_model(),
+            "logical_cores": os.cpu_count(),
+            "numba_threads": numba.get_num_threads(),
+            "platform": platform.platform(),
+        },
+        "versions": versions,
+    }
+
+
+def write_json(path: Path, payload: dict, command: str | None = None) -> Path:
+    """Write `payload` with a `provenance` key, atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"provenance": provenance(command), **payload}
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def markdown_footer(command: str | None = None) -> str:
+    p = provenance(command)
+    v = ", ".join(f"{k} {val}" for k, val in p["versions"].items())
+    m = p["machine"]
+    return (
+        f"\n_Produced by `{p['command']}` at commit {p['git_commit']} on {p['date_utc']}; "
+        f"{m['cpu']}, {m['logical_cores']} cores, {m['numba_threads']} Numba threads; {v}._\n"
+    )
