@@ -1,0 +1,67 @@
+"""A scene: N point forces uniform in a ball of diameter 1 (units of D), h/D from the wall.
+
+The configuration depends on the seed only: the same N points (relative to
+the drop centre) are used at every h/D, as in the paper.  A scene with
+h/D = inf has no wall and its right-hand side computes no image terms.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .rhs import DropRHS
+from .validation import h_over_d as _check_h, nonnegative_int, positive_finite, positive_int
+
+PAPER_T_MAX = 3920.0  # T_k in tau
+# Height given to the centre of a drop with no wall.  Irrelevant to the
+# dynamics (no image terms), it keeps snapshots and pictures comparable.
+FREE_SPACE_CENTRE_Z = 0.0
+
+
+def ball_points(n: int, seed: int) -> np.ndarray:
+    """N points independent and uniform in the ball of diameter 1 centred at 0 (seeded, PCG64)."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    direction = rng.standard_normal((n, 3))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    radius = 0.5 * rng.random(n) ** (1.0 / 3.0)
+    return direction * radius[:, None]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One drop.  Fields: n_particles, h_over_d (> 0.5 or inf), seed, t_max (tau)."""
+
+    n_particles: int = 700
+    h_over_d: float = float("inf")
+    seed: int = 0
+    t_max: float = PAPER_T_MAX
+
+    def __post_init__(self):
+        object.__setattr__(self, "n_particles", positive_int(self.n_particles, "n_particles"))
+        object.__setattr__(self, "h_over_d", _check_h(self.h_over_d))
+        object.__setattr__(self, "seed", nonnegative_int(self.seed, "seed"))
+        object.__setattr__(self, "t_max", positive_finite(self.t_max, "t_max"))
+
+    @property
+    def wall(self) -> bool:
+        return math.isfinite(self.h_over_d)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return np.array([0.0, 0.0, self.h_over_d if self.wall else FREE_SPACE_CENTRE_Z])
+
+    def initial_positions(self) -> np.ndarray:
+        """(N, 3) float64 positions in D, wall at z = 0."""
+        return ball_points(self.n_particles, self.seed) + self.centre
+
+    def y0(self) -> np.ndarray:
+        return self.initial_positions().ravel()
+
+    def rhs(self) -> DropRHS:
+        return DropRHS(self.n_particles, self.wall)
+
+    def label(self) -> str:
+        h = "inf" if not self.wall else f"{self.h_over_d:g}"
+        return f"N{self.n_particles}_h{h}_seed{self.seed}"
