@@ -8,6 +8,7 @@ Options:
   observer      observer(t, y) called at each sample; a truthy return stops the run (status 1)
   max_steps     accepted steps allowed before the run is stopped (status -1, reason max_steps)
   max_step, first_step   adaptive methods only
+  keep_samples  False: samples go to the observer only, Result.y holds just the last one
 """
 from __future__ import annotations
 
@@ -60,7 +61,8 @@ def method(name: str) -> Method:
 
 
 def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=None, rtol=None,
-              atol=None, dt=None, max_steps: int = 1_000_000, max_step=None, first_step=None) -> Result:
+              atol=None, dt=None, max_steps: int = 1_000_000, max_step=None, first_step=None,
+              keep_samples: bool = True) -> Result:
     """Integrate dy/dt = rhs(t, y) from t_span[0] to t_span[1] with a registered method."""
     m = globals()["method"](method)
     y0 = np.asarray(y0, dtype=float)
@@ -77,7 +79,7 @@ def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=
         t_eval = np.asarray(t_eval, dtype=float)
         if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t1)):
             raise ValueError("t_eval must be a sorted 1-D array inside t_span")
-    sampler = Sampler(t_eval, observer)
+    sampler = Sampler(t_eval, observer, keep=keep_samples)
     if m.adaptive:
         if dt is not None:
             raise TypeError(f"{m.name} is adaptive: it takes rtol/atol, not dt")

@@ -125,7 +125,8 @@ def state_problem(rhs: CountingRHS, y: np.ndarray, t: float):
 class Sampler:
     """Collects samples at requested times and asks the observer whether to go on."""
 
-    def __init__(self, t_eval, observer):
+    def __init__(self, t_eval, observer, keep: bool = True):
+        self.keep = keep
         self.times = np.asarray(t_eval, dtype=float) if t_eval is not None else np.empty(0)
         self.observer = observer
         self.i = 0
@@ -140,9 +141,13 @@ class Sampler:
     def record(self, ts: float, ys: np.ndarray) -> bool:
         """Store one sample; True if the observer asks to stop."""
         self.i += 1
-        self.t.append(float(ts))
-        self.y.append(np.array(ys, dtype=float, copy=True))
-        if self.observer is not None and self.observer(float(ts), self.y[-1]):
+        ys = np.array(ys, dtype=float, copy=True)
+        if self.keep or not self.t:
+            self.t.append(float(ts))
+            self.y.append(ys)
+        else:
+            self.t[-1], self.y[-1] = float(ts), ys
+        if self.observer is not None and self.observer(float(ts), ys):
             self.stopped = True
         return self.stopped
 

@@ -1,0 +1,240 @@
+"""Break-up detection on position snapshots: an explicit algorithm for the paper's event.
+
+The paper (Sec. III B) timed destabilization by eye: "the torus became thinner
+in the central part than at the outer ones.  Then, it began to bend, with the
+thinner central part above the thicker outer ones, and this moment was called
+the destabilization time."  This module turns that into two measured things
+per snapshot, and a rule joining them.
+
+1. Fragments.  Particles are linked when closer than LINK x d_nn, where d_nn is
+   the median nearest-neighbour distance in that snapshot (a uniform random
+   cloud has d_nn = 0.55 n^(-1/3); LINK = 2.5 puts the link length at 1.6 times
+   the continuum-percolation radius, so an intact drop is one cluster, with
+   ~11 neighbours per particle).  A cluster is a *fragment* if it holds at
+   least MIN_FRAGMENT x N particles; everything else is tail, never a fragment.
+2. Bending.  For the drop body (all fragment particles), azimuth phi_i about
+   the axis through its centroid along gravity, and the axial offset
+   x_i - <x>.  The bending amplitude is the largest m = 2 or 3 Fourier mode of
+   x(phi), fitted by least squares, in units of the rms axial scatter left
+   after the fit (the torus' own axial thickness).  A flat torus or a sphere
+   has only the sampling noise, ~2/sqrt(N_body) (about 0.1 at 400 particles);
+   a saddle-shaped torus, thin parts lagging above thick ones, has a large
+   m = 2 mode: BEND = 0.5 means the bend has reached half the thickness.
+3. Rule.  A *split* is two or more fragments.  It is *confirmed* once it has
+   lasted CONFIRM_TIME (in tau) with no snapshot in between where the fragments
+   reconnect; a split that heals before that is forgotten.  Then the
+   destabilization time T is the start of the last unbroken run of snapshots,
+   ending at the split, whose bending amplitude exceeds BEND; if the split came
+   without such a run, T is the time of the split itself.
+
+Reported at T: T, (L - V0 T)/D (distance travelled by the body's centroid
+along gravity, in the moving frame), the body's particle count; at
+confirmation: the number of fragments, and the angle of the line between the
+two largest fragments' centroids to the wall (0 = along the wall, 90 deg =
+normal to it).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+LINK = 2.5  # link length in units of the snapshot's median nearest-neighbour distance
+MIN_FRAGMENT = 0.1  # smallest fragment, as a fraction of N
+BEND = 0.5  # bending amplitude (axial mode amplitude / axial thickness) that counts as "bent"
+CONFIRM_TIME = 20.0  # tau a split must last to count (the drop moves ~10 D meanwhile)
+SNAPSHOT_DT = 2.0  # tau between snapshots in the ensemble runs
+
+
+@dataclass(frozen=True)
+class DetectorParameters:
+    link: float = LINK
+    min_fragment: float = MIN_FRAGMENT
+    bend: float = BEND
+    confirm_time: float = CONFIRM_TIME
+
+    def __post_init__(self):
+        for name in ("link", "min_fragment", "bend", "confirm_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+        if self.min_fragment >= 0.5:
+            raise ValueError(f"min_fragment must be < 0.5 (two fragments must fit), got {self.min_fragment!r}")
+
+
+def clusters(pos: np.ndarray, link: float) -> tuple[np.ndarray, float]:
+    """Single-linkage labels at LINK x median nearest-neighbour distance; returns (labels, length)."""
+    tree = cKDTree(pos)
+    d, _ = tree.query(pos, k=2)
+    length = link * float(np.median(d[:, 1]))
+    pairs = tree.query_pairs(length, output_type="ndarray")
+    n = len(pos)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return labels, length
+
+
+def fragments(pos: np.ndarray, link: float, min_size: int) -> list[np.ndarray]:
+    """Index arrays of the clusters with at least min_size particles, largest first."""
+    labels, _ = clusters(pos, link)
+    counts = np.bincount(labels)
+    big = np.flatnonzero(counts >= min_size)
+    big = big[np.argsort(-counts[big], kind="stable")]
+    return [np.flatnonzero(labels == c) for c in big]
+
+
+def bending_amplitude(body: np.ndarray) -> float:
+    """Largest m = 2, 3 Fourier mode of the axial offset x(phi), over the residual axial scatter."""
+    if len(body) < 8:
+        return 0.0
+    rel = body - body.mean(axis=0)
+    phi = np.arctan2(rel[:, 2], rel[:, 1])
+    basis = np.stack([np.ones_like(phi), np.cos(phi), np.sin(phi), np.cos(2 * phi), np.sin(2 * phi),
+                      np.cos(3 * phi), np.sin(3 * phi)], axis=1)
+    coef, *_ = np.linalg.lstsq(basis, rel[:, 0], rcond=None)
+    thickness = float(np.sqrt(np.mean((rel[:, 0] - basis @ coef) ** 2)))
+    if thickness == 0.0:
+        return 0.0
+    return max(math.hypot(coef[3], coef[4]), math.hypot(coef[5], coef[6])) / thickness
+
+
+@dataclass
+class Snapshot:
+    t: float
+    n_fragments: int
+    body_size: int
+    body_x: float
+    bend: float
+
+
+@dataclass
+class Outcome:
+    broke: bool
+    time: float | None = None  # T / tau
+    length: float | None = None  # (L - V0 T) / D
+    n_fragments: int = 1
+    retained: int | None = None  # particles in the drop body at T
+    orientation_deg: float | None = None  # angle of the two largest fragments' centre line to the wall
+    split_time: float | None = None  # first snapshot of the confirmed split
+    confirm_time: float | None = None
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+class BreakupDetector:
+    """Observer for `integrate`: call with (t, y) at each snapshot; True once break-up is confirmed."""
+
+    def __init__(self, n_particles: int, x0: float, params: DetectorParameters | None = None,
+                 keep_every: int = 0):
+        self.n = int(n_particles)
+        self.x0 = float(x0)
+        self.params = params or DetectorParameters()
+        self.min_size = max(2, int(math.ceil(self.params.min_fragment * self.n)))
+        self.history: list[Snapshot] = []
+        self.split_start: int | None = None  # index into history
+        self.outcome = Outcome(broke=False)
+        self.keep_every = int(keep_every)
+        self.kept: list[tuple[float, np.ndarray]] = []  # snapshots kept for pictures
+
+    def __call__(self, t: float, y: np.ndarray, cache: dict | None = None) -> bool:
+        if self.outcome.broke:
+            return True
+        pos = y.reshape(self.n, 3)
+        if self.keep_every and len(self.history) % self.keep_every == 0:
+            self.kept.append((t, pos.copy()))
+        key = (self.params.link, self.min_size)
+        if cache is not None and key in cache:
+            frags = cache[key]
+        else:
+            frags = fragments(pos, self.params.link, self.min_size)
+            if cache is not None:
+                cache[key] = frags
+        body_idx = np.concatenate(frags) if frags else np.arange(self.n)
+        body = pos[body_idx]
+        snap = Snapshot(t, len(frags), len(body_idx), float(body[:, 0].mean()), bending_amplitude(body))
+        self.history.append(snap)
+        if snap.n_fragments >= 2:
+            if self.split_start is None:
+                self.split_start = len(self.history) - 1
+            if t - self.history[self.split_start].t >= self.params.confirm_time:
+                self._confirm(t, pos, frags)
+                return True
+        else:
+            self.split_start = None  # healed, or never split
+        return False
+
+    def _confirm(self, t, pos, frags):
+        split = self.split_start
+        start = split
+        while start - 1 >= 0 and self.history[start - 1].bend >= self.params.bend:
+            start -= 1
+        if self.history[split].bend < self.params.bend and start == split:
+            onset = self.history[split]
+        else:
+            onset = self.history[start]
+        a, b = pos[frags[0]].mean(axis=0), pos[frags[1]].mean(axis=0)
+        d = b - a
+        # horizontal projection of the centre line: 0 deg along the wall (y), 90 deg normal to it (z)
+        angle = math.degrees(math.atan2(abs(d[2]), abs(d[1])))
+        self.outcome = Outcome(
+            broke=True, time=onset.t, length=self.x0 - onset.body_x, n_fragments=len(frags),
+            retained=onset.body_size, orientation_deg=angle, split_time=self.history[split].t, confirm_time=t,
+        )
+
+
+VARIANT_MARGIN = 60.0  # tau the run goes on after the main detector's confirmation, for the variants
+
+# One parameter moved at a time, by about x1.4 (bend), x1.2 (link) or x2 (the others), each way.
+VARIANTS = {
+    "link_2.0": DetectorParameters(link=2.0),
+    "link_3.0": DetectorParameters(link=3.0),
+    "min_fragment_0.05": DetectorParameters(min_fragment=0.05),
+    "min_fragment_0.2": DetectorParameters(min_fragment=0.2),
+    "bend_0.35": DetectorParameters(bend=0.35),
+    "bend_0.7": DetectorParameters(bend=0.7),
+    "confirm_10": DetectorParameters(confirm_time=10.0),
+    "confirm_40": DetectorParameters(confirm_time=40.0),
+}
+
+
+class DetectorBank:
+    """The main detector plus one-parameter variants on the same snapshots (for sensitivity).
+
+    Clusterings are shared between detectors with the same link and fragment
+    size.  The run stops once the main detector has confirmed and every variant
+    has too, or VARIANT_MARGIN tau later: a variant still unconfirmed then is
+    recorded as censored (broke = False, confirm beyond the margin).
+    """
+
+    def __init__(self, n_particles: int, x0: float, params: DetectorParameters | None = None,
+                 variants: dict | None = None, keep_every: int = 0):
+        self.main = BreakupDetector(n_particles, x0, params, keep_every=keep_every)
+        self.variants = {name: BreakupDetector(n_particles, x0, p) for name, p in (variants or VARIANTS).items()}
+
+    @property
+    def outcome(self):
+        return self.main.outcome
+
+    @property
+    def kept(self):
+        return self.main.kept
+
+    @property
+    def history(self):
+        return self.main.history
+
+    def __call__(self, t: float, y: np.ndarray) -> bool:
+        cache: dict = {}
+        main_done = self.main(t, y, cache)
+        all_done = all([d(t, y, cache) for d in self.variants.values()])
+        if not main_done:
+            return False
+        return all_done or t >= self.main.outcome.confirm_time + VARIANT_MARGIN
+
+    def variant_outcomes(self) -> dict:
+        return {name: d.outcome.as_dict() for name, d in self.variants.items()}

@@ -1,0 +1,191 @@
+"""The ensemble runner: drops (scene x method x settings) run by local processes or Dask.
+
+Each drop is a pure function of its DropSpec: the same spec gives the same
+record, bit for bit, on any executor and any thread count (the kernels sum
+each particle's row in a fixed order).  Finished drops are written at once to
+the store by the one process that drives the run; workers only compute.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import os
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .breakup import SNAPSHOT_DT, BreakupDetector, DetectorBank, DetectorParameters
+from .integrators import SOLVERS, integrate
+from .scene import Scene
+from .validation import positive_finite, positive_int
+
+
+@dataclass(frozen=True)
+class DropSpec:
+    scene: Scene
+    method: str = "ode113"
+    rtol: float | None = 1e-3
+    atol: float | None = 1e-6
+    dt: float | None = None
+    snapshot_dt: float = SNAPSHOT_DT
+    detector: DetectorParameters = field(default_factory=DetectorParameters)
+    sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
+
+    def settings(self) -> dict:
+        d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
+             "t_max": self.scene.t_max, "method": self.method, "rtol": self.rtol, "atol": self.atol,
+             "dt": self.dt, "snapshot_dt": self.snapshot_dt, "sensitivity": self.sensitivity}
+        d.update({f"detector_{k}": v for k, v in asdict(self.detector).items()})
+        return d
+
+    @property
+    def key(self) -> str:
+        blob = json.dumps(self.settings(), sort_keys=True, default=str).encode()
+        digest = hashlib.sha1(blob).hexdigest()[:10]
+        return f"{self.scene.label()}_{self.method}_{digest}"
+
+
+def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, snapshot_dt=SNAPSHOT_DT,
+               detector=None, first_seed=0, sensitivity=False) -> list[DropSpec]:
+    m = SOLVERS.get(method)
+    if m is None:
+        raise ValueError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
+    if m.adaptive:
+        if dt is not None:
+            raise ValueError(f"{method} is adaptive: give rtol/atol, not dt")
+        rtol = 1e-3 if rtol is None else positive_finite(rtol, "rtol")
+        atol = 1e-6 if atol is None else positive_finite(atol, "atol")
+    else:
+        if dt is None:
+            raise ValueError(f"{method} is fixed-step and needs dt")
+        dt = positive_finite(dt, "dt")
+        rtol = atol = None
+    n_seeds = positive_int(n_seeds, "seeds")
+    positive_finite(snapshot_dt, "snapshot_dt")
+    detector = detector or DetectorParameters()
+    return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
+                     bool(sensitivity))
+            for h in h_values for seed in range(first_seed, first_seed + n_seeds)]
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    from .provenance import _git_commit
+
+    return _git_commit()
+
+
+def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
+    """Integrate one drop until confirmed break-up or t_max; never raises, always a record."""
+    started = time.perf_counter()
+    scene = spec.scene
+    record = {"key": spec.key, **spec.settings(), "code": code_version()}
+    try:
+        y0 = scene.y0()
+        make = DetectorBank if spec.sensitivity else BreakupDetector
+        detector = make(scene.n_particles, x0=float(scene.centre[0]), params=spec.detector, keep_every=keep_every)
+        samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
+        samples = samples[samples <= scene.t_max]
+        kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol}
+        res = integrate(scene.rhs(), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
+                        keep_samples=False, **kw)
+        record.update(status=res.status, reason=res.reason, message=res.message, t_final=res.t_final,
+                      nfev=res.nfev, nsteps=res.nsteps, nfailed=res.nfailed, integrate_seconds=res.wall_time,
+                      failure_time=res.failure_time, failure_particle=res.failure_particle,
+                      **detector.outcome.as_dict())
+        if spec.sensitivity:
+            record["variants"] = detector.variant_outcomes()
+        if keep_every:
+            record["_kept"] = detector.kept
+            record["_history"] = detector.history
+    except Exception as exc:  # a failure is a result: record it, let the ensemble go on
+        record.update(status=-1, reason="error", message=f"{exc.__class__.__name__}: {exc}",
+                      traceback=traceback.format_exc(limit=5), broke=False)
+    record["wall_seconds"] = time.perf_counter() - started
+    return record
+
+
+def _init_worker(threads: int) -> None:
+    import numba
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+
+
+class LocalExecutor:
+    """Local processes; each uses cores // workers Numba threads."""
+
+    def __init__(self, workers: int | None = None):
+        cores = os.cpu_count() or 1
+        self.workers = positive_int(workers, "workers") if workers is not None else cores
+        self.threads = max(1, cores // self.workers)
+
+    def run(self, specs, on_done):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")  # no fork after Numba's threading layer has started
+        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(self.threads,)) as pool:
+            pending = {pool.submit(run_drop, s) for s in specs}
+            try:
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        on_done(fut.result())
+            except BaseException:
+                for fut in pending:
+                    fut.cancel()
+                raise
+
+
+class DaskExecutor:
+    """The same drops on a dask.distributed cluster at `address` (retried if a worker dies)."""
+
+    def __init__(self, address: str, retries: int = 2):
+        self.address = address
+        self.retries = retries
+
+    def run(self, specs, on_done):
+        from distributed import Client, as_completed
+
+        with Client(self.address, timeout="30s") as client:
+            futures = [client.submit(run_drop, s, key=f"drop-{s.key}", pure=True, retries=self.retries)
+                       for s in specs]
+            try:
+                for fut in as_completed(futures):
+                    on_done(fut.result())
+            except BaseException:
+                client.cancel(futures)
+                raise
+
+
+def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
+    """Run every spec not yet in the store; returns counts.  Interrupt-safe: finished drops are kept."""
+    from tqdm.auto import tqdm
+
+    done_keys = store.keys()
+    todo = [s for s in specs if s.key not in done_keys]
+    counts = {"total": len(specs), "already": len(specs) - len(todo), "ran": 0, "broke": 0, "failed": 0}
+    if not todo:
+        return counts
+    executor = executor or LocalExecutor()
+    bar = tqdm(total=len(specs), initial=counts["already"], unit="drop", disable=not progress,
+               dynamic_ncols=True, desc="drops")
+
+    def on_done(rec):
+        store.write(rec)
+        counts["ran"] += 1
+        counts["broke"] += bool(rec.get("broke"))
+        counts["failed"] += rec.get("status", -1) < 0
+        bar.set_postfix(breakups=counts["broke"], failed=counts["failed"], refresh=False)
+        bar.update(1)
+
+    try:
+        executor.run(todo, on_done)
+    finally:
+        bar.close()
+    return counts

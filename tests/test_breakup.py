@@ -1,0 +1,152 @@
+"""The break-up detector on constructed snapshot sequences."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solvers.breakup import (BreakupDetector, DetectorBank, DetectorParameters, bending_amplitude,
+                             clusters, fragments)
+
+RNG_SEED = 20261212
+
+
+def blob(rng, n, centre, radius=0.3):
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    return centre + radius * u * rng.random(n)[:, None] ** (1 / 3)
+
+
+def torus(rng, n, radius=1.0, tube=0.25, bend=0.0, centre=(0.0, 0.0, 5.0)):
+    """Torus about the x axis (gravity); bend adds an m = 2 axial displacement bend * tube * cos(2 phi)."""
+    phi = rng.uniform(0, 2 * np.pi, n)
+    a = rng.uniform(0, 2 * np.pi, n)
+    r = tube * np.sqrt(rng.random(n))
+    rho = radius + r * np.cos(a)
+    x = r * np.sin(a) + bend * tube * np.cos(2 * phi)
+    return np.stack([x, rho * np.cos(phi), rho * np.sin(phi)], axis=1) + np.asarray(centre)
+
+
+def tail(rng, n, start=(0.0, 0.0, 5.0), length=30.0):
+    """A sparse line of lost particles trailing upstream (+x) of the drop."""
+    x = np.sort(rng.uniform(1.0, length, n))
+    return np.stack([x, rng.normal(0, 0.05, n), rng.normal(0, 0.05, n)], axis=1) + np.asarray(start)
+
+
+def run(detector, frames, dt=2.0):
+    stopped_at = None
+    for i, pos in enumerate(frames):
+        if detector(i * dt, pos.ravel()):
+            stopped_at = i * dt
+            break
+    return stopped_at
+
+
+def test_clusters_of_one_uniform_drop_is_one_fragment():
+    rng = np.random.default_rng(RNG_SEED)
+    pos = blob(rng, 700, np.zeros(3), 0.5)
+    assert len(fragments(pos, 2.5, 70)) == 1
+    labels, length = clusters(pos, 2.5)
+    assert 0.1 < length < 0.2  # 1.37 n^(-1/3) for n = 700 / (pi/6)
+
+
+def test_two_blobs_with_a_sparse_tail_break_into_two():
+    rng = np.random.default_rng(RNG_SEED)
+    n_tail = 60
+    frames = []
+    for k in range(40):
+        sep = 0.0 if k < 10 else 0.1 * (k - 10)  # apart from t = 20 on
+        a = blob(rng, 320, np.array([0.0, -0.35 - sep, 5.0]))
+        b = blob(rng, 320, np.array([0.0, 0.35 + sep, 5.0]))
+        frames.append(np.vstack([a, b, tail(rng, n_tail)]))
+    det = BreakupDetector(700, x0=0.0)
+    stop = run(det, frames)
+    out = det.outcome
+    assert out.broke and out.n_fragments == 2  # the tail is never a fragment
+    assert stop == pytest.approx(out.split_time + 20.0, abs=2.0)
+    assert out.orientation_deg < 5.0  # the centre line runs along y: along the wall
+    assert out.retained == 640
+
+
+def test_intact_torus_never_breaks():
+    rng = np.random.default_rng(RNG_SEED)
+    frames = [np.vstack([torus(rng, 650), tail(rng, 50)]) for _ in range(40)]
+    det = BreakupDetector(700, x0=0.0)
+    assert run(det, frames) is None
+    assert not det.outcome.broke
+
+
+def test_split_that_heals_is_not_a_break_up():
+    rng = np.random.default_rng(RNG_SEED)
+    frames = []
+    for k in range(60):
+        apart = 10 <= k < 15  # apart for 10 tau < CONFIRM_TIME, then together again
+        half = 0.8 if apart else 0.2  # overlapping blobs when together
+        frames.append(np.vstack([blob(rng, 350, np.array([0.0, -half, 5.0])),
+                                 blob(rng, 350, np.array([0.0, half, 5.0]))]))
+    det = BreakupDetector(700, x0=0.0)
+    assert run(det, frames) is None
+    assert not det.outcome.broke
+    assert max(s.n_fragments for s in det.history) == 2  # it did see the split
+
+
+def test_three_fragments():
+    rng = np.random.default_rng(RNG_SEED)
+    frames = []
+    for k in range(30):
+        sep = 0.0 if k < 5 else 1.5
+        centres = [np.array([0.0, (0.4 + sep) * np.cos(a), 5.0 + (0.4 + sep) * np.sin(a)])
+                   for a in (0.0, 2 * np.pi / 3, 4 * np.pi / 3)]
+        frames.append(np.vstack([blob(rng, 233, c, 0.25) for c in centres] + [tail(rng, 1)]))
+    det = BreakupDetector(700, x0=0.0)
+    run(det, frames)
+    assert det.outcome.broke and det.outcome.n_fragments == 3
+
+
+def test_bending_onset_precedes_the_split():
+    """A torus that bends (m = 2) for a while, then splits: T is the bending onset, not the split."""
+    rng = np.random.default_rng(RNG_SEED)
+    frames = []
+    for k in range(50):
+        if k < 10:
+            frames.append(torus(rng, 700, bend=0.0, centre=(-k * 1.0, 0.0, 5.0)))
+        elif k < 20:
+            frames.append(torus(rng, 700, bend=1.5, centre=(-k * 1.0, 0.0, 5.0)))
+        else:
+            c = np.array([-k * 1.0, 0.0, 5.0])
+            frames.append(np.vstack([blob(rng, 350, c + [0, -1.5, 0]), blob(rng, 350, c + [0, 1.5, 0])]))
+    det = BreakupDetector(700, x0=0.0)
+    run(det, frames)
+    out = det.outcome
+    assert out.broke
+    assert out.time == pytest.approx(20.0)  # frame 10 at 2 tau per frame
+    assert out.split_time == pytest.approx(40.0)
+    assert out.length == pytest.approx(10.0, abs=0.1)  # centroid moved 1 D per frame along -x
+
+
+def test_bending_amplitude_noise_and_signal():
+    rng = np.random.default_rng(RNG_SEED)
+    flat = [bending_amplitude(torus(rng, 400)) for _ in range(20)]
+    bent = [bending_amplitude(torus(rng, 400, bend=1.5)) for _ in range(20)]
+    assert max(flat) < 0.35 < 0.5 < min(bent)
+
+
+def test_detector_bank_runs_variants_and_stops_after_margin():
+    rng = np.random.default_rng(RNG_SEED)
+    frames = []
+    for k in range(100):
+        sep = 0.0 if k < 10 else 0.1 * (k - 10)
+        frames.append(np.vstack([blob(rng, 350, np.array([0.0, -0.35 - sep, 5.0])),
+                                 blob(rng, 350, np.array([0.0, 0.35 + sep, 5.0]))]))
+    bank = DetectorBank(700, x0=0.0)
+    stop = run(bank, frames)
+    assert bank.outcome.broke
+    out = bank.variant_outcomes()
+    assert out["confirm_10"]["confirm_time"] < bank.outcome.confirm_time < out["confirm_40"]["confirm_time"]
+    assert stop <= bank.outcome.confirm_time + 60.0
+
+
+@pytest.mark.parametrize("bad", [{"link": 0.0}, {"bend": -1.0}, {"confirm_time": float("inf")},
+                                 {"min_fragment": 0.6}])
+def test_bad_detector_parameters(bad):
+    with pytest.raises(ValueError, match=list(bad)[0]):
+        DetectorParameters(**bad)
