@@ -1,0 +1,167 @@
+"""Ensemble runner, store and CLI: resume, executors, corrupt records, the smoke path end to end."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from solvers.__main__ import main
+from solvers.ensemble import LocalExecutor, make_specs, run_drop, run_ensemble
+from solvers.scene import Scene, ball_points
+from solvers.store import Store
+
+# fields that depend on the machine's speed, not on the computation
+TIMING = {"wall_seconds", "integrate_seconds", "code"}
+
+
+def small_specs(n_seeds=2, h=(math.inf, 1.0), t_max=60.0):
+    return make_specs(60, list(h), n_seeds, "ode113", 1e-3, 1e-6, None, t_max, snapshot_dt=4.0)
+
+
+def comparable(rec):
+    return {k: v for k, v in rec.items() if k not in TIMING}
+
+
+class InProcess:
+    """Executor running drops in this process (fast, for store logic tests)."""
+
+    def run(self, specs, on_done):
+        for s in specs:
+            on_done(run_drop(s))
+
+
+def test_scene_same_configuration_at_every_height():
+    a, b = Scene(50, math.inf, seed=4), Scene(50, 2.5, seed=4)
+    base = ball_points(50, 4)
+    assert np.array_equal(a.initial_positions(), base + a.centre)
+    assert np.array_equal(b.initial_positions(), base + np.array([0.0, 0.0, 2.5]))
+    assert not b.rhs().check_state(b.y0())
+    assert np.all(np.linalg.norm(ball_points(500, 1), axis=1) <= 0.5)
+    assert not np.array_equal(ball_points(10, 1), ball_points(10, 2))
+
+
+@pytest.mark.parametrize("bad, match", [({"h_over_d": 0.5}, "h_over_d must be > 0.5"),
+                                        ({"n_particles": 0}, "n_particles must be a positive integer"),
+                                        ({"seed": -1}, "seed must be a non-negative integer"),
+                                        ({"t_max": 0.0}, "t_max must be a positive finite number")])
+def test_scene_rejects_bad_input(bad, match):
+    with pytest.raises(ValueError, match=match):
+        Scene(**bad)
+
+
+def test_resume_neither_recomputes_nor_duplicates(tmp_path):
+    specs = small_specs()
+    store = Store(tmp_path)
+    first = run_ensemble(specs, store, InProcess(), progress=False)
+    assert first["ran"] == len(specs)
+    before = {r["key"]: comparable(r) for r in store.records()}
+    again = run_ensemble(specs, store, InProcess(), progress=False)
+    assert again["ran"] == 0 and again["already"] == len(specs)
+    store.path(specs[1].key).unlink()
+    third = run_ensemble(specs, store, InProcess(), progress=False)
+    assert third["ran"] == 1
+    after = {r["key"]: comparable(r) for r in store.records()}
+    assert after == before  # the re-run drop is bit-identical
+    assert len(list(store.drops.glob("*.json"))) == len(specs)
+
+
+def test_corrupt_record_is_set_aside_and_rerun(tmp_path, capsys):
+    specs = small_specs(n_seeds=1, h=(math.inf,))
+    store = Store(tmp_path)
+    run_ensemble(specs, store, InProcess(), progress=False)
+    path = store.path(specs[0].key)
+    path.write_text(path.read_text()[:40])  # truncated
+    assert store.records() == []
+    assert "unreadable" in capsys.readouterr().err
+    assert (tmp_path / "corrupt" / path.name).exists()
+    assert run_ensemble(specs, store, InProcess(), progress=False)["ran"] == 1
+
+
+def test_local_processes_match_in_process(tmp_path):
+    specs = small_specs(n_seeds=2, h=(1.0,))
+    ref = {s.key: comparable(run_drop(s)) for s in specs}
+    store = Store(tmp_path)
+    run_ensemble(specs, store, LocalExecutor(workers=2), progress=False)
+    assert {r["key"]: comparable(r) for r in store.records()} == ref
+
+
+def test_dask_matches_local(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from solvers.ensemble import DaskExecutor
+
+    specs = small_specs(n_seeds=2, h=(math.inf,))
+    ref = {s.key: comparable(run_drop(s)) for s in specs}
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        store = Store(tmp_path)
+        run_ensemble(specs, store, DaskExecutor(cluster.scheduler_address), progress=False)
+    assert {r["key"]: comparable(r) for r in store.records()} == ref
+
+
+def test_failed_drop_is_recorded_and_the_ensemble_goes_on(tmp_path, monkeypatch):
+    specs = small_specs(n_seeds=2, h=(math.inf,))
+    import solvers.ensemble as ens
+
+    real = ens.integrate
+
+    def flaky(rhs, y0, *a, **k):
+        if abs(y0[0] - specs[0].scene.y0()[0]) < 1e-15:
+            raise FloatingPointError("simulated failure")
+        return real(rhs, y0, *a, **k)
+
+    monkeypatch.setattr(ens, "integrate", flaky)
+    store = Store(tmp_path)
+    counts = run_ensemble(specs, store, InProcess(), progress=False)
+    assert counts["ran"] == 2 and counts["failed"] == 1
+    rec = json.loads(store.path(specs[0].key).read_text())
+    assert rec["status"] == -1 and rec["reason"] == "error" and "simulated failure" in rec["message"]
+
+
+def test_cli_smoke_path_end_to_end(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["tables", "--preset", "smoke", "--n-particles", "60", "--h-over-d", "inf,1", "--seeds", "2",
+               "--t-max", "80", "--out", str(out), "--workers", "1", "--no-progress"])
+    assert rc == 0
+    t3 = pd.read_csv(out / "table3.csv", dtype={"h_over_d": str})
+    assert list(t3["h_over_d"].astype(str)) == ["inf", "1"]
+    assert (t3["total"] == 2).all()
+    assert (t3[["breakup_2", "breakup_3", "no_breakup", "failed"]].sum(axis=1) == t3["total"]).all()
+    for name in ("table4.csv", "tables.md", "length_time_vs_h.png", "drop_statistics.png", "drops.csv",
+                 "report.json"):
+        assert (out / name).exists(), name
+    assert "Produced by `python -m solvers tables" in (out / "tables.md").read_text()
+    assert main(["report", "--out", str(out)]) == 0
+
+
+def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_path):
+    args = ["tables", "--n-particles", "60", "--h-over-d", "inf,1", "--seeds", "3", "--t-max", "120",
+            "--workers", "1", "--no-progress"]
+    ref = tmp_path / "ref"
+    assert main([*args, "--out", str(ref)]) == 0
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "solvers", *args, "--out", str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    drops = killed / "drops"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if drops.exists() and len(list(drops.glob("*.json"))) >= 2:
+            break
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    # killed mid-run: its worker may linger for a moment, but no more records are written
+    time.sleep(0.5)
+    assert 2 <= len(list(drops.glob("*.json"))) < 6
+    assert main([*args, "--out", str(killed)]) == 0
+    assert len(list((killed / "drops").glob("*.json"))) == 6
+    for name in ("table3.csv", "table4.csv"):
+        assert pd.read_csv(killed / name).equals(pd.read_csv(ref / name))
