@@ -16,7 +16,7 @@ from solvers.provenance import markdown_footer, write_json
 
 DEFAULT_N = (700,)
 FULL_N = (100, 200, 400, 700, 1400, 2800, 4000, 7100)
-IMPLS = ("ours", "numpy", "pystokes")
+IMPLS = ("ours", "ours-mixed", "numpy", "pystokes")
 _TIMINGS: dict = {}
 
 
@@ -35,12 +35,11 @@ def pytest_generate_tests(metafunc):
 
 def _callable(impl, n, wall):
     p = ball(n)
-    if impl == "ours":
-        fn = kernels.wall_sum if wall else kernels.free_space_sum
+    if impl.startswith("ours"):
+        fn = kernels.VelocityKernel(n, wall, "mixed" if impl == "ours-mixed" else "float64")
         out = np.empty_like(p)
-        scale = kernels.drop_scale(n)
-        fn(p, scale, out)  # JIT warm-up (and cache load) before timing
-        return lambda: fn(p, scale, out)
+        fn(p, out)  # JIT warm-up (and cache load) before timing
+        return lambda: fn(p, out)
     if impl == "numpy":
         if n > 2800:
             pytest.skip("vectorized NumPy needs O(N^2) memory and minutes past N = 2800")

@@ -35,12 +35,15 @@ class DropSpec:
     snapshot_dt: float = SNAPSHOT_DT
     detector: DetectorParameters = field(default_factory=DetectorParameters)
     sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
+    precision: str = "float64"  # kernel arithmetic: "float64" or "mixed"
 
     def settings(self) -> dict:
         d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
              "t_max": self.scene.t_max, "method": self.method, "rtol": self.rtol, "atol": self.atol,
              "dt": self.dt, "snapshot_dt": self.snapshot_dt, "sensitivity": self.sensitivity}
         d.update({f"detector_{k}": v for k, v in asdict(self.detector).items()})
+        if self.precision != "float64":  # absent for float64, so earlier stores keep their keys
+            d["precision"] = self.precision
         return d
 
     @property
@@ -51,7 +54,7 @@ class DropSpec:
 
 
 def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, snapshot_dt=SNAPSHOT_DT,
-               detector=None, first_seed=0, sensitivity=False) -> list[DropSpec]:
+               detector=None, first_seed=0, sensitivity=False, precision="float64") -> list[DropSpec]:
     m = SOLVERS.get(method)
     if m is None:
         raise ValueError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
@@ -66,10 +69,14 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
         dt = positive_finite(dt, "dt")
         rtol = atol = None
     n_seeds = positive_int(n_seeds, "seeds")
+    from .kernels import PRECISIONS
+
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
-                     bool(sensitivity))
+                     bool(sensitivity), precision)
             for h in h_values for seed in range(first_seed, first_seed + n_seeds)]
 
 
@@ -92,7 +99,7 @@ def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
         samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
         samples = samples[samples <= scene.t_max]
         kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol}
-        res = integrate(scene.rhs(), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
+        res = integrate(scene.rhs(spec.precision), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
                         keep_samples=False, **kw)
         record.update(status=res.status, reason=res.reason, message=res.message, t_final=res.t_final,
                       nfev=res.nfev, nsteps=res.nsteps, nfailed=res.nfailed, integrate_seconds=res.wall_time,

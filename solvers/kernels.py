@@ -26,7 +26,9 @@ from numba import prange
 from ._jit import kernel
 from .validation import positions_array
 
-__all__ = ["velocities", "point_force_velocities", "drop_scale", "free_space_sum", "wall_sum"]
+__all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS"]
+
+BLOCK = 64  # pairs summed in float32 before adding to the float64 row sum (mixed precision)
 
 
 def drop_scale(n: int) -> float:
@@ -35,24 +37,23 @@ def drop_scale(n: int) -> float:
 
 
 @kernel(parallel=True)
-def free_space_sum(pos, scale, out):
-    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat, free space."""
-    n = pos.shape[0]
+def free_space_sum(x, y, z, scale, out):
+    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat, free space; x, y, z contiguous (SoA)."""
+    n = x.shape[0]
     for a in prange(n):
-        xa = pos[a, 0]
-        ya = pos[a, 1]
-        za = pos[a, 2]
+        xa = x[a]
+        ya = y[a]
+        za = z[a]
         ux = 0.0
         uy = 0.0
         uz = 0.0
         for b in range(n):
             same = 1.0 if a == b else 0.0
-            dx = xa - pos[b, 0]
-            dy = ya - pos[b, 1]
-            dz = za - pos[b, 2]
+            dx = xa - x[b]
+            dy = ya - y[b]
+            dz = za - z[b]
             inv = (1.0 - same) / np.sqrt(dx * dx + dy * dy + dz * dz + same)
-            inv3 = inv * inv * inv
-            c = dx * inv3
+            c = dx * inv * inv * inv
             ux += inv + dx * c
             uy += dy * c
             uz += dz * c
@@ -62,40 +63,45 @@ def free_space_sum(pos, scale, out):
 
 
 @kernel(parallel=True)
-def wall_sum(pos, scale, out):
-    """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0."""
-    n = pos.shape[0]
+def wall_sum(x, y, z, scale, out):
+    """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0 (SoA input).
+
+    1/r and 1/R come from two square roots and one division:
+    q = 1/(sqrt(r2) sqrt(R2)), 1/r = sqrt(R2) q, 1/R = sqrt(r2) q; on the
+    diagonal r2 is lifted to 1 and the Oseen term multiplied by 0.
+    """
+    n = x.shape[0]
     for a in prange(n):
-        xa = pos[a, 0]
-        ya = pos[a, 1]
-        za = pos[a, 2]
+        xa = x[a]
+        ya = y[a]
+        za = z[a]
         ux = 0.0
         uy = 0.0
         uz = 0.0
         for b in range(n):
             same = 1.0 if a == b else 0.0
-            dx = xa - pos[b, 0]
-            dy = ya - pos[b, 1]
-            h = pos[b, 2]
+            dx = xa - x[b]
+            dy = ya - y[b]
+            h = z[b]
             dz = za - h
+            rz = za + h
             rxy2 = dx * dx + dy * dy
-            # Oseen part, skipped on the diagonal
-            inv = (1.0 - same) / np.sqrt(rxy2 + dz * dz + same)
-            inv3 = inv * inv * inv
-            c = dx * inv3
+            sr = np.sqrt(rxy2 + dz * dz + same)
+            sR = np.sqrt(rxy2 + rz * rz)
+            q = 1.0 / (sr * sR)
+            inv = (1.0 - same) * sR * q  # 1/r, 0 on the diagonal
+            iR = sr * q  # 1/R
+            # Oseen part
+            c = dx * inv * inv * inv
             ux += inv + dx * c
             uy += dy * c
             uz += dz * c
-            # image part: R = (dx, dy, za + h)
-            rz = za + h
-            iR = 1.0 / np.sqrt(rxy2 + rz * rz)
+            # image part, R = (dx, dy, za + h)
             iR2 = iR * iR
             iR3 = iR2 * iR
-            iR5 = iR3 * iR2
-            q = 3.0 * dx * iR5  # 3 R_1 / R^5
-            # i-independent pieces: -G_i1 + 2h^2(-3 R_i R_1/R^5) + 2h(3 R_i R_1 R_3/R^5)
-            s = -dx * iR3 - 2.0 * h * h * q + 2.0 * h * q * rz
-            ux += -iR + 2.0 * h * h * iR3 - 2.0 * h * rz * iR3 + dx * s
+            t = 3.0 * dx * iR3 * iR2  # 3 R_1 / R^5
+            s = -dx * iR3 - 2.0 * h * t * (h - rz)
+            ux += -iR + 2.0 * h * iR3 * (h - rz) + dx * s
             uy += dy * s
             uz += 2.0 * h * dx * iR3 + rz * s
         out[a, 0] = scale * ux
@@ -103,23 +109,146 @@ def wall_sum(pos, scale, out):
         out[a, 2] = scale * uz
 
 
-def _sum(pos: np.ndarray, wall: bool, scale: float, out: np.ndarray) -> np.ndarray:
-    (wall_sum if wall else free_space_sum)(pos, scale, out)
-    return out
+@kernel(parallel=True)
+def free_space_sum_mixed(x, y, z, scale, out):
+    """float32 pair arithmetic on centred float32 coordinates; float64 result.
+
+    Rows are summed in float32 in blocks of BLOCK pairs, blocks in float64,
+    so the accumulated rounding stays near one float32 ulp of a block sum.
+    """
+    n = x.shape[0]
+    one = np.float32(1.0)
+    zero = np.float32(0.0)
+    for a in prange(n):
+        xa = x[a]
+        ya = y[a]
+        za = z[a]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for b0 in range(0, n, BLOCK):
+            bx = zero
+            by = zero
+            bz = zero
+            for b in range(b0, min(b0 + BLOCK, n)):
+                same = one if a == b else zero
+                dx = xa - x[b]
+                dy = ya - y[b]
+                dz = za - z[b]
+                inv = (one - same) / np.sqrt(dx * dx + dy * dy + dz * dz + same)
+                c = dx * inv * inv * inv
+                bx += inv + dx * c
+                by += dy * c
+                bz += dz * c
+            ux += bx
+            uy += by
+            uz += bz
+        out[a, 0] = scale * ux
+        out[a, 1] = scale * uy
+        out[a, 2] = scale * uz
 
 
-def velocities(positions, wall: bool) -> np.ndarray:
+@kernel(parallel=True)
+def wall_sum_mixed(x, y, z, zabs, scale, out):
+    """Wall sum in float32: differences from centred coordinates (x, y, z), heights from zabs."""
+    n = x.shape[0]
+    one = np.float32(1.0)
+    zero = np.float32(0.0)
+    two = np.float32(2.0)
+    three = np.float32(3.0)
+    for a in prange(n):
+        xa = x[a]
+        ya = y[a]
+        za = z[a]
+        ha = zabs[a]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for b0 in range(0, n, BLOCK):
+            bx = zero
+            by = zero
+            bz = zero
+            for b in range(b0, min(b0 + BLOCK, n)):
+                same = one if a == b else zero
+                dx = xa - x[b]
+                dy = ya - y[b]
+                dz = za - z[b]
+                h = zabs[b]
+                rz = ha + h
+                rxy2 = dx * dx + dy * dy
+                sr = np.sqrt(rxy2 + dz * dz + same)
+                sR = np.sqrt(rxy2 + rz * rz)
+                q = one / (sr * sR)
+                inv = (one - same) * sR * q
+                iR = sr * q
+                c = dx * inv * inv * inv
+                bx += inv + dx * c
+                by += dy * c
+                bz += dz * c
+                iR2 = iR * iR
+                iR3 = iR2 * iR
+                t = three * dx * iR3 * iR2
+                s = -dx * iR3 - two * h * t * (h - rz)
+                bx += -iR + two * h * iR3 * (h - rz) + dx * s
+                by += dy * s
+                bz += two * h * dx * iR3 + rz * s
+            ux += bx
+            uy += by
+            uz += bz
+        out[a, 0] = scale * ux
+        out[a, 1] = scale * uy
+        out[a, 2] = scale * uz
+
+
+PRECISIONS = ("float64", "mixed")
+
+
+class VelocityKernel:
+    """The fast path: positions (N, 3) or flat -> velocities, with its own SoA buffers (no allocation per call)."""
+
+    def __init__(self, n: int, wall: bool, precision: str = "float64", scale: float | None = None):
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
+        self.n, self.wall, self.precision = int(n), bool(wall), precision
+        self.scale = drop_scale(self.n) if scale is None else float(scale)
+        dtype = np.float64 if precision == "float64" else np.float32
+        self.soa = np.empty((4, self.n), dtype=dtype)
+
+    def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
+        p = pos.reshape(self.n, 3)
+        o = out.reshape(self.n, 3)
+        soa = self.soa
+        if self.precision == "float64":
+            soa[:3] = p.T
+            (wall_sum if self.wall else free_space_sum)(soa[0], soa[1], soa[2], self.scale, o)
+        else:
+            centre = p.mean(axis=0)  # float64; differences of centred float32 keep close pairs resolved
+            soa[:3] = (p - centre).T
+            if self.wall:
+                soa[3] = p[:, 2]
+                wall_sum_mixed(soa[0], soa[1], soa[2], soa[3], self.scale, o)
+            else:
+                free_space_sum_mixed(soa[0], soa[1], soa[2], self.scale, o)
+        return out
+
+
+def _sum(pos: np.ndarray, wall: bool, scale: float, out: np.ndarray, precision: str = "float64") -> np.ndarray:
+    return VelocityKernel(len(pos), wall, precision, scale)(pos, out)
+
+
+def velocities(positions, wall: bool, precision: str = "float64") -> np.ndarray:
     """Dimensionless velocities (D/tau) of N identical point forces along -x.
 
     positions: (N, 3) float64 in units of D, wall at z = 0 (fluid z > 0).
     wall: include Blake's image system; with False no image term is computed.
     Frame moving with V0: one particle far from walls has velocity 0, one at
     height h moves with +15/(128 h) along x.
+    precision: "float64", or "mixed" (float32 pair arithmetic, float64 centring and block sums).
     """
     wall = bool(wall)
     pos = positions_array(positions, wall)
     out = np.empty_like(pos)
-    return _sum(pos, wall, drop_scale(pos.shape[0]), out)
+    return _sum(pos, wall, drop_scale(pos.shape[0]), out, precision)
 
 
 def point_force_velocities(positions, force, eta: float = 1.0, wall: bool = True) -> np.ndarray:

@@ -19,15 +19,14 @@ NEAR = 1e-3  # D: closer than this to the wall or to another particle is reporte
 class DropRHS:
     """N identical point forces along -x, free space or beside the wall z = 0, in D and tau."""
 
-    def __init__(self, n_particles: int, wall: bool):
+    def __init__(self, n_particles: int, wall: bool, precision: str = "float64"):
         self.n = int(n_particles)
         self.wall = bool(wall)
-        self._kernel = kernels.wall_sum if self.wall else kernels.free_space_sum
-        self._scale = kernels.drop_scale(self.n)
+        self.precision = precision
+        self._kernel = kernels.VelocityKernel(self.n, self.wall, precision)
 
     def into(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
-        self._kernel(y.reshape(self.n, 3), self._scale, out.reshape(self.n, 3))
-        return out
+        return self._kernel(y, out)
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         return self.into(t, y, np.empty_like(y))

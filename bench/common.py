@@ -1,0 +1,33 @@
+"""Shared pieces of the benchmarks: scenes, reference solutions, writing results."""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from solvers import SOLVERS, Scene, integrate
+
+SCENES = {"free": math.inf, "h1": 1.0}
+REF_TOL = 1e-12
+
+
+def scene(name: str, n: int = 700, seed: int = 0) -> Scene:
+    return Scene(n, SCENES[name], seed=seed)
+
+
+@functools.lru_cache(maxsize=None)
+def reference(name: str, horizons: tuple, n: int = 700, seed: int = 0):
+    """DOP853 at rtol 1e-12 (atol 1e-15): positions at the horizons, (n_horizons, 3N)."""
+    sc = scene(name, n, seed)
+    res = integrate(sc.rhs(), sc.y0(), (0.0, max(horizons)), "dop853", rtol=REF_TOL, atol=1e-15,
+                    t_eval=list(horizons))
+    assert res.status == 0, res.message
+    return res.y.T.copy(), res
+
+
+def options(method: str, level: float) -> dict:
+    """rtol = level, atol = 1e-3 level for adaptive methods; dt = level for fixed-step ones."""
+    if SOLVERS[method].adaptive:
+        return {"rtol": level, "atol": level * 1e-3}
+    return {"dt": level}
