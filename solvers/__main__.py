@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also run the one-parameter detector variants (paper preset: on)")
     r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store")
     r.add_argument("--out", type=Path, required=True, help="the results store directory")
+    pic = sub.add_parser("pictures", help="re-run a few broken drops of a store and draw them around T")
+    pic.add_argument("--out", type=Path, required=True, help="the results store directory")
+    pic.add_argument("--count", type=int, default=4, help="how many drops (spread over h/D)")
     return p
 
 
@@ -116,6 +119,18 @@ def main(argv=None) -> int:
                 raise UsageError(f"--out: {args.out} is not a results store directory")
             write_report(Store(args.out), args.out, command)
             print(f"tables and figures written to {args.out}")
+            return 0
+        if args.command == "pictures":
+            from .pictures import draw, pick
+
+            if not args.out.is_dir():
+                raise UsageError(f"--out: {args.out} is not a results store directory")
+            if args.count < 1:
+                raise UsageError(f"--count must be a positive integer, got {args.count}")
+            chosen = pick(Store(args.out).records(), args.count)
+            if not chosen:
+                raise UsageError(f"--out: {args.out} holds no broken drops to draw")
+            print(f"pictures written to {draw(chosen, args.out, command)}")
             return 0
         s = _settings(args)
         from .ensemble import DaskExecutor, LocalExecutor, make_specs, run_ensemble

@@ -1,0 +1,79 @@
+"""Where one drop's time goes: kernel, integrator overhead, break-up detector, store I/O (cProfile).
+
+Writes results/profile.{json,md}.  The right-hand side and the detector must
+be small beside the kernel; this measures it on a full drop at the paper's
+settings (N = 700, ode113 at rtol 1e-3, snapshots every 2 tau).
+"""
+from __future__ import annotations
+
+import cProfile
+import math
+import pstats
+import time
+
+import pytest
+
+from solvers.ensemble import DropSpec, run_drop
+from solvers.provenance import markdown_footer, write_json
+from solvers.scene import Scene
+from solvers.store import Store
+
+CASES = {"free": math.inf, "h2.5": 2.5}
+ROWS: list = []
+
+
+def _cum(stats, pred):
+    return sum(v[3] for k, v in stats.stats.items() if pred(k))
+
+
+@pytest.mark.parametrize("where", sorted(CASES))
+@pytest.mark.parametrize("sensitivity", [False, True], ids=["main-detector", "with-variants"])
+def test_profile_one_drop(where, sensitivity, tmp_path):
+    spec = DropSpec(Scene(700, CASES[where], seed=0), sensitivity=sensitivity)
+    run_drop(DropSpec(Scene(20, CASES[where], seed=0, t_max=4.0)))  # JIT warm-up outside the profile
+    prof = cProfile.Profile()
+    start = time.perf_counter()
+    prof.enable()
+    rec = run_drop(spec)
+    Store(tmp_path).write(rec)
+    prof.disable()
+    total = time.perf_counter() - start
+    st = pstats.Stats(prof)
+    kernel = _cum(st, lambda k: k[2] == "__call__" and k[0].endswith("kernels.py"))
+    line = _detector_line(sensitivity)
+    detector = _cum(st, lambda k: k[0].endswith("breakup.py") and k[1] == line)
+    io = _cum(st, lambda k: k[2] == "write" and k[0].endswith("store.py"))
+    rows = {"scene": where, "variants": sensitivity, "broke": rec["broke"], "t_final": rec["t_final"],
+            "nfev": rec["nfev"], "total_s": total, "kernel_s": kernel, "detector_s": detector, "io_s": io,
+            "integrator_and_rest_s": total - kernel - detector - io}
+    ROWS.append(rows)
+    assert rec["status"] >= 0
+
+
+def _detector_line(sensitivity):
+    import inspect
+
+    from solvers import breakup
+
+    cls = breakup.DetectorBank if sensitivity else breakup.BreakupDetector
+    return inspect.getsourcelines(cls.__call__)[1]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def report(results_dir):
+    yield
+    if not ROWS:
+        return
+    cmd = "pytest bench/test_profile.py"
+    write_json(results_dir / "profile.json", {"rows": ROWS}, cmd)
+    lines = ["# Where a drop's time goes (cProfile, one process)", "",
+             "| scene | detector variants | broke | t reached [tau] | nfev | total [s] | kernel | integrator + rest | detector | store I/O |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in ROWS:
+        pct = (lambda k: f"{100 * r[k] / r['total_s']:.1f}%")
+        lines.append(f"| {r['scene']} | {r['variants']} | {r['broke']} | {r['t_final']:.0f} | {r['nfev']} | "
+                     f"{r['total_s']:.2f} | {pct('kernel_s')} | {pct('integrator_and_rest_s')} | "
+                     f"{pct('detector_s')} | {pct('io_s')} |")
+    lines += ["", "kernel: the O(N^2) velocity sum with its SoA copy; integrator + rest: ode113's step "
+              "arithmetic, sampling, state checks and profiler overhead."]
+    (results_dir / "profile.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
