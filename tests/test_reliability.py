@@ -1,0 +1,186 @@
+"""Bad input at the CLI and API, interruption, determinism across thread counts, a Dask worker killed mid-drop."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from solvers import SOLVERS, Scene, integrate
+from solvers.__main__ import main
+from solvers.ensemble import make_specs, run_drop
+
+BASE = ["tables", "--n-particles", "30", "--h-over-d", "inf", "--seeds", "1", "--t-max", "10", "--no-progress"]
+
+
+def cli_fails(capsys, argv, match):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith("python -m solvers: error:"), err
+    assert match in err[0], err[0]
+
+
+def with_option(opt, value):
+    argv = list(BASE)
+    if opt in argv:
+        i = argv.index(opt)
+        argv[i + 1] = value
+    else:
+        argv += [opt, value]
+    return argv
+
+
+not_positive = st.one_of(st.floats(max_value=0.0, allow_nan=False), st.just(float("nan")), st.just(float("inf")),
+                         st.just(-float("inf")))
+junk = st.text(alphabet="abcxyz!@#%-_ ", min_size=1, max_size=8).filter(lambda s: s.strip() and not s.startswith("-"))
+
+
+@settings(max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(opt=st.sampled_from(["--rtol", "--atol", "--t-max"]), value=not_positive)
+def test_cli_non_positive_numbers(capsys, opt, value):
+    cli_fails(capsys, with_option(opt, repr(value)), opt)
+
+
+@settings(max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(opt=st.sampled_from(["--rtol", "--atol", "--t-max", "--n-particles", "--seeds", "--workers"]), value=junk)
+def test_cli_non_numbers(capsys, opt, value):
+    cli_fails(capsys, with_option(opt, value), opt.lstrip("-").split("-")[0])
+
+
+@settings(max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(value=st.one_of(st.floats(max_value=0.5, allow_nan=False).map(repr), junk, st.just("nan"), st.just("1,0.5")))
+def test_cli_bad_h_over_d(capsys, value):
+    cli_fails(capsys, with_option("--h-over-d", value), "--h-over-d")
+
+
+@settings(max_examples=15, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(value=junk.filter(lambda s: s not in SOLVERS))
+def test_cli_unknown_method_lists_valid_ones(capsys, value):
+    cli_fails(capsys, with_option("--method", value), ", ".join(SOLVERS))
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--n-particles", "0"], "--n-particles must be a positive integer"),
+    (["--seeds", "-3"], "--seeds must be a positive integer"),
+    (["--workers", "0"], "--workers must be a positive integer"),
+    (["--method", "abm4"], "needs --dt"),
+    (["--method", "abm4", "--dt", "0.1", "--rtol", "1e-3"], "give --dt, not --rtol"),
+    (["--dt", "0.1"], "adaptive: give --rtol/--atol, not --dt"),
+    (["--preset", "huge"], "invalid choice"),
+    (["--precision", "half"], "invalid choice"),
+])
+def test_cli_bad_combinations(capsys, argv, match):
+    cli_fails(capsys, BASE + argv, match)
+
+
+def test_cli_unknown_command_and_missing_store(capsys, tmp_path):
+    cli_fails(capsys, ["simulate"], "invalid choice")
+    cli_fails(capsys, ["report", "--out", str(tmp_path / "nowhere")], "not a results store directory")
+
+
+@pytest.mark.parametrize("bad, exc, match", [
+    ({"t_span": (1.0, 0.0)}, ValueError, "t1 > t0"),
+    ({"t_span": "ab"}, TypeError, "t_span must be a pair"),
+    ({"y0": [np.nan]}, ValueError, "y0 must be a finite"),
+    ({"t_eval": [0.5, 0.1]}, ValueError, "t_eval must be a sorted"),
+    ({"max_steps": 0}, ValueError, "max_steps must be a positive integer"),
+    ({"max_steps": 2.5}, TypeError, "max_steps must be a positive integer"),
+])
+def test_api_bad_integrate_input(bad, exc, match):
+    kw = {"y0": [1.0], "t_span": (0.0, 1.0)}
+    kw.update(bad)
+    with pytest.raises(exc, match=match):
+        integrate(lambda t, y: -y, kw.pop("y0"), kw.pop("t_span"), "ode113", **kw)
+
+
+@pytest.mark.parametrize("kw, match", [({"n_particles": 2.5}, "n_particles must be a positive integer"),
+                                       ({"h_over_d": "far"}, "h_over_d must be a number"),
+                                       ({"h_over_d": float("nan")}, "h_over_d must be > 0.5")])
+def test_api_bad_scene(kw, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        Scene(**kw)
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_finished_drops(tmp_path):
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "solvers", "tables", "--n-particles", "60", "--h-over-d", "inf,1",
+            "--seeds", "4", "--t-max", "200", "--workers", "1", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    drops = out / "drops"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (drops.exists() and any(drops.glob("*.json"))):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    kept = list(drops.glob("*.json"))
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert 1 <= len(kept) < 8
+    for path in kept:
+        assert json.loads(path.read_text())["key"] == path.stem
+
+
+def _drop_in_subprocess(threads: int) -> dict:
+    code = ("import json,sys; from solvers.ensemble import make_specs, run_drop; "
+            "s = make_specs(80, [1.5], 1, 'ode113', 1e-3, 1e-6, None, 60.0, snapshot_dt=4.0)[0]; "
+            "r = run_drop(s); print(json.dumps({k: r[k] for k in ('t_final', 'nfev', 'nsteps', 'broke', 'time')}));"
+            "from solvers import Scene, integrate; sc = s.scene; "
+            "res = integrate(sc.rhs(), sc.y0(), (0.0, 20.0), 'ode113'); print(json.dumps(res.y_final.tolist()))")
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    first, second = out.stdout.strip().splitlines()[-2:]
+    return {"record": json.loads(first), "y": json.loads(second)}
+
+
+def test_bit_identical_across_thread_counts():
+    one, two = _drop_in_subprocess(1), _drop_in_subprocess(2)
+    assert one == two
+
+
+def test_dask_worker_killed_mid_drop_is_retried_not_lost_or_doubled(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from solvers.ensemble import DaskExecutor, run_ensemble
+    from solvers.store import Store
+
+    specs = make_specs(100, [math.inf, 1.0], 3, "ode113", 1e-3, 1e-6, None, 300.0, snapshot_dt=4.0)
+    ref = {s.key: run_drop(s) for s in specs}
+    killed = []
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        store = Store(tmp_path)
+        client = distributed.Client(cluster)
+
+        def killer():
+            deadline = time.time() + 120
+            while time.time() < deadline and not killed:
+                busy = {w: keys for w, keys in client.processing().items() if keys}
+                if busy:
+                    worker = sorted(busy)[0]
+                    pid = client.run(os.getpid, workers=[worker])[worker]
+                    os.kill(pid, signal.SIGKILL)  # the nanny restarts it; its drop goes elsewhere
+                    killed.append((worker, list(busy[worker])))
+                time.sleep(0.05)
+
+        import threading
+
+        th = threading.Thread(target=killer)
+        th.start()
+        run_ensemble(specs, store, DaskExecutor(cluster.scheduler_address, retries=3), progress=False)
+        th.join()
+        client.close()
+    assert killed, "no worker was busy to be killed"
+    recs = {r["key"]: r for r in store.records()}
+    assert sorted(recs) == sorted(ref)
+    assert len(list(store.drops.glob("*.json"))) == len(specs)
+    for k, r in recs.items():
+        assert r["t_final"] == ref[k]["t_final"] and r["nfev"] == ref[k]["nfev"] and r["time"] == ref[k]["time"]
