@@ -69,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also run the one-parameter detector variants (paper preset: on)")
     r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store")
     r.add_argument("--out", type=Path, required=True, help="the results store directory")
+    r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
     pic = sub.add_parser("pictures", help="re-run a few broken drops of a store and draw them around T")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
     pic.add_argument("--count", type=int, default=4, help="how many drops (spread over h/D)")
@@ -117,7 +118,7 @@ def main(argv=None) -> int:
         if args.command == "report":
             if not args.out.is_dir():
                 raise UsageError(f"--out: {args.out} is not a results store directory")
-            write_report(Store(args.out), args.out, command)
+            write_report(Store(args.out), args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
             return 0
         if args.command == "pictures":

@@ -70,7 +70,7 @@ class Store:
         recs = self.records()
         if not recs:
             return pd.DataFrame()
-        df = pd.json_normalize(recs, sep=".")
+        df = pd.json_normalize(recs, sep="/")
         return df.sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True]).reset_index(drop=True)
 
     def export_csv(self) -> Path:

@@ -95,6 +95,41 @@ def fits(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+OUTCOME_FIELDS = ("broke", "time", "length", "n_fragments", "retained", "orientation_deg", "split_time",
+                  "confirm_time")
+
+
+def sensitivity(df: pd.DataFrame) -> pd.DataFrame:
+    """Table IV under each one-parameter detector variant, beside the main detector's.
+
+    Shifts are in units of the main row's error (the variants see the same drops,
+    so the errors are not independent: this says how far a parameter choice moves
+    the statistic against its own statistical spread).
+    """
+    cols = [c for c in df.columns if c.startswith("variants/")]
+    names = sorted({c.split("/")[1] for c in cols})
+    if not names:
+        return pd.DataFrame()
+    main4 = table4(df).set_index("h_over_d")
+    rows = []
+    for name in names:
+        v = df.copy()
+        for f in OUTCOME_FIELDS:
+            key = f"variants/{name}/{f}"
+            if key in v:
+                v[f] = v[key]
+        v["broke"] = v["broke"].fillna(False).astype(bool)
+        t4 = table4(v).set_index("h_over_d")
+        for h, r in t4.iterrows():
+            m = main4.loc[h]
+            rows.append({"variant": name, "h_over_d": h, "n_broke": int(r["n_broke"]), "n_broke_main": int(m["n_broke"]),
+                         "length": r["length"], "length_err": r["length_err"], "time": r["time"],
+                         "time_err": r["time_err"],
+                         "length_shift_sigma": (r["length"] - m["length"]) / m["length_err"],
+                         "time_shift_sigma": (r["time"] - m["time"]) / m["time_err"]})
+    return pd.DataFrame(rows)
+
+
 def _markdown(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     cols = list(df.columns)
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
@@ -110,7 +145,48 @@ def _markdown(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(store, out_dir: Path, command: str) -> dict:
+README_BEGIN = "<!-- results:begin (written by python -m solvers report --readme) -->"
+README_END = "<!-- results:end -->"
+
+
+def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str) -> str:
+    """The README's comparison block: generated, never typed."""
+    ok = t4[t4["n_broke"] > 1]
+    lines = [f"Generated from `{source}` (see its `tables.md` for every column, machine and versions).", ""]
+    tot = t3[["breakup_2", "breakup_3", "no_breakup", "failed", "total"]].sum()
+    ptot = t3[["breakup_2_paper", "breakup_3_paper", "no_breakup_paper", "total_paper"]].sum()
+    lines.append(f"- Outcomes over {int(tot['total'])} drops: {int(tot['breakup_2'])} broke into 2, "
+                 f"{int(tot['breakup_3'])} into 3 or more, {int(tot['no_breakup'])} did not break by T_k, "
+                 f"{int(tot['failed'])} failed (paper, {int(ptot['total_paper'])} drops: "
+                 f"{int(ptot['breakup_2_paper'])}, {int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
+    for q, name in (("length", "(L - V0 T)/D"), ("time", "T/tau")):
+        d = ok[f"{q}_diff_sigma"].dropna()
+        if len(d):
+            worst = ok.loc[d.abs().idxmax()]
+            lines.append(f"- {name}: rows within 1 combined error of the paper: {int((d.abs() <= 1).sum())} of "
+                         f"{len(d)}; within 2: {int((d.abs() <= 2).sum())}; mean difference "
+                         f"{d.mean():+.2f} combined errors; largest {worst[f'{q}_diff_sigma']:+.2f} at h/D = "
+                         f"{worst['h_over_d']} ({worst[q]:.0f} against {worst[f'{q}_paper']:.0f}).")
+    for _, r in ft.iterrows():
+        lines.append(f"- Fit {r['fit']}: slope {r['slope']:.3g} +- {r['slope_err']:.2g} (paper {r['slope_paper']:g} "
+                     f"+- {r['slope_err_paper']:g}, {r['slope_diff_sigma']:+.1f} sigma), intercept "
+                     f"{r['intercept']:.3g} +- {r['intercept_err']:.2g} (paper {r['intercept_paper']:g} +- "
+                     f"{r['intercept_err_paper']:g}, {r['intercept_diff_sigma']:+.1f} sigma).")
+    lines += ["", _markdown(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
+                                "time", "time_err", "time_paper", "time_diff_sigma"]], ".3g")]
+    return "\n".join(lines)
+
+
+def update_readme(readme: Path, block: str) -> None:
+    text = Path(readme).read_text()
+    if README_BEGIN not in text or README_END not in text:
+        raise ValueError(f"{readme} has no results block ({README_BEGIN} ... {README_END})")
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    Path(readme).write_text(head + README_BEGIN + "\n" + block + "\n" + README_END + tail)
+
+
+def write_report(store, out_dir: Path, command: str, readme: Path | None = None) -> dict:
     """Write table3/table4/fits as CSV and Markdown, and the figures, into out_dir."""
     from .provenance import markdown_footer, write_json
 
@@ -127,10 +203,12 @@ def write_report(store, out_dir: Path, command: str) -> dict:
     df["h_over_d"] = df["h_over_d"].astype(float)
     t3, t4 = table3(df), table4(df)
     ft = fits(df, t4)
+    sens = sensitivity(df)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
     footer = markdown_footer(command)
-    for name, table in (("table3", t3), ("table4", t4), ("fits", ft)):
-        table.to_csv(out_dir / f"{name}.csv", index=False)
+    for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens)):
+        if not table.empty:
+            table.to_csv(out_dir / f"{name}.csv", index=False)
     md = ["# Tables III and IV from the store", "",
           f"Store: `{store.root}`; {len(df)} drops; settings of the first drop: {settings}.", "",
           "## Table III: outcome counts (paper's values in the *_paper columns)", "", _markdown(t3), "",
@@ -139,14 +217,53 @@ def write_report(store, out_dir: Path, command: str) -> dict:
           _markdown(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_err_paper",
                         "length_diff_sigma", "time", "time_err", "time_paper", "time_err_paper",
                         "time_diff_sigma"]]), "",
-          "## Fits", "", _markdown(ft) if not ft.empty else "(too few broken drops)\n", footer]
+          "## Fits", "", _markdown(ft) if not ft.empty else "(too few broken drops)\n"]
+    if not sens.empty:
+        md += ["## Detector sensitivity: Table IV with one parameter moved", "",
+               "Shift in units of the main detector's error for that row; n_broke counts drops the variant "
+               "confirmed within 60 tau of the main detector's confirmation.", "",
+               _markdown(sens[["variant", "h_over_d", "n_broke", "n_broke_main", "length", "length_shift_sigma",
+                               "time", "time_shift_sigma"]])]
+    md.append(footer)
     (out_dir / "tables.md").write_text("\n".join(md))
     wall = float(df["wall_seconds"].sum())
     write_json(out_dir / "report.json", {"drops": len(df), "drop_wall_seconds_sum": wall,
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
+    (out_dir / "summary.md").write_text(summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer)
+    if readme is not None:
+        update_readme(readme, summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer)
     _figures(df, t4, out_dir, command)
-    return {"table3": t3, "table4": t4, "fits": ft}
+    if not sens.empty:
+        _sensitivity_figure(sens, out_dir, command)
+    return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens}
+
+
+def _sensitivity_figure(sens, out_dir, command):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hs = list(dict.fromkeys(sens["h_over_d"]))
+    names = list(dict.fromkeys(sens["variant"]))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for ax, q in zip(axes, ("length", "time")):
+        for k, name in enumerate(names):
+            v = sens[sens["variant"] == name].set_index("h_over_d").reindex(hs)
+            ax.plot(np.arange(len(hs)) + 0.06 * (k - len(names) / 2), v[f"{q}_shift_sigma"], "o-", ms=4,
+                    label=name)
+        ax.axhspan(-1, 1, color="0.9")
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(range(len(hs)), hs)
+        ax.set_xlabel("h/D")
+        ax.set_title(f"shift of {'(L - V0 T)/D' if q == 'length' else 'T/tau'} [main error bars]", fontsize=9)
+    axes[0].set_ylabel("(variant - main) / error of main")
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.text(0.01, 0.005, command, fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out_dir / "detector_sensitivity.png", dpi=120)
+    plt.close(fig)
 
 
 def _figures(df, t4, out_dir, command):
