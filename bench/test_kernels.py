@@ -1,7 +1,7 @@
 """Kernel cost: ours (Numba) against vectorized NumPy and pystokes, free space and wall.
 
-Writes results/kernel_benchmark.{json,md} (and, with --full, the N sweep chart
-results/kernel_scaling.png).  Ratios are formed from timings taken in this
+Writes results/kernel_benchmark.{json,md} and the N sweep chart
+results/kernel_scaling.png (--full: a denser sweep).  Ratios are formed from timings taken in this
 one run on this one machine, so they survive a noisy machine better than
 absolute times.
 """
@@ -14,8 +14,8 @@ from reference import peers
 from solvers import kernels
 from solvers.provenance import markdown_footer, write_json
 
-DEFAULT_N = (700,)
-FULL_N = (100, 200, 400, 700, 1400, 2800, 4000, 7100)
+DEFAULT_N = (100, 400, 700, 1400, 2800, 7100)  # 7100: the experiments' particle count
+FULL_N = (100, 200, 400, 700, 1000, 1400, 2000, 2800, 4000, 5600, 7100)
 IMPLS = ("ours", "ours-mixed", "numpy", "pystokes")
 _TIMINGS: dict = {}
 

@@ -28,7 +28,7 @@ from .validation import positions_array
 
 __all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS"]
 
-BLOCK = 64  # pairs summed in float32 before adding to the float64 row sum (mixed precision)
+BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
 
 
 def drop_scale(n: int) -> float:
@@ -36,89 +36,37 @@ def drop_scale(n: int) -> float:
     return -5.0 / (32.0 * n)
 
 
-@kernel(parallel=True)
-def free_space_sum(x, y, z, scale, out):
-    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat, free space; x, y, z contiguous (SoA)."""
-    n = x.shape[0]
-    for a in prange(n):
-        xa = x[a]
-        ya = y[a]
-        za = z[a]
-        ux = 0.0
-        uy = 0.0
-        uz = 0.0
-        for b in range(n):
-            same = 1.0 if a == b else 0.0
-            dx = xa - x[b]
-            dy = ya - y[b]
-            dz = za - z[b]
-            inv = (1.0 - same) / np.sqrt(dx * dx + dy * dy + dz * dz + same)
-            c = dx * inv * inv * inv
-            ux += inv + dx * c
-            uy += dy * c
-            uz += dz * c
-        out[a, 0] = scale * ux
-        out[a, 1] = scale * uy
-        out[a, 2] = scale * uz
+@kernel(inline="always")
+def _oseen_x(dx, dy, dz, inv):
+    """x-column of the Oseen tensor (times 8 pi eta) at separation (dx, dy, dz), given inv = 1/r."""
+    c = dx * inv * inv * inv
+    return inv + dx * c, dy * c, dz * c
+
+
+@kernel(inline="always")
+def _image_x(dx, dy, rz, h, iR):
+    """x-column of Blake's image of a source at height h, R = (dx, dy, rz), given iR = 1/R.
+
+    Written without float literals (2h as h + h) so float32 stays float32.
+    """
+    iR2 = iR * iR
+    iR3 = iR2 * iR
+    t = (dx + dx + dx) * iR3 * iR2  # 3 R_1 / R^5
+    hh = h + h
+    s = -dx * iR3 - hh * t * (h - rz)
+    return -iR + hh * iR3 * (h - rz) + dx * s, dy * s, hh * dx * iR3 + rz * s
 
 
 @kernel(parallel=True)
-def wall_sum(x, y, z, scale, out):
-    """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0 (SoA input).
+def free_space_sum(x, y, z, one, scale, out):
+    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space.
 
-    1/r and 1/R come from two square roots and one division:
-    q = 1/(sqrt(r2) sqrt(R2)), 1/r = sqrt(R2) q, 1/R = sqrt(r2) q; on the
-    diagonal r2 is lifted to 1 and the Oseen term multiplied by 0.
+    x, y, z: contiguous coordinates (float64, or float32 for mixed precision),
+    `one` of the same type.  Pair terms are summed in that type in blocks of
+    BLOCK pairs, the blocks in float64.
     """
     n = x.shape[0]
-    for a in prange(n):
-        xa = x[a]
-        ya = y[a]
-        za = z[a]
-        ux = 0.0
-        uy = 0.0
-        uz = 0.0
-        for b in range(n):
-            same = 1.0 if a == b else 0.0
-            dx = xa - x[b]
-            dy = ya - y[b]
-            h = z[b]
-            dz = za - h
-            rz = za + h
-            rxy2 = dx * dx + dy * dy
-            sr = np.sqrt(rxy2 + dz * dz + same)
-            sR = np.sqrt(rxy2 + rz * rz)
-            q = 1.0 / (sr * sR)
-            inv = (1.0 - same) * sR * q  # 1/r, 0 on the diagonal
-            iR = sr * q  # 1/R
-            # Oseen part
-            c = dx * inv * inv * inv
-            ux += inv + dx * c
-            uy += dy * c
-            uz += dz * c
-            # image part, R = (dx, dy, za + h)
-            iR2 = iR * iR
-            iR3 = iR2 * iR
-            t = 3.0 * dx * iR3 * iR2  # 3 R_1 / R^5
-            s = -dx * iR3 - 2.0 * h * t * (h - rz)
-            ux += -iR + 2.0 * h * iR3 * (h - rz) + dx * s
-            uy += dy * s
-            uz += 2.0 * h * dx * iR3 + rz * s
-        out[a, 0] = scale * ux
-        out[a, 1] = scale * uy
-        out[a, 2] = scale * uz
-
-
-@kernel(parallel=True)
-def free_space_sum_mixed(x, y, z, scale, out):
-    """float32 pair arithmetic on centred float32 coordinates; float64 result.
-
-    Rows are summed in float32 in blocks of BLOCK pairs, blocks in float64,
-    so the accumulated rounding stays near one float32 ulp of a block sum.
-    """
-    n = x.shape[0]
-    one = np.float32(1.0)
-    zero = np.float32(0.0)
+    zero = one - one
     for a in prange(n):
         xa = x[a]
         ya = y[a]
@@ -136,10 +84,10 @@ def free_space_sum_mixed(x, y, z, scale, out):
                 dy = ya - y[b]
                 dz = za - z[b]
                 inv = (one - same) / np.sqrt(dx * dx + dy * dy + dz * dz + same)
-                c = dx * inv * inv * inv
-                bx += inv + dx * c
-                by += dy * c
-                bz += dz * c
+                gx, gy, gz = _oseen_x(dx, dy, dz, inv)
+                bx += gx
+                by += gy
+                bz += gz
             ux += bx
             uy += by
             uz += bz
@@ -149,13 +97,15 @@ def free_space_sum_mixed(x, y, z, scale, out):
 
 
 @kernel(parallel=True)
-def wall_sum_mixed(x, y, z, zabs, scale, out):
-    """Wall sum in float32: differences from centred coordinates (x, y, z), heights from zabs."""
+def wall_sum(x, y, z, zabs, one, scale, out):
+    """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0.
+
+    Differences from (x, y, z), heights from zabs (so z may be centred).
+    1/r and 1/R come from two square roots and one division:
+    q = 1/(sqrt(r2) sqrt(R2)), 1/r = sqrt(R2) q, 1/R = sqrt(r2) q.
+    """
     n = x.shape[0]
-    one = np.float32(1.0)
-    zero = np.float32(0.0)
-    two = np.float32(2.0)
-    three = np.float32(3.0)
+    zero = one - one
     for a in prange(n):
         xa = x[a]
         ya = y[a]
@@ -179,19 +129,11 @@ def wall_sum_mixed(x, y, z, zabs, scale, out):
                 sr = np.sqrt(rxy2 + dz * dz + same)
                 sR = np.sqrt(rxy2 + rz * rz)
                 q = one / (sr * sR)
-                inv = (one - same) * sR * q
-                iR = sr * q
-                c = dx * inv * inv * inv
-                bx += inv + dx * c
-                by += dy * c
-                bz += dz * c
-                iR2 = iR * iR
-                iR3 = iR2 * iR
-                t = three * dx * iR3 * iR2
-                s = -dx * iR3 - two * h * t * (h - rz)
-                bx += -iR + two * h * iR3 * (h - rz) + dx * s
-                by += dy * s
-                bz += two * h * dx * iR3 + rz * s
+                gx, gy, gz = _oseen_x(dx, dy, dz, (one - same) * sR * q)
+                ix, iy, iz = _image_x(dx, dy, rz, h, sr * q)
+                bx += gx + ix
+                by += gy + iy
+                bz += gz + iz
             ux += bx
             uy += by
             uz += bz
@@ -213,22 +155,19 @@ class VelocityKernel:
         self.scale = drop_scale(self.n) if scale is None else float(scale)
         dtype = np.float64 if precision == "float64" else np.float32
         self.soa = np.empty((4, self.n), dtype=dtype)
+        self.one = dtype(1.0)
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
         p = pos.reshape(self.n, 3)
         o = out.reshape(self.n, 3)
         soa = self.soa
-        if self.precision == "float64":
-            soa[:3] = p.T
-            (wall_sum if self.wall else free_space_sum)(soa[0], soa[1], soa[2], self.scale, o)
+        # centred coordinates: float32 differences of close pairs stay resolved far from the origin
+        np.subtract(p.T, p.mean(axis=0)[:, None], out=soa[:3], casting="same_kind")
+        if self.wall:
+            soa[3] = p[:, 2]
+            wall_sum(soa[0], soa[1], soa[2], soa[3], self.one, self.scale, o)
         else:
-            centre = p.mean(axis=0)  # float64; differences of centred float32 keep close pairs resolved
-            soa[:3] = (p - centre).T
-            if self.wall:
-                soa[3] = p[:, 2]
-                wall_sum_mixed(soa[0], soa[1], soa[2], soa[3], self.scale, o)
-            else:
-                free_space_sum_mixed(soa[0], soa[1], soa[2], self.scale, o)
+            free_space_sum(soa[0], soa[1], soa[2], self.one, self.scale, o)
         return out
 
 
