@@ -114,6 +114,7 @@ def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
         record.update(status=-1, reason="error", message=f"{exc.__class__.__name__}: {exc}",
                       traceback=traceback.format_exc(limit=5), broke=False)
     record["wall_seconds"] = time.perf_counter() - started
+    record["finished_unix"] = time.time()
     return record
 
 

@@ -227,7 +227,16 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     md.append(footer)
     (out_dir / "tables.md").write_text("\n".join(md))
     wall = float(df["wall_seconds"].sum())
+    # each drop's end: its finished_unix, or its record file's time for stores written before that field
+    mtime = {p.stem: p.stat().st_mtime for p in store.drops.glob("*.json")}
+    ends = [float(r["finished_unix"]) if "finished_unix" in r and pd.notna(r["finished_unix"]) else mtime[r["key"]]
+            for _, r in df.iterrows()]
+    starts = [e - float(w) for e, w in zip(ends, df["wall_seconds"])]
+    elapsed = (max(ends) - min(starts)) if ends else None
     write_json(out_dir / "report.json", {"drops": len(df), "drop_wall_seconds_sum": wall,
+                                         "elapsed_seconds_first_start_to_last_end": elapsed,
+                                         "note": "elapsed: first drop start to last drop end; meaningful for "
+                                                 "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
     (out_dir / "summary.md").write_text(summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer)

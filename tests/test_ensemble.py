@@ -20,7 +20,7 @@ from solvers.scene import Scene, ball_points
 from solvers.store import Store
 
 # fields that depend on the machine's speed, not on the computation
-TIMING = {"wall_seconds", "integrate_seconds", "code"}
+TIMING = {"wall_seconds", "integrate_seconds", "code", "finished_unix"}
 
 
 def small_specs(n_seeds=2, h=(math.inf, 1.0), t_max=60.0):
