@@ -4,8 +4,6 @@ from __future__ import annotations
 import functools
 import math
 
-import numpy as np
-
 from solvers import SOLVERS, Scene, integrate
 
 SCENES = {"free": math.inf, "h1": 1.0}

@@ -47,7 +47,7 @@ def _callable(impl, n, wall):
     pytest.importorskip("pystokes")
     drop = peers.PystokesDrop(n, wall)
     drop.load(p)
-    return lambda: drop.raw(p)
+    return drop.raw
 
 
 @pytest.mark.parametrize("wall", [False, True], ids=["free", "wall"])

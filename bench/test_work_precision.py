@@ -9,8 +9,6 @@ ode113 at rtol 1e-3, the paper's setting).
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 

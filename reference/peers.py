@@ -58,7 +58,7 @@ class PystokesDrop:
         self.force[:n] = -1.0
         self.v = np.zeros(3 * n)
 
-    def raw(self, positions: np.ndarray) -> None:
+    def raw(self) -> None:
         """pystokes' own call on preloaded buffers (what a benchmark times)."""
         self.v[:] = 0.0
         self.rbm.mobilityTT(self.v, self.r, self.force)
@@ -69,7 +69,7 @@ class PystokesDrop:
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
         self.load(positions)
-        self.raw(positions)
+        self.raw()
         v = self.v.reshape(3, self.n).T.copy()
         v[:, 0] += 1.0 / (6.0 * np.pi * self.radius)  # to the frame of V0 = F/(6 pi eta b)
         # physical (F = eta = 1, lengths in D) -> D/tau: times 5 pi D eta/(4 N F) ... = 5*pi/(4N)

@@ -160,6 +160,10 @@ def main(argv=None) -> int:
         print("\ninterrupted: every finished drop is in the store; run the same command again to resume",
               file=sys.stderr)
         return 130
+    except Exception as exc:  # e.g. a worker process killed by the system: no traceback for the user
+        print(f"python -m solvers: failed: {exc.__class__.__name__}: {exc} (finished drops are kept in the "
+              "store; run the same command again to resume)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .breakup import BreakupDetector, DetectorParameters, fragments
+from .breakup import DetectorParameters, fragments
 from .ensemble import DropSpec, run_drop
 from .scene import Scene
 

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from .base import MAX_STEPS, NONFINITE, UNSTABLE, CountingRHS, failure, finish, state_problem
+from .base import MAX_STEPS, NONFINITE, UNSTABLE, CountingRHS, Result, failure, finish, state_problem
 
 AB4 = np.array([55.0, -59.0, 37.0, -9.0]) / 24.0  # f_n, f_{n-1}, f_{n-2}, f_{n-3}
 AM4 = np.array([9.0, 19.0, -5.0, 1.0]) / 24.0  # f_{n+1}*, f_n, f_{n-1}, f_{n-2}
@@ -33,7 +33,7 @@ def _rk4(rhs, t, y, h, f0):
     return y + (h / 6.0) * (f0 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def run_abm4(rhs, y0, t0, t1, sampler, dt, max_steps, options) -> Result:  # noqa: F821
+def run_abm4(rhs, y0, t0, t1, sampler, dt, max_steps, options) -> Result:
     started = time.perf_counter()
     counted = CountingRHS(rhs)
     name = "abm4"
