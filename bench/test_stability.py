@@ -27,6 +27,7 @@ HORIZON = 50.0
 ABM4_HORIZON = 200.0  # long enough for close pairs to form and the spectral radius to grow
 ABM4_DTS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 6.4)
 PAIR_HORIZON, PAIR_MAX_STEPS = 1.0, 5_000
+MAX_STEPS = 20_000  # per run: a method that needs more is recorded as max_steps, not waited for
 LOOSE = (1e-1, 3e-1, 1.0)
 NEAR_WALL = (0.55, 0.6, 0.65, 0.75)
 PAIR_GAPS = (1e-2, 1e-4, 1e-6, 1e-8, 0.0)
@@ -94,7 +95,8 @@ def test_abm4_stability_limit(where):
 def test_loose_tolerances(method, where):
     sc = scene(where)
     for rtol in LOOSE:
-        res = integrate(sc.rhs(), sc.y0(), (0.0, HORIZON), method, rtol=rtol, atol=rtol * 1e-3)
+        res = integrate(sc.rhs(), sc.y0(), (0.0, HORIZON), method, rtol=rtol, atol=rtol * 1e-3,
+                        max_steps=MAX_STEPS)
         ref, _ = reference(where, (10.0, HORIZON))
         err = float(np.abs(res.y_final - ref[-1]).max()) if res.status == 0 else None
         record("loose_tolerance", where, method, rtol, res, error_50=err)
@@ -105,7 +107,7 @@ def test_loose_tolerances(method, where):
 def test_drop_touching_close_to_the_wall(h):
     sc = Scene(700, h, seed=0)
     for method in SOLVERS:
-        res = integrate(sc.rhs(), sc.y0(), (0.0, HORIZON), method,
+        res = integrate(sc.rhs(), sc.y0(), (0.0, HORIZON), method, max_steps=MAX_STEPS,
                         **({"rtol": 1e-3, "atol": 1e-6} if SOLVERS[method].adaptive else {"dt": 0.1}))
         record("near_wall", f"h/D={h:g}", method, h, res, z_min_0=float(sc.initial_positions()[:, 2].min()))
         assert res.status in (0, -1)

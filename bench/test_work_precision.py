@@ -20,6 +20,7 @@ HORIZONS = (10.0, 50.0)
 RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 DTS = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 FULL_RTOLS = RTOLS + (1e-9, 1e-10)
+MAX_STEPS = 50_000  # a run needing more is recorded as failed (max_steps), not waited for
 ROWS: list = []
 
 
@@ -42,7 +43,7 @@ def test_work_precision(benchmark, method, level, where):
 
     def run():
         holder["res"] = integrate(rhs, y0, (0.0, max(HORIZONS)), method, t_eval=list(HORIZONS),
-                                  **options(method, level))
+                                  max_steps=MAX_STEPS, **options(method, level))
 
     benchmark.group = f"work-precision {where}"
     benchmark.pedantic(run, rounds=1, iterations=1)
