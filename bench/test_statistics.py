@@ -20,6 +20,9 @@ from solvers.store import Store
 from solvers.tables import table4
 
 VARIANTS = {  # store name: (method, rtol, atol, precision)
+    # the baseline's settings again, run by a later kernel build (centred coordinates, blocked sums): it
+    # differs from the baseline only by rounding, so it measures the spread between chaotic replicas
+    "ode113_rtol1e-3_replica": ("ode113", 1e-3, 1e-6, "float64"),
     "ode113_rtol1e-3_mixed": ("ode113", 1e-3, 1e-6, "mixed"),
     "ode113_rtol1e-5": ("ode113", 1e-5, 1e-8, "float64"),
     "vode-adams_rtol1e-3": ("vode-adams", 1e-3, 1e-6, "float64"),
@@ -54,7 +57,7 @@ def test_statistics_against_baseline(results_dir, full):
         df = Store(root).frame()
         if df.empty:
             continue
-        tables.append(_rows(df, f"{method} rtol {rtol:g} {precision}"))
+        tables.append(_rows(df, f"{method} rtol {rtol:g} {precision}" + (" (replica)" if "replica" in name else "")))
     if len(tables) < 2:
         pytest.skip("no comparison stores yet (results/statistics/*)")
     out = pd.concat(tables, ignore_index=True)
