@@ -142,7 +142,8 @@ def test_cli_smoke_path_end_to_end(tmp_path, capsys):
 
 
 def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_path):
-    args = ["tables", "--n-particles", "60", "--h-over-d", "inf,1", "--seeds", "3", "--t-max", "120",
+    # drops of a few seconds each, so the kill lands while the run is still going
+    args = ["tables", "--n-particles", "100", "--h-over-d", "inf,1", "--seeds", "3", "--t-max", "600",
             "--workers", "1", "--no-progress"]
     ref = tmp_path / "ref"
     assert main([*args, "--out", str(ref)]) == 0

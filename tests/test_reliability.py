@@ -112,8 +112,9 @@ def test_api_bad_scene(kw, match):
 
 def test_ctrl_c_stops_cleanly_and_keeps_finished_drops(tmp_path):
     out = tmp_path / "run"
-    argv = [sys.executable, "-m", "solvers", "tables", "--n-particles", "60", "--h-over-d", "inf,1",
-            "--seeds", "4", "--t-max", "200", "--workers", "1", "--no-progress", "--out", str(out)]
+    # drops long enough (~seconds each) that the run cannot finish before the signal arrives
+    argv = [sys.executable, "-m", "solvers", "tables", "--n-particles", "150", "--h-over-d", "inf,1",
+            "--seeds", "6", "--t-max", "1500", "--workers", "1", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     drops = out / "drops"
     deadline = time.time() + 120
@@ -124,7 +125,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_drops(tmp_path):
     kept = list(drops.glob("*.json"))
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
-    assert 1 <= len(kept) < 8
+    assert 1 <= len(kept) < 12
     for path in kept:
         assert json.loads(path.read_text())["key"] == path.stem
 
