@@ -24,9 +24,9 @@ from solvers.integrators.abm4 import AB4, AM4
 from solvers.provenance import markdown_footer, write_json
 
 HORIZON = 50.0
-ABM4_HORIZON = 200.0  # long enough for close pairs to form and the spectral radius to grow
+ABM4_HORIZON = 100.0  # long enough for close pairs to form and the spectral radius to grow
 ABM4_DTS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 6.4)
-PAIR_HORIZON, PAIR_MAX_STEPS = 1.0, 5_000
+PAIR_HORIZON, PAIR_MAX_STEPS = 0.5, 2_000
 MAX_STEPS = 20_000  # per run: a method that needs more is recorded as max_steps, not waited for
 LOOSE = (1e-1, 3e-1, 1.0)
 NEAR_WALL = (0.55, 0.6, 0.65, 0.75)

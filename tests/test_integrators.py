@@ -217,6 +217,15 @@ def test_nan_is_reported(name):
     assert np.all(np.isfinite(res.y)) and res.t.size >= 6
 
 
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_coincident_particles_at_the_start_fail_at_once(name):
+    p = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.5, 0.0, 1.0]])  # particles 0 and 1 coincide
+    res = integrate(DropRHS(3, True), p.ravel(), (0.0, 1.0), name, **opts(name, 1e-4))
+    assert res.status == -1 and res.reason == "nonfinite"
+    assert "not finite at the initial state" in res.message or "non-finite" in res.message
+    assert res.failure_time < 0.05  # at the start (LSODA reports its first internal point)
+
+
 @pytest.mark.parametrize("name", ADAPTIVE)
 def test_singular_blowup_is_reported(name):
     # y' = y^2, y(0) = 1 blows up at t = 1

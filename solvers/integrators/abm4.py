@@ -47,6 +47,9 @@ def run_abm4(rhs, y0, t0, t1, sampler, dt, max_steps, options) -> Result:
     # history is no longer equally spaced, so that step is taken with RK4
     hist = np.empty((4, y.size))  # f_n, f_{n-1}, f_{n-2}, f_{n-3}
     hist[0] = counted(t0, y)
+    if counted.nonfinite is not None:
+        return failure(name, sampler, t0, y, counted, 0, 0, started, options, NONFINITE,
+                       f"abm4: the right-hand side is not finite at the initial state (t = {t0:.6g})")
     t = t0
     nsteps = 0
     if sampler.pending_until(t0).size and sampler.record(t0, y):

@@ -176,6 +176,9 @@ def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, **sol
     if sampler.pending_until(t0).size and sampler.record(t0, y0):
         return finish(name, sampler, t0, y0, counted, 0, 0, started, options, 1, OBSERVER)
     solver = cls(counted, t0, y0, t1, **solver_options)
+    if counted.nonfinite is not None:  # SciPy's first-step choice would loop forever on it
+        return failure(name, sampler, t0, y0, counted, 0, 0, started, options, NONFINITE,
+                       f"{name}: the right-hand side is not finite at the initial state (t = {t0:.6g})")
     nsteps = 0
     stuck = 0
     while solver.status == "running":

@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 from scipy.integrate import DOP853, LSODA, ode
 
-from .base import (MAX_STEPS, OBSERVER, SOLVER_FAILURE, STALLED, STEP_COLLAPSE, CountingRHS, failure,
+from .base import (MAX_STEPS, NONFINITE, OBSERVER, SOLVER_FAILURE, STALLED, STEP_COLLAPSE, CountingRHS, failure,
                    finish, run_odesolver, state_problem)
 
 VODE_CHUNK = 5000  # internal steps per call; a chunk that leaves t (almost) unchanged is a stall
@@ -56,6 +56,10 @@ def run_vode_adams(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max
     y0 = np.array(y0, dtype=float)
     if sampler.pending_until(t0).size and sampler.record(t0, y0):
         return finish("vode-adams", sampler, t0, y0, counted, 0, 0, started, options, 1, OBSERVER)
+    counted(t0, y0)  # one evaluation up front: VODE would spin on a non-finite start
+    if counted.nonfinite is not None:
+        return failure("vode-adams", sampler, t0, y0, counted, 0, 0, started, options, NONFINITE,
+                       f"vode-adams: the right-hand side is not finite at the initial state (t = {t0:.6g})")
     solver = ode(counted)
     solver.set_integrator("vode", method="adams", with_jacobian=False, rtol=rtol, atol=atol,
                           nsteps=VODE_CHUNK, max_step=0.0 if not np.isfinite(max_step) else max_step,
