@@ -52,6 +52,7 @@ def run_abm4(rhs, y0, t0, t1, sampler, dt, max_steps, options) -> Result:
                        f"abm4: the right-hand side is not finite at the initial state (t = {t0:.6g})")
     t = t0
     nsteps = 0
+    worst = 0.0  # largest Milne estimate seen: a fixed step has no error control, so say how big it got
     if sampler.pending_until(t0).size and sampler.record(t0, y):
         return finish(name, sampler, t0, y, counted, 0, 0, started, options, 1, "observer")
     while nsteps < n_steps_total:
@@ -73,6 +74,7 @@ def run_abm4(rhs, y0, t0, t1, sampler, dt, max_steps, options) -> Result:
                                NONFINITE, f"abm4: step to t = {t_new:.6g} failed")
             scale = max(1.0, float(np.max(np.abs(y_new))))
             est = MILNE * float(np.max(np.abs(y_new - y_pred)))
+            worst = max(worst, est)
             if not est <= BLOWUP_FRACTION * scale:  # also catches NaN
                 return finish(name, sampler, t_new, y_new, counted, nsteps + 1, 0, started, options, -1,
                               UNSTABLE,
@@ -95,7 +97,8 @@ def run_abm4(rhs, y0, t0, t1, sampler, dt, max_steps, options) -> Result:
             if sampler.record(ts, ys):
                 return finish(name, sampler, ts, ys, counted, nsteps, 0, started, options, 1, "observer")
         t, y = t_new, y_new
-    return finish(name, sampler, t, y, counted, nsteps, 0, started, options)
+    return finish(name, sampler, t, y, counted, nsteps, 0, started, options,
+                  message=f"reached t = {t:.6g}; largest local error estimate (Milne) {worst:.3g} per step")
 
 
 def _hermite(ta, ya, fa, tb, yb, fb, t):
