@@ -29,3 +29,11 @@ def options(method: str, level: float) -> dict:
     if SOLVERS[method].adaptive:
         return {"rtol": level, "atol": level * 1e-3}
     return {"dt": level}
+
+
+def publish(results_dir, stem: str, payload: dict, lines: list[str], command: str) -> None:
+    """results/<stem>.json (payload + provenance) and results/<stem>.md (lines + provenance footer)."""
+    from solvers.provenance import markdown_footer, write_json
+
+    write_json(results_dir / f"{stem}.json", payload, command)
+    (results_dir / f"{stem}.md").write_text("\n".join(lines) + "\n" + markdown_footer(command))

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from common import scene
+from common import publish, scene
 from solvers import SOLVERS, integrate
-from solvers.provenance import markdown_footer, write_json
 
 HORIZON = 20.0
 ABM4_DT = 0.1
@@ -43,8 +42,6 @@ def report(results_dir):
     if not ROWS:
         return
     cmd = "pytest bench/test_integrator_cost.py"
-    write_json(results_dir / "integrator_cost.json", {"horizon_tau": HORIZON, "n_particles": 700, "rows": ROWS},
-               cmd)
     lines = ["# Integrator cost at the paper's tolerances", "",
              f"One drop (N = 700, seed 0) from t = 0 to {HORIZON:g} tau; adaptive methods at rtol 1e-3, atol 1e-6; "
              f"abm4 at dt = {ABM4_DT} tau.", "",
@@ -53,4 +50,5 @@ def report(results_dir):
     for r in sorted(ROWS, key=lambda r: (r["scene"], r["method"])):
         lines.append(f"| {r['scene']} | {r['method']} | {r['reason']} | {r['nfev']} | {r['nsteps']} | "
                      f"{r['nfailed']} | {r['nfev_per_tau']:.1f} | {r['seconds_per_tau']:.4f} |")
-    (results_dir / "integrator_cost.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
+    publish(results_dir, "integrator_cost", {"horizon_tau": HORIZON, "n_particles": 700, "rows": ROWS}, lines,
+            cmd)

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from common import publish
 
 from reference import peers
 from solvers import kernels
-from solvers.provenance import markdown_footer, write_json
 
 DEFAULT_N = (100, 400, 700, 1400, 2800, 7100)  # 7100: the experiments' particle count
 FULL_N = (100, 200, 400, 700, 1000, 1400, 2000, 2800, 4000, 5600, 7100)
@@ -73,7 +73,6 @@ def report(results_dir, request):
             "speedup_vs_pystokes": (ref / t) if ref else None,
         })
     cmd = "pytest bench/test_kernels.py" + (" --full" if request.config.getoption("--full") else "")
-    write_json(results_dir / "kernel_benchmark.json", {"rows": rows}, command=cmd)
     lines = ["# Kernel benchmark", "", "Minimum over rounds; one velocity evaluation of N identical point forces.", "",
              "| scene | N | impl | time [ms] | pair interactions / s | speed-up vs pystokes |",
              "|---|---|---|---|---|---|"]
@@ -81,7 +80,7 @@ def report(results_dir, request):
         sp = f"{r['speedup_vs_pystokes']:.2f}" if r["speedup_vs_pystokes"] else "n/a"
         lines.append(f"| {r['scene']} | {r['n']} | {r['impl']} | {1e3 * r['seconds_min']:.3f} | "
                      f"{r['pair_interactions_per_s']:.3e} | {sp} |")
-    (results_dir / "kernel_benchmark.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
+    publish(results_dir, "kernel_benchmark", {"rows": rows}, lines, cmd)
     ns = sorted({n for (_, _, n) in _TIMINGS})
     if len(ns) > 2:
         _chart(rows, results_dir / "kernel_scaling.png", cmd)

@@ -12,9 +12,9 @@ import pstats
 import time
 
 import pytest
+from common import publish
 
 from solvers.ensemble import DropSpec, run_drop
-from solvers.provenance import markdown_footer, write_json
 from solvers.scene import Scene
 from solvers.store import Store
 
@@ -65,7 +65,6 @@ def report(results_dir):
     if not ROWS:
         return
     cmd = "pytest bench/test_profile.py"
-    write_json(results_dir / "profile.json", {"rows": ROWS}, cmd)
     lines = ["# Where a drop's time goes (cProfile, one process)", "",
              "| scene | detector variants | broke | t reached [tau] | nfev | total [s] | kernel | integrator + rest | detector | store I/O |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -76,4 +75,4 @@ def report(results_dir):
                      f"{pct('detector_s')} | {pct('io_s')} |")
     lines += ["", "kernel: the O(N^2) velocity sum with its SoA copy; integrator + rest: ode113's step "
               "arithmetic, sampling, state checks and profiler overhead."]
-    (results_dir / "profile.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
+    publish(results_dir, "profile", {"rows": ROWS}, lines, cmd)

@@ -18,10 +18,9 @@ import math
 import numpy as np
 import pytest
 
-from common import reference, scene
+from common import publish, reference, scene
 from solvers import SOLVERS, DropRHS, Scene, integrate
 from solvers.integrators.abm4 import AB4, AM4
-from solvers.provenance import markdown_footer, write_json
 
 HORIZON = 50.0
 ABM4_HORIZON = 100.0  # long enough for close pairs to form and the spectral radius to grow
@@ -133,7 +132,6 @@ def report(results_dir):
     if not ROWS:
         return
     cmd = "pytest bench/test_stability.py"
-    write_json(results_dir / "stability.json", {"rows": ROWS}, cmd)
     lines = ["# Where methods fail", "",
              f"Horizons: {HORIZON:g} tau (loose tolerances, near wall; error at {HORIZON:g} tau against DOP853 "
              f"1e-12), {ABM4_HORIZON:g} tau (abm4 sweep), {PAIR_HORIZON:g} tau with at most {PAIR_MAX_STEPS} steps "
@@ -156,7 +154,7 @@ def report(results_dir):
             bad = [r["setting"] for r in rs if r["status"] < 0]
             lines.append(f"| {where} | {rs[0]['rho']:.3g} | {rs[0]['dt_limit_real']:.3g} | "
                          f"{max(ok) if ok else '-'} | {min(bad) if bad else '-'} |")
-    (results_dir / "stability.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
+    publish(results_dir, "stability", {"rows": ROWS}, lines, cmd)
     if sweep:
         _chart(sweep, results_dir, cmd)
 

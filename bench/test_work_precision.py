@@ -12,9 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common import options, reference, scene
+from common import publish, options, reference, scene
 from solvers import SOLVERS, integrate
-from solvers.provenance import markdown_footer, write_json
 
 HORIZONS = (10.0, 50.0)
 RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
@@ -63,8 +62,6 @@ def report(results_dir, request):
         return
     cmd = "pytest bench/test_work_precision.py" + (" --full" if request.config.getoption("--full") else "")
     paper_cost = _paper_accuracy_cost(ROWS)
-    write_json(results_dir / "work_precision.json", {"horizons_tau": HORIZONS, "rows": ROWS,
-                                                     "cost_to_paper_accuracy": paper_cost}, cmd)
     lines = ["# Work-precision", "", "Error: max |position - DOP853(rtol 1e-12)| in D.", "",
              "| scene | method | rtol or dt | status | nfev | seconds | error @10 tau | error @50 tau |",
              "|---|---|---|---|---|---|---|---|"]
@@ -79,7 +76,8 @@ def report(results_dir, request):
     for r in paper_cost:
         lines.append(f"| {r['scene']} | {r['target']:.2e} | {r['method']} | {r['level']} | {r['nfev']} | "
                      f"{r['seconds']} |")
-    (results_dir / "work_precision.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
+    publish(results_dir, "work_precision",
+            {"horizons_tau": HORIZONS, "rows": ROWS, "cost_to_paper_accuracy": paper_cost}, lines, cmd)
     _charts(ROWS, results_dir, cmd)
 
 

@@ -45,6 +45,18 @@ class DropSpec:
             d["precision"] = self.precision
         return d
 
+    @classmethod
+    def from_record(cls, rec: dict) -> "DropSpec":
+        """The spec a store record was made from (the inverse of settings())."""
+        det = DetectorParameters(rec["detector_link"], rec["detector_min_fragment"], rec["detector_bend"],
+                                 rec["detector_confirm_time"])
+        scene = Scene(rec["n_particles"], float(rec["h_over_d"]), rec["seed"], rec["t_max"])
+        spec = cls(scene, rec["method"], rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det,
+                   bool(rec.get("sensitivity", False)), rec.get("precision", "float64"))
+        if spec.key != rec["key"]:
+            raise ValueError(f"record {rec['key']} does not rebuild its own spec (got {spec.key})")
+        return spec
+
     @property
     def key(self) -> str:
         blob = json.dumps(self.settings(), sort_keys=True, default=str).encode()

@@ -5,14 +5,14 @@ z (normal to the wall, wall at the left edge where there is one).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .breakup import DetectorParameters, fragments
+from .breakup import fragments
 from .ensemble import DropSpec, run_drop
-from .scene import Scene
 
 
 def pick(records: list[dict], count: int) -> list[dict]:
@@ -28,14 +28,6 @@ def pick(records: list[dict], count: int) -> list[dict]:
     return [by_h[h] for h in hs]
 
 
-def spec_of(rec: dict) -> DropSpec:
-    det = DetectorParameters(rec["detector_link"], rec["detector_min_fragment"], rec["detector_bend"],
-                             rec["detector_confirm_time"])
-    return DropSpec(Scene(rec["n_particles"], float(rec["h_over_d"]), rec["seed"], rec["t_max"]), rec["method"],
-                    rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det, False,
-                    rec.get("precision", "float64"))
-
-
 def draw(records: list[dict], out: Path, command: str) -> Path:
     import matplotlib
 
@@ -44,7 +36,8 @@ def draw(records: list[dict], out: Path, command: str) -> Path:
 
     rows = []
     for rec in records:
-        spec = spec_of(rec)
+        # the main detector alone: the sensitivity variants do not change what it finds
+        spec = dataclasses.replace(DropSpec.from_record(rec), sensitivity=False)
         again = run_drop(spec, keep_every=1)
         if again["time"] != rec["time"]:
             # same code: bit-identical; another kernel build: chaos amplifies rounding into another history

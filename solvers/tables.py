@@ -21,6 +21,17 @@ def _h_key(h) -> str:
     return "inf" if not math.isfinite(float(h)) else f"{float(h):g}"
 
 
+def beside_paper(ours: pd.DataFrame, name: str, on: str, quantities=()) -> pd.DataFrame:
+    """Join the paper's table `name` as *_paper columns; add (ours - paper)/combined error per quantity."""
+    ref = paper.table(name)
+    if on == "h_over_d":
+        ref["h_over_d"] = ref["h_over_d"].map(lambda s: _h_key(float(s)))
+    out = ours.merge(ref, on=on, how="left", suffixes=("", "_paper"))
+    for q in quantities:
+        out[f"{q}_diff_sigma"] = (out[q] - out[f"{q}_paper"]) / np.hypot(out[f"{q}_err"], out[f"{q}_err_paper"])
+    return out
+
+
 def table3(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for h, g in df.groupby("h_over_d", sort=False):
@@ -34,10 +45,7 @@ def table3(df: pd.DataFrame) -> pd.DataFrame:
             "failed": int((g["status"] < 0).sum()),
             "total": int(len(g)),
         })
-    out = pd.DataFrame(rows)
-    ref = paper.table("III").astype({"h_over_d": str})
-    ref["h_over_d"] = ref["h_over_d"].map(lambda s: _h_key(float(s)))
-    return out.merge(ref, on="h_over_d", how="left", suffixes=("", "_paper"))
+    return beside_paper(pd.DataFrame(rows), "III", "h_over_d")
 
 
 def table4(df: pd.DataFrame) -> pd.DataFrame:
@@ -55,13 +63,7 @@ def table4(df: pd.DataFrame) -> pd.DataFrame:
             "time": t_mean, "time_err": t_mean * sem(lnt),
             "ln_time": float(lnt.mean()) if n else float("nan"), "ln_time_err": sem(lnt),
         })
-    out = pd.DataFrame(rows)
-    ref = paper.table("IV").astype({"h_over_d": str})
-    ref["h_over_d"] = ref["h_over_d"].map(lambda s: _h_key(float(s)))
-    out = out.merge(ref, on="h_over_d", how="left", suffixes=("", "_paper"))
-    for q in ("length", "time"):
-        out[f"{q}_diff_sigma"] = (out[q] - out[f"{q}_paper"]) / np.hypot(out[f"{q}_err"], out[f"{q}_err_paper"])
-    return out
+    return beside_paper(pd.DataFrame(rows), "IV", "h_over_d", ("length", "time"))
 
 
 def _linear_fit(x, y, sigma=None):
@@ -88,11 +90,7 @@ def fits(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
     out = pd.DataFrame(rows)
     if out.empty:
         return out
-    ref = paper.table("fits")[["fit", "slope", "slope_err", "intercept", "intercept_err"]]
-    out = out.merge(ref, on="fit", how="left", suffixes=("", "_paper"))
-    for q in ("slope", "intercept"):
-        out[f"{q}_diff_sigma"] = (out[q] - out[f"{q}_paper"]) / np.hypot(out[f"{q}_err"], out[f"{q}_err_paper"])
-    return out
+    return beside_paper(out, "fits", "fit", ("slope", "intercept"))
 
 
 OUTCOME_FIELDS = ("broke", "time", "length", "n_fragments", "retained", "orientation_deg", "split_time",
@@ -195,11 +193,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     df = store.frame()
     if df.empty:
         raise ValueError(f"the store at {store.root} holds no finished drops")
-    df = df.copy()
-    df["h_over_d"] = df["h_over_d"].astype(float)
-    order = sorted(df["h_over_d"].unique(), key=lambda h: -h)
-    df["h_over_d"] = pd.Categorical(df["h_over_d"], categories=order, ordered=True)
-    df = df.sort_values(["h_over_d", "seed"])
+    df = df.copy()  # Store.frame() is sorted far-to-near, then by seed
     df["h_over_d"] = df["h_over_d"].astype(float)
     t3, t4 = table3(df), table4(df)
     ft = fits(df, t4)
@@ -239,9 +233,10 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
-    (out_dir / "summary.md").write_text(summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer)
+    summary = summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer
+    (out_dir / "summary.md").write_text(summary)
     if readme is not None:
-        update_readme(readme, summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer)
+        update_readme(readme, summary)
     _figures(df, t4, out_dir, command)
     if not sens.empty:
         _sensitivity_figure(sens, out_dir, command)

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from solvers.__main__ import main
-from solvers.ensemble import LocalExecutor, make_specs, run_drop, run_ensemble
+from solvers.ensemble import DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble
 from solvers.scene import Scene, ball_points
 from solvers.store import Store
 
@@ -165,3 +165,10 @@ def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_pa
     assert len(list((killed / "drops").glob("*.json"))) == 6
     for name in ("table3.csv", "table4.csv"):
         assert pd.read_csv(killed / name).equals(pd.read_csv(ref / name))
+
+
+def test_spec_rebuilds_from_its_record():
+    for spec in make_specs(30, [math.inf, 2.0], 2, "ode113", 1e-4, 1e-7, None, 50.0, sensitivity=True,
+                           precision="mixed") + make_specs(30, [1.0], 1, "abm4", None, None, 0.1, 20.0):
+        rec = {"key": spec.key, **spec.settings()}
+        assert DropSpec.from_record(rec) == spec

@@ -83,7 +83,6 @@ class ODE113(OdeSolver):
         self.hlast = 0.0
         self.ns = 0
         self.phase1 = True
-        self.erk = 0.0
         if first_step is None:
             absh = min(self.max_step, abs(t_bound - t0))
             rh = np.max(np.abs(self.yp) / np.maximum(np.abs(self.y), self.threshold)) / (
@@ -212,10 +211,8 @@ class ODE113(OdeSolver):
         self.y = y_new
         self.yp = yp
         self.order = k
-        self.h_last_abs = absh
         if knew == k - 1 or k == MAX_ORDER:
             self.phase1 = False
-        kold = k
         if self.phase1:
             k += 1
         elif knew == k - 1:
@@ -234,7 +231,6 @@ class ODE113(OdeSolver):
                 k += 1
                 erk = erkp1
         self.k = k
-        self._kold = kold
         # next step size
         if self.phase1 or 0.5 * rtol >= erk * TWO[k + 1]:
             absh = 2.0 * absh
