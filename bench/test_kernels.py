@@ -7,6 +7,8 @@ absolute times.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from common import publish
@@ -17,6 +19,7 @@ from solvers import kernels
 DEFAULT_N = (100, 400, 700, 1400, 2800, 7100)  # 7100: the experiments' particle count
 FULL_N = (100, 200, 400, 700, 1000, 1400, 2000, 2800, 4000, 5600, 7100)
 IMPLS = ("ours", "ours-mixed", "numpy", "pystokes")
+WINDOW = 0.3  # seconds of warm-up and of timed rounds per case
 _TIMINGS: dict = {}
 
 
@@ -55,7 +58,14 @@ def _callable(impl, n, wall):
 def test_kernel(benchmark, impl, wall, n):
     fn = _callable(impl, n, wall)
     benchmark.group = f"kernel N={n} {'wall' if wall else 'free'}"
-    benchmark.pedantic(fn, rounds=7 if n <= 1400 else 3, iterations=1, warmup_rounds=1)
+    # Warm up for a fixed time, not a fixed count: a peer's OpenMP threads spin for a while after its
+    # last call and steal cycles from whichever implementation runs next (seen as a 1.5x slowdown of
+    # ours right after pystokes); then time enough rounds to fill about WINDOW seconds.
+    t0 = time.perf_counter()
+    fn()
+    once = time.perf_counter() - t0
+    rounds = int(min(200, max(3, WINDOW / max(once, 1e-9))))
+    benchmark.pedantic(fn, rounds=rounds, iterations=1, warmup_rounds=int(min(200, max(1, WINDOW / max(once, 1e-9)))))
     _TIMINGS[(impl, "wall" if wall else "free", n)] = benchmark.stats.stats.min
 
 

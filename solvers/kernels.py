@@ -21,7 +21,7 @@ Dimensionless velocity in D/tau with lengths in D:  v = -(5 / (32 N)) * sum.
 from __future__ import annotations
 
 import numpy as np
-from numba import prange
+from numba import prange, uint64
 
 from ._jit import kernel
 from .validation import positions_array
@@ -29,6 +29,12 @@ from .validation import positions_array
 __all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS"]
 
 BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
+
+# The inner index is unsigned on purpose: with a signed index Numba emits its
+# negative-index wraparound, LLVM cannot prove it dead, and the loop turns into
+# four gathers per vector (vgatherqps) instead of contiguous loads; 20-40 %
+# of the kernel's time on this machine.  tests/test_kernel_codegen.py checks
+# the assembly for gathers.
 
 
 def drop_scale(n: int) -> float:
@@ -68,6 +74,7 @@ def free_space_sum(x, y, z, one, scale, out):
     n = x.shape[0]
     zero = one - one
     for a in prange(n):
+        ua = uint64(a)
         xa = x[a]
         ya = y[a]
         za = z[a]
@@ -78,8 +85,8 @@ def free_space_sum(x, y, z, one, scale, out):
             bx = zero
             by = zero
             bz = zero
-            for b in range(b0, min(b0 + BLOCK, n)):
-                same = one if a == b else zero
+            for b in range(uint64(b0), uint64(min(b0 + BLOCK, n))):
+                same = one if ua == b else zero
                 dx = xa - x[b]
                 dy = ya - y[b]
                 dz = za - z[b]
@@ -107,6 +114,7 @@ def wall_sum(x, y, z, zabs, one, scale, out):
     n = x.shape[0]
     zero = one - one
     for a in prange(n):
+        ua = uint64(a)
         xa = x[a]
         ya = y[a]
         za = z[a]
@@ -118,8 +126,8 @@ def wall_sum(x, y, z, zabs, one, scale, out):
             bx = zero
             by = zero
             bz = zero
-            for b in range(b0, min(b0 + BLOCK, n)):
-                same = one if a == b else zero
+            for b in range(uint64(b0), uint64(min(b0 + BLOCK, n))):
+                same = one if ua == b else zero
                 dx = xa - x[b]
                 dy = ya - y[b]
                 dz = za - z[b]

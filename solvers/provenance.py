@@ -10,6 +10,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+from ._jit import VECTOR_TUNING
+
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "pandas", "pystokes", "dask", "distributed")
 
 
@@ -56,6 +58,7 @@ def provenance(command: str | None = None) -> dict:
             "cpu": _cpu_model(),
             "logical_cores": os.cpu_count(),
             "numba_threads": numba.get_num_threads(),
+            "vector_tuning": VECTOR_TUNING,
             "platform": platform.platform(),
         },
         "versions": versions,
@@ -79,5 +82,6 @@ def markdown_footer(command: str | None = None) -> str:
     m = p["machine"]
     return (
         f"\n_Produced by `{p['command']}` at commit {p['git_commit']} on {p['date_utc']}; "
-        f"{m['cpu']}, {m['logical_cores']} cores, {m['numba_threads']} Numba threads; {v}._\n"
+        f"{m['cpu']}, {m['logical_cores']} cores, {m['numba_threads']} Numba threads, "
+        f"{m['vector_tuning']}; {v}._\n"
     )

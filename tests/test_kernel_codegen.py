@@ -1,0 +1,29 @@
+"""The compiled pair loops are the vectorized loops we mean them to be.
+
+A signed inner index once turned every load of the pair loop into a gather
+(Numba's negative-index wraparound, which LLVM could not prove dead); the
+result was right and 20-40 % slower, so only the assembly shows it.
+Numba cannot show the assembly of cached code, so each kernel is compiled
+afresh here, with the project's JIT policy, from the same Python source.
+"""
+import numpy as np
+import pytest
+
+from solvers import _jit, kernels
+
+
+@pytest.mark.parametrize("precision", kernels.PRECISIONS)
+@pytest.mark.parametrize("wall", [False, True], ids=["free", "wall"])
+def test_pair_loop_is_packed_and_gather_free(wall, precision):
+    dtype = np.float64 if precision == "float64" else np.float32
+    n = 40
+    x, y, z = (np.random.default_rng(3).random((3, n)) + np.array([[0.0], [0.0], [1.0]])).astype(dtype)
+    out = np.empty((n, 3))
+    src = kernels.wall_sum if wall else kernels.free_space_sum
+    fresh = _jit.kernel(parallel=True, cache=False)(src.py_func)
+    args = (x, y, z, z, dtype(1.0), -1.0, out) if wall else (x, y, z, dtype(1.0), -1.0, out)
+    fresh(*args)
+    asm = fresh.inspect_asm(fresh.signatures[0]).lower()
+    packed = "sqrtpd" if dtype is np.float64 else "sqrtps"
+    assert packed in asm, f"{src.__name__}[{precision}]: no packed square root, the pair loop did not vectorize"
+    assert "gather" not in asm, f"{src.__name__}[{precision}]: gathers in the pair loop (signed index?)"
