@@ -66,25 +66,78 @@ class DetectorParameters:
             raise ValueError(f"min_fragment must be < 0.5 (two fragments must fit), got {self.min_fragment!r}")
 
 
+class SnapshotGeometry:
+    """What the detectors measure on one snapshot, each piece computed once.
+
+    The main detector and its variants (DetectorBank) look at the same
+    positions: the nearest-neighbour scale and the kd-tree do not depend on
+    any parameter, the labels depend only on the link, the fragments and the
+    body's summary only on (link, fragment size).  Sharing them is exact: a
+    variant sees the numbers it would have computed alone.
+    """
+
+    def __init__(self, pos: np.ndarray):
+        self.pos = pos
+        self._tree = None
+        self._d_nn = None
+        self._labels: dict = {}
+        self._fragments: dict = {}
+        self._summaries: dict = {}
+
+    @property
+    def tree(self) -> cKDTree:
+        if self._tree is None:
+            self._tree = cKDTree(self.pos)
+        return self._tree
+
+    @property
+    def median_nn(self) -> float:
+        if self._d_nn is None:
+            d, _ = self.tree.query(self.pos, k=2)
+            self._d_nn = float(np.median(d[:, 1]))
+        return self._d_nn
+
+    def labels(self, link: float) -> tuple[np.ndarray, float]:
+        """Single-linkage labels at link x median nearest-neighbour distance, and that length."""
+        if link not in self._labels:
+            length = link * self.median_nn
+            pairs = self.tree.query_pairs(length, output_type="ndarray")
+            n = len(self.pos)
+            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+            _, labels = connected_components(graph, directed=False)
+            self._labels[link] = (labels, length)
+        return self._labels[link]
+
+    def fragments(self, link: float, min_size: int) -> list[np.ndarray]:
+        """Index arrays of the clusters with at least min_size particles, largest first."""
+        key = (link, min_size)
+        if key not in self._fragments:
+            labels, _ = self.labels(link)
+            counts = np.bincount(labels)
+            big = np.flatnonzero(counts >= min_size)
+            big = big[np.argsort(-counts[big], kind="stable")]
+            self._fragments[key] = [np.flatnonzero(labels == c) for c in big]
+        return self._fragments[key]
+
+    def summary(self, link: float, min_size: int) -> tuple[int, int, float, float]:
+        """(number of fragments, body size, body centroid x, bending amplitude) of the drop body."""
+        key = (link, min_size)
+        if key not in self._summaries:
+            frags = self.fragments(link, min_size)
+            body_idx = np.concatenate(frags) if frags else np.arange(len(self.pos))
+            body = self.pos[body_idx]
+            self._summaries[key] = (len(frags), len(body_idx), float(body[:, 0].mean()), bending_amplitude(body))
+        return self._summaries[key]
+
+
 def clusters(pos: np.ndarray, link: float) -> tuple[np.ndarray, float]:
     """Single-linkage labels at LINK x median nearest-neighbour distance; returns (labels, length)."""
-    tree = cKDTree(pos)
-    d, _ = tree.query(pos, k=2)
-    length = link * float(np.median(d[:, 1]))
-    pairs = tree.query_pairs(length, output_type="ndarray")
-    n = len(pos)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return labels, length
+    return SnapshotGeometry(pos).labels(link)
 
 
 def fragments(pos: np.ndarray, link: float, min_size: int) -> list[np.ndarray]:
     """Index arrays of the clusters with at least min_size particles, largest first."""
-    labels, _ = clusters(pos, link)
-    counts = np.bincount(labels)
-    big = np.flatnonzero(counts >= min_size)
-    big = big[np.argsort(-counts[big], kind="stable")]
-    return [np.flatnonzero(labels == c) for c in big]
+    return SnapshotGeometry(pos).fragments(link, min_size)
 
 
 def bending_amplitude(body: np.ndarray) -> float:
@@ -141,28 +194,20 @@ class BreakupDetector:
         self.keep_every = int(keep_every)
         self.kept: list[tuple[float, np.ndarray]] = []  # snapshots kept for pictures
 
-    def __call__(self, t: float, y: np.ndarray, cache: dict | None = None) -> bool:
+    def __call__(self, t: float, y: np.ndarray, geometry: SnapshotGeometry | None = None) -> bool:
         if self.outcome.broke:
             return True
         pos = y.reshape(self.n, 3)
         if self.keep_every and len(self.history) % self.keep_every == 0:
             self.kept.append((t, pos.copy()))
-        key = (self.params.link, self.min_size)
-        if cache is not None and key in cache:
-            frags = cache[key]
-        else:
-            frags = fragments(pos, self.params.link, self.min_size)
-            if cache is not None:
-                cache[key] = frags
-        body_idx = np.concatenate(frags) if frags else np.arange(self.n)
-        body = pos[body_idx]
-        snap = Snapshot(t, len(frags), len(body_idx), float(body[:, 0].mean()), bending_amplitude(body))
+        geometry = geometry if geometry is not None else SnapshotGeometry(pos)
+        snap = Snapshot(t, *geometry.summary(self.params.link, self.min_size))
         self.history.append(snap)
         if snap.n_fragments >= 2:
             if self.split_start is None:
                 self.split_start = len(self.history) - 1
             if t - self.history[self.split_start].t >= self.params.confirm_time:
-                self._confirm(t, pos, frags)
+                self._confirm(t, pos, geometry.fragments(self.params.link, self.min_size))
                 return True
         else:
             self.split_start = None  # healed, or never split
@@ -205,8 +250,8 @@ VARIANTS = {
 class DetectorBank:
     """The main detector plus one-parameter variants on the same snapshots (for sensitivity).
 
-    Clusterings are shared between detectors with the same link and fragment
-    size.  The run stops once the main detector has confirmed and every variant
+    The detectors share one SnapshotGeometry per snapshot, so a clustering,
+    a fragment list or a bending amplitude is computed once for all who need it.  The run stops once the main detector has confirmed and every variant
     has too, or VARIANT_MARGIN tau later: a variant still unconfirmed then is
     recorded as censored (broke = False, confirm beyond the margin).
     """
@@ -229,9 +274,9 @@ class DetectorBank:
         return self.main.history
 
     def __call__(self, t: float, y: np.ndarray) -> bool:
-        cache: dict = {}
-        main_done = self.main(t, y, cache)
-        all_done = all([d(t, y, cache) for d in self.variants.values()])
+        geometry = SnapshotGeometry(y.reshape(self.main.n, 3))
+        main_done = self.main(t, y, geometry)
+        all_done = all([d(t, y, geometry) for d in self.variants.values()])
         if not main_done:
             return False
         return all_done or t >= self.main.outcome.confirm_time + VARIANT_MARGIN
