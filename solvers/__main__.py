@@ -1,7 +1,8 @@
 """Command line: `python -m solvers tables ...` runs an ensemble and writes Tables III-IV; `report` only tables.
 
 Bad input gives a one-line message on stderr and exit status 2; Ctrl-C keeps
-every finished drop (re-run the same command to resume) and exits 130.
+every finished drop (re-run the same command to resume) and exits 130, SIGTERM
+likewise with 143.
 """
 from __future__ import annotations
 
@@ -23,6 +24,14 @@ PRESETS = {
 
 class UsageError(Exception):
     pass
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the drops in flight stop, the finished ones stay in the store."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 class Parser(argparse.ArgumentParser):
@@ -156,10 +165,10 @@ def main(argv=None) -> int:
     except (ValueError, TypeError) as exc:
         print(f"python -m solvers: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("\ninterrupted: every finished drop is in the store; run the same command again to resume",
               file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
     except Exception as exc:  # e.g. a worker process killed by the system: no traceback for the user
         print(f"python -m solvers: failed: {exc.__class__.__name__}: {exc} (finished drops are kept in the "
               "store; run the same command again to resume)", file=sys.stderr)
@@ -167,4 +176,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
+    import signal
+
+    signal.signal(signal.SIGTERM, _on_sigterm)  # here, not in main(): main() is also called in-process
     sys.exit(main())

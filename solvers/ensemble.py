@@ -129,10 +129,32 @@ def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
     return record
 
 
-def _init_worker(threads: int) -> None:
+def _init_worker(threads: int, parent: int) -> None:
+    import threading
+
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    # A worker must not outlive the process that drives the run: killed with SIGKILL (or any death
+    # that runs no cleanup) the parent leaves its workers computing drops nobody will record, and then
+    # waiting forever on the task queue.  Nothing is lost by exiting: only the parent writes records.
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True, name="exit-with-parent").start()
+
+
+def _exit_with_parent(parent: int, poll: float = 0.5) -> None:
+    while os.getppid() == parent:
+        time.sleep(poll)
+    os._exit(1)
+
+
+def _terminate_workers(pool) -> None:
+    """Stop the pool's processes now, running drops included (Python 3.14: pool.terminate_workers())."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.terminate()
 
 
 class LocalExecutor:
@@ -147,18 +169,21 @@ class LocalExecutor:
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")  # no fork after Numba's threading layer has started
-        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(self.threads,)) as pool:
+        pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(self.threads, os.getpid()))
+        try:
             pending = {pool.submit(run_drop, s) for s in specs}
-            try:
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        on_done(fut.result())
-            except BaseException:
-                for fut in pending:
-                    fut.cancel()
-                raise
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    on_done(fut.result())
+        except BaseException:
+            # interrupted: the drops in flight are not recorded and are rerun on resume, so stop them
+            # now rather than wait minutes for them to finish
+            _terminate_workers(pool)  # first: shutdown() forgets the processes
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
 
 
 class DaskExecutor:

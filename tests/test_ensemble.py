@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from processes import HAVE_PROC, descendants, wait_gone
 from solvers.__main__ import main
 from solvers.ensemble import DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble
 from solvers.scene import Scene, ball_points
@@ -141,6 +142,7 @@ def test_cli_smoke_path_end_to_end(tmp_path, capsys):
     assert main(["report", "--out", str(out)]) == 0
 
 
+@pytest.mark.skipif(not HAVE_PROC, reason="needs Linux /proc to find the workers")
 def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_path):
     # drops of a few seconds each, so the kill lands while the run is still going
     args = ["tables", "--n-particles", "100", "--h-over-d", "inf,1", "--seeds", "3", "--t-max", "600",
@@ -156,10 +158,11 @@ def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_pa
         if drops.exists() and len(list(drops.glob("*.json"))) >= 2:
             break
         time.sleep(0.02)
+    workers = descendants(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    # killed mid-run: its worker may linger for a moment, but no more records are written
-    time.sleep(0.5)
+    # killed mid-run, with no chance to clean up: the workers notice and exit, no more records are written
+    assert not wait_gone(workers), "worker processes outlived a killed run"
     assert 2 <= len(list(drops.glob("*.json"))) < 6
     assert main([*args, "--out", str(killed)]) == 0
     assert len(list((killed / "drops").glob("*.json"))) == 6

@@ -14,6 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from processes import HAVE_PROC, descendants, wait_gone
 from solvers import SOLVERS, Scene, integrate
 from solvers.__main__ import main
 from solvers.ensemble import make_specs, run_drop
@@ -110,7 +111,9 @@ def test_api_bad_scene(kw, match):
         Scene(**kw)
 
 
-def test_ctrl_c_stops_cleanly_and_keeps_finished_drops(tmp_path):
+@pytest.mark.skipif(not HAVE_PROC, reason="needs Linux /proc to find the workers")
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["ctrl-c", "sigterm"])
+def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_path, sig, code):
     out = tmp_path / "run"
     # drops long enough (~seconds each) that the run cannot finish before the signal arrives
     argv = [sys.executable, "-m", "solvers", "tables", "--n-particles", "150", "--h-over-d", "inf,1",
@@ -120,11 +123,16 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_drops(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and not (drops.exists() and any(drops.glob("*.json"))):
         time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
+    workers = descendants(proc.pid)
+    assert workers, "no worker process found"
+    started = time.time()
+    proc.send_signal(sig)  # to the driving process only, as `kill` or a batch system would
     _, err = proc.communicate(timeout=60)
     kept = list(drops.glob("*.json"))
-    assert proc.returncode == 130, err
+    assert proc.returncode == code, err
+    assert time.time() - started < 20, "waited for the drops in flight instead of stopping them"
     assert "interrupted" in err and "Traceback" not in err
+    assert not wait_gone(workers), "worker processes outlived the run"
     assert 1 <= len(kept) < 12
     for path in kept:
         assert json.loads(path.read_text())["key"] == path.stem
