@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from solvers.breakup import (BreakupDetector, DetectorBank, DetectorParameters, bending_amplitude,
                              clusters, fragments)
@@ -150,3 +152,20 @@ def test_detector_bank_runs_variants_and_stops_after_margin():
 def test_bad_detector_parameters(bad):
     with pytest.raises(ValueError, match=list(bad)[0]):
         DetectorParameters(**bad)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 60), edges=st.lists(st.tuples(st.integers(0, 59), st.integers(0, 59)), max_size=80))
+def test_component_labels_match_scipy_numbering(n, edges):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from solvers.breakup import component_labels
+
+    pairs = np.array([(a % n, b % n) for a, b in edges], dtype=np.int64).reshape(-1, 2)
+    labels = np.empty(n, dtype=np.int32)
+    count = component_labels(pairs, labels)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    ref_count, ref = connected_components(graph, directed=False)
+    assert count == ref_count
+    assert np.array_equal(labels, ref)
