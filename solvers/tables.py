@@ -199,6 +199,9 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     ft = fits(df, t4)
     sens = sensitivity(df)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
+    precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
+    settings["precision"] = precision if isinstance(precision, str) else "float64"
+    settings["sensitivity"] = bool(df.iloc[0].get("sensitivity", False))
     footer = markdown_footer(command)
     for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens)):
         if not table.empty:
@@ -227,8 +230,10 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
             for _, r in df.iterrows()]
     starts = [e - float(w) for e, w in zip(ends, df["wall_seconds"])]
     elapsed = (max(ends) - min(starts)) if ends else None
+    nfev = int(pd.to_numeric(df["nfev"], errors="coerce").fillna(0).sum()) if "nfev" in df else None
     write_json(out_dir / "report.json", {"drops": len(df), "drop_wall_seconds_sum": wall,
                                          "elapsed_seconds_first_start_to_last_end": elapsed,
+                                         "nfev_sum": nfev,
                                          "note": "elapsed: first drop start to last drop end; meaningful for "
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
