@@ -15,6 +15,7 @@ import pytest
 from common import publish
 
 from solvers.ensemble import DropSpec, run_drop
+from solvers.kernels import PRECISIONS
 from solvers.scene import Scene
 from solvers.store import Store
 
@@ -28,9 +29,10 @@ def _cum(stats, pred):
 
 @pytest.mark.parametrize("where", sorted(CASES))
 @pytest.mark.parametrize("sensitivity", [False, True], ids=["main-detector", "with-variants"])
-def test_profile_one_drop(where, sensitivity, tmp_path):
-    spec = DropSpec(Scene(700, CASES[where], seed=0), sensitivity=sensitivity)
-    run_drop(DropSpec(Scene(20, CASES[where], seed=0, t_max=4.0)))  # JIT warm-up outside the profile
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_profile_one_drop(where, sensitivity, precision, tmp_path):
+    spec = DropSpec(Scene(700, CASES[where], seed=0), sensitivity=sensitivity, precision=precision)
+    run_drop(DropSpec(Scene(20, CASES[where], seed=0, t_max=4.0), precision=precision))  # JIT warm-up outside
     prof = cProfile.Profile()
     start = time.perf_counter()
     prof.enable()
@@ -43,7 +45,7 @@ def test_profile_one_drop(where, sensitivity, tmp_path):
     line = _detector_line(sensitivity)
     detector = _cum(st, lambda k: k[0].endswith("breakup.py") and k[1] == line)
     io = _cum(st, lambda k: k[2] == "write" and k[0].endswith("store.py"))
-    rows = {"scene": where, "variants": sensitivity, "broke": rec["broke"], "t_final": rec["t_final"],
+    rows = {"scene": where, "precision": precision, "variants": sensitivity, "broke": rec["broke"], "t_final": rec["t_final"],
             "nfev": rec["nfev"], "total_s": total, "kernel_s": kernel, "detector_s": detector, "io_s": io,
             "integrator_and_rest_s": total - kernel - detector - io}
     ROWS.append(rows)
@@ -66,12 +68,13 @@ def report(results_dir):
         return
     cmd = "pytest bench/test_profile.py"
     lines = ["# Where a drop's time goes (cProfile, one process)", "",
-             "| scene | detector variants | broke | t reached [tau] | nfev | total [s] | kernel | integrator + rest | detector | store I/O |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| scene | precision | detector variants | broke | t reached [tau] | nfev | total [s] | kernel [ms/eval] "
+             "| kernel | integrator + rest | detector | store I/O |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in ROWS:
         pct = (lambda k: f"{100 * r[k] / r['total_s']:.1f}%")
-        lines.append(f"| {r['scene']} | {r['variants']} | {r['broke']} | {r['t_final']:.0f} | {r['nfev']} | "
-                     f"{r['total_s']:.2f} | {pct('kernel_s')} | {pct('integrator_and_rest_s')} | "
+        lines.append(f"| {r['scene']} | {r['precision']} | {r['variants']} | {r['broke']} | {r['t_final']:.0f} | "
+                     f"{r['nfev']} | {r['total_s']:.2f} | {1e3 * r['kernel_s'] / r['nfev']:.3f} | {pct('kernel_s')} | {pct('integrator_and_rest_s')} | "
                      f"{pct('detector_s')} | {pct('io_s')} |")
     lines += ["", "kernel: the O(N^2) velocity sum with its SoA copy; integrator + rest: ode113's step "
               "arithmetic, sampling, state checks and profiler overhead."]

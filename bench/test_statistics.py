@@ -31,22 +31,66 @@ VARIANTS = {  # store name: (method, rtol, atol, precision)
 H = [math.inf, 1.0]
 
 
-def _rows(df, label):
-    df = df[df["h_over_d"].astype(float).isin(H) & (df["n_particles"] == 700) & (df["seed"] < 30)].copy()
-    df["h_over_d"] = df["h_over_d"].astype(float)
-    t4 = table4(df)
-    t4.insert(0, "settings", label)
-    t4["n_drops"] = [int((df["h_over_d"] == (math.inf if h == "inf" else float(h))).sum()) for h in t4["h_over_d"]]
-    return t4
+def _lifetimes(df, h):
+    """Break-up times of the drops at h as censored data: drops that did not break are censored where they stopped."""
+    from scipy.stats import CensoredData
+
+    g = df[df["h_over_d"].astype(float) == h]
+    broke = (g["status"] >= 0) & g["broke"].astype(bool)
+    return CensoredData(uncensored=g.loc[broke, "time"].to_numpy(float), right=g.loc[~broke, "t_final"].to_numpy(float))
+
+
+def _logrank_p(a, b, h) -> float:
+    """Log-rank test of equal break-up time distributions (non-broken drops censored), two-sided p."""
+    from scipy.stats import logrank
+
+    return float(logrank(_lifetimes(a, h), _lifetimes(b, h)).pvalue)
+
+
+def _compare(frames: dict, baseline: str, hs) -> pd.DataFrame:
+    tables = []
+    for label, df in frames.items():
+        df = df[df["h_over_d"].astype(float).isin(hs) & (df["n_particles"] == 700) & (df["seed"] < 30)].copy()
+        t4 = table4(df)
+        t4.insert(0, "settings", label)
+        hv = [math.inf if h == "inf" else float(h) for h in t4["h_over_d"]]
+        t4["n_drops"] = [int((df["h_over_d"].astype(float) == h).sum()) for h in hv]
+        t4["logrank_p"] = [_logrank_p(df, frames[baseline], h) if label != baseline else float("nan") for h in hv]
+        tables.append(t4)
+    out = pd.concat(tables, ignore_index=True)
+    b = out[out["settings"] == baseline].set_index("h_over_d")
+    for q in ("length", "time"):
+        out[f"{q}_shift_sigma"] = [
+            (r[q] - b.loc[r["h_over_d"], q]) / math.hypot(r[f"{q}_err"], b.loc[r["h_over_d"], f"{q}_err"])
+            for _, r in out.iterrows()]
+    return out
+
+
+COLS = ["settings", "h_over_d", "n_drops", "n_broke", "length", "length_err", "length_shift_sigma", "time",
+        "time_err", "time_shift_sigma", "logrank_p"]
+
+
+def _md_table(out) -> list[str]:
+    lines = ["| " + " | ".join(COLS) + " |", "|" + "---|" * len(COLS)]
+    for _, r in out.iterrows():
+        lines.append("| " + " | ".join(f"{r[c]:.3g}" if isinstance(r[c], float) else str(r[c]) for c in COLS) + " |")
+    return lines
+
+
+def _paper_store(results_dir, name):
+    root = results_dir / name
+    if not (root / "drops").is_dir():
+        return None
+    df = Store(root).frame()
+    return df[(df["method"] == "ode113") & (df["rtol"] == 1e-3)]
 
 
 def test_statistics_against_baseline(results_dir, full):
-    base_store = results_dir / "paper"
-    if not (base_store / "drops").is_dir():
+    base = _paper_store(results_dir, "paper")
+    if base is None:
         pytest.skip("no paper-protocol store at results/paper: run python -m solvers tables --preset paper")
-    base = Store(base_store).frame()
-    base = base[(base["method"] == "ode113") & (base["rtol"] == 1e-3)]
-    tables = [_rows(base, "ode113 rtol 1e-3 float64 (baseline)")]
+    baseline = "ode113 rtol 1e-3 float64 (baseline)"
+    frames = {baseline: base}
     for name, (method, rtol, atol, precision) in VARIANTS.items():
         root = results_dir / "statistics" / name
         if full:
@@ -55,50 +99,72 @@ def test_statistics_against_baseline(results_dir, full):
         if not (root / "drops").is_dir():
             continue
         df = Store(root).frame()
-        if df.empty:
-            continue
-        tables.append(_rows(df, f"{method} rtol {rtol:g} {precision}" + (" (replica)" if "replica" in name else "")))
-    if len(tables) < 2:
+        if not df.empty:
+            frames[f"{method} rtol {rtol:g} {precision}" + (" (replica)" if "replica" in name else "")] = df
+    mixed = _paper_store(results_dir, "paper_mixed")
+    if mixed is not None:
+        frames["ode113 rtol 1e-3 mixed (full protocol)"] = mixed
+    if len(frames) < 2:
         pytest.skip("no comparison stores yet (results/statistics/*)")
-    out = pd.concat(tables, ignore_index=True)
-    b = out[out["settings"].str.endswith("(baseline)")].set_index("h_over_d")
-    for q in ("length", "time"):
-        out[f"{q}_shift_sigma"] = [
-            (r[q] - b.loc[r["h_over_d"], q]) / math.hypot(r[f"{q}_err"], b.loc[r["h_over_d"], f"{q}_err"])
-            for _, r in out.iterrows()]
+    out = _compare(frames, baseline, H)
     dest = results_dir / "statistics"
     dest.mkdir(exist_ok=True)
     out.to_csv(dest / "comparison.csv", index=False)
     cmd = "pytest bench/test_statistics.py" + (" --full" if full else "")
-    cols = ["settings", "h_over_d", "n_drops", "n_broke", "length", "length_err", "length_shift_sigma", "time",
-            "time_err", "time_shift_sigma"]
     lines = ["# Does Table IV move with the method, tolerance or precision?", "",
-             "Shift: (row - baseline) / sqrt(err_row^2 + err_baseline^2). The drops are the same 30 "
-             "configurations, but chaos makes each method's drops independent samples after a few hundred tau.", "",
-             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for _, r in out.iterrows():
-        lines.append("| " + " | ".join(f"{r[c]:.3g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |")
+             "Shift: (row - baseline) / sqrt(err_row^2 + err_baseline^2); T is the geometric mean, its error from "
+             "the SEM of ln T.  logrank_p: two-sided log-rank test that the row's break-up times and the baseline's "
+             "come from one distribution (drops that did not break are censored where they stopped), so it also "
+             "uses the drops that did not break.  The drops are the same 30 configurations, but chaos makes each "
+             "run's drops independent samples after a few hundred tau (the float64 replica differs from the "
+             "baseline only by rounding).", "", *_md_table(out)]
+    if mixed is not None:
+        full_h = sorted({float(h) for h in base["h_over_d"]}, reverse=True)
+        both = {baseline: base, "ode113 rtol 1e-3 mixed (full protocol)": mixed}
+        allh = _compare(both, baseline, full_h)
+        allh.to_csv(dest / "comparison_mixed_protocol.csv", index=False)
+        rows = allh[allh["settings"] != baseline]
+        lines += ["", "## Mixed precision over the whole protocol (11 wall distances, 30 drops each)", "",
+                  f"Rows within 1 combined error: L {int((rows['length_shift_sigma'].abs() <= 1).sum())}/{len(rows)}, "
+                  f"T {int((rows['time_shift_sigma'].abs() <= 1).sum())}/{len(rows)}; within 2: "
+                  f"L {int((rows['length_shift_sigma'].abs() <= 2).sum())}/{len(rows)}, "
+                  f"T {int((rows['time_shift_sigma'].abs() <= 2).sum())}/{len(rows)}; mean shift "
+                  f"L {rows['length_shift_sigma'].mean():+.2f}, T {rows['time_shift_sigma'].mean():+.2f}; "
+                  f"log-rank p < 0.05 at {int((rows['logrank_p'] < 0.05).sum())} of {len(rows)} distances "
+                  f"({0.05 * len(rows):.2g} expected by chance).", "", *_md_table(rows)]
     (dest / "comparison.md").write_text("\n".join(lines) + "\n" + markdown_footer(cmd))
-    _chart(out, dest / "comparison.png", cmd)
+    _chart(out, frames, dest / "comparison.png", cmd)
     assert np.isfinite(out["length"]).any()
+    assert out["logrank_p"].dropna().between(0.0, 1.0).all()
 
 
-def _chart(out, path, cmd):
+def _chart(out, frames, path, cmd):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from scipy.stats import ecdf
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
     labels = list(dict.fromkeys(out["settings"]))
-    for ax, q, name in ((axes[0], "length", "(L - V0 T)/D"), (axes[1], "time", "T/tau")):
+    for ax, q, name in ((axes[0, 0], "length", "(L - V0 T)/D"), (axes[0, 1], "time", "T/tau (geometric mean)")):
         for k, lab in enumerate(labels):
             r = out[out["settings"] == lab]
-            xs = np.arange(len(r)) + 0.1 * (k - len(labels) / 2)
+            xs = np.arange(len(r)) + 0.08 * (k - len(labels) / 2)
             ax.errorbar(xs, r[q], r[f"{q}_err"], fmt="o", capsize=3, label=lab)
         ax.set_xticks(range(len(r)), [f"h/D = {h}" for h in r["h_over_d"]])
         ax.set_ylabel(name)
         ax.legend(fontsize=7)
+    for ax, h in zip(axes[1], H):
+        for lab in labels:
+            sf = ecdf(_lifetimes(frames[lab], h)).sf
+            ax.step(np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities], where="post", label=lab)
+        ax.set_xscale("log")
+        ax.set_xlim(100, 4000)
+        ax.set_xlabel("t / tau")
+        ax.set_ylabel("fraction of drops not yet destabilized (Kaplan-Meier)")
+        ax.set_title(f"h/D = {'inf' if math.isinf(h) else f'{h:g}'}", fontsize=9)
+        ax.legend(fontsize=6)
     fig.suptitle("Table IV rows under other integrators, tolerances and precision (30 drops each)", fontsize=10)
     fig.text(0.01, 0.005, cmd, fontsize=6)
     fig.tight_layout()

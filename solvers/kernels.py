@@ -10,8 +10,11 @@ Green tensor, times 8*pi*eta, is
                  - 2h (delta_i1 R_3/R^3 - delta_i3 R_1/R^3 - 3 R_i R_1 R_3 / R^5)
                  with R = r_a - (x_b, y_b, -h), h = z_b            (Blake 1971)
 
-At a = b the image expression is exactly the wall self term -3/(4h), so the
-image loop runs over all b and the Oseen loop skips b = a.  The skip is done
+In free space G is even in r, so free_space_sum computes each pair once and
+adds it to both particles.  With a wall the image of b seen at a differs from
+that of a seen at b, so wall_sum runs over all ordered pairs.  At a = b the
+image expression is exactly the wall self term -3/(4h), so the image loop runs
+over all b and the Oseen loop skips b = a.  The skip is done
 without a branch (r^2 is lifted by 1 and the term multiplied by 0 on the
 diagonal) so that the inner loop vectorizes; two distinct particles at the
 same point still give inf, never a silently finite number.
@@ -63,44 +66,69 @@ def _image_x(dx, dy, rz, h, iR):
     return -iR + hh * iR3 * (h - rz) + dx * s, dy * s, hh * dx * iR3 + rz * s
 
 
+CHUNKS = 16  # fixed partition of the free-space pairs: the sum order is the same on any thread count
+
+
+@kernel(inline="always")
+def _free_row(a, x, y, z, one, part):
+    """Pairs (a, b > a): G is even in r, so each pair term goes to both rows; b's share into part."""
+    n = x.shape[0]
+    xa = x[a]
+    ya = y[a]
+    za = z[a]
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for b in range(uint64(a + 1), uint64(n)):
+        dx = xa - x[b]
+        dy = ya - y[b]
+        dz = za - z[b]
+        gx, gy, gz = _oseen_x(dx, dy, dz, one / np.sqrt(dx * dx + dy * dy + dz * dz))
+        ux += gx
+        uy += gy
+        uz += gz
+        part[0, b] += gx
+        part[1, b] += gy
+        part[2, b] += gz
+    part[0, a] += ux
+    part[1, a] += uy
+    part[2, a] += uz
+
+
 @kernel(parallel=True)
-def free_space_sum(x, y, z, one, scale, out):
-    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space.
+def free_space_sum(x, y, z, one, scale, part, out):
+    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space, each pair computed once.
 
     x, y, z: contiguous coordinates (float64, or float32 for mixed precision),
-    `one` of the same type.  Pair terms are summed in that type in blocks of
-    BLOCK pairs, the blocks in float64.
+    `one` of the same type; pair terms in that type, all sums in float64.
+    part: float64 scratch (CHUNKS, 3, n).  Chunk c takes the row pairs
+    (p, n-1-p) for p = c, c + CHUNKS, ...: each row pair holds n - 1 pair
+    terms, so the chunks carry equal work, and each accumulates into its own
+    part[c]; the chunks are then summed in a fixed order.  Twice as fast as
+    the full double loop (results/kernel_benchmark.md), and still
+    bit-identical on any number of threads.
     """
     n = x.shape[0]
-    zero = one - one
+    half = n // 2
+    for c in prange(CHUNKS):
+        pc = part[c]
+        pc[:] = 0.0
+        for p in range(c, half, CHUNKS):
+            _free_row(p, x, y, z, one, pc)
+            _free_row(n - 1 - p, x, y, z, one, pc)
+        if n % 2 == 1 and c == CHUNKS - 1:
+            _free_row(half, x, y, z, one, pc)
     for a in prange(n):
-        ua = uint64(a)
-        xa = x[a]
-        ya = y[a]
-        za = z[a]
-        ux = 0.0
-        uy = 0.0
-        uz = 0.0
-        for b0 in range(0, n, BLOCK):
-            bx = zero
-            by = zero
-            bz = zero
-            for b in range(uint64(b0), uint64(min(b0 + BLOCK, n))):
-                same = one if ua == b else zero
-                dx = xa - x[b]
-                dy = ya - y[b]
-                dz = za - z[b]
-                inv = (one - same) / np.sqrt(dx * dx + dy * dy + dz * dz + same)
-                gx, gy, gz = _oseen_x(dx, dy, dz, inv)
-                bx += gx
-                by += gy
-                bz += gz
-            ux += bx
-            uy += by
-            uz += bz
-        out[a, 0] = scale * ux
-        out[a, 1] = scale * uy
-        out[a, 2] = scale * uz
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for c in range(CHUNKS):
+            sx += part[c, 0, a]
+            sy += part[c, 1, a]
+            sz += part[c, 2, a]
+        out[a, 0] = scale * sx
+        out[a, 1] = scale * sy
+        out[a, 2] = scale * sz
 
 
 @kernel(parallel=True)
@@ -163,6 +191,7 @@ class VelocityKernel:
         self.scale = drop_scale(self.n) if scale is None else float(scale)
         dtype = np.float64 if precision == "float64" else np.float32
         self.soa = np.empty((4, self.n), dtype=dtype)
+        self.part = None if self.wall else np.empty((CHUNKS, 3, self.n))
         self.one = dtype(1.0)
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -175,7 +204,7 @@ class VelocityKernel:
             soa[3] = p[:, 2]
             wall_sum(soa[0], soa[1], soa[2], soa[3], self.one, self.scale, o)
         else:
-            free_space_sum(soa[0], soa[1], soa[2], self.one, self.scale, o)
+            free_space_sum(soa[0], soa[1], soa[2], self.one, self.scale, self.part, o)
         return out
 
 

@@ -21,9 +21,29 @@ def test_pair_loop_is_packed_and_gather_free(wall, precision):
     out = np.empty((n, 3))
     src = kernels.wall_sum if wall else kernels.free_space_sum
     fresh = _jit.kernel(parallel=True, cache=False)(src.py_func)
-    args = (x, y, z, z, dtype(1.0), -1.0, out) if wall else (x, y, z, dtype(1.0), -1.0, out)
+    args = (x, y, z, z, dtype(1.0), -1.0, out) if wall else (x, y, z, dtype(1.0), -1.0, np.empty((kernels.CHUNKS, 3, n)), out)
     fresh(*args)
     asm = fresh.inspect_asm(fresh.signatures[0]).lower()
     packed = "sqrtpd" if dtype is np.float64 else "sqrtps"
     assert packed in asm, f"{src.__name__}[{precision}]: no packed square root, the pair loop did not vectorize"
     assert "gather" not in asm, f"{src.__name__}[{precision}]: gathers in the pair loop (signed index?)"
+
+
+@pytest.mark.parametrize("precision", kernels.PRECISIONS)
+@pytest.mark.parametrize("wall", [False, True], ids=["free", "wall"])
+@pytest.mark.parametrize("n", [1, 2, 31, 700])
+def test_sums_are_bit_identical_on_any_thread_count(wall, precision, n):
+    import numba
+
+    p = np.random.default_rng(n).random((n, 3)) + np.array([0.0, 0.0, 1.0])
+    k = kernels.VelocityKernel(n, wall, precision)
+    threads = numba.get_num_threads()
+    runs = []
+    try:
+        for t in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(t)
+            runs.append(k(p, np.empty_like(p)).copy())
+    finally:
+        numba.set_num_threads(threads)
+    assert all(np.array_equal(runs[0], r) for r in runs[1:])
+    assert np.all(np.isfinite(runs[0]))
