@@ -169,3 +169,33 @@ def test_component_labels_match_scipy_numbering(n, edges):
     ref_count, ref = connected_components(graph, directed=False)
     assert count == ref_count
     assert np.array_equal(labels, ref)
+
+
+def _kd_tree_labels(pos, link):
+    """The reference: SciPy's kd-tree and csgraph, as the detector first did it."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(pos)
+    d, _ = tree.query(pos, k=2)
+    length = link * float(np.median(d[:, 1]))
+    pairs = tree.query_pairs(length, output_type="ndarray")
+    n = len(pos)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1], length
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 400), blobs=st.integers(1, 4),
+       spread=st.floats(0.05, 3.0), link=st.sampled_from([2.0, 2.5, 3.0]), dense=st.booleans())
+def test_sweep_clustering_matches_the_kd_tree(seed, n, blobs, spread, link, dense):
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(scale=spread, size=(blobs, 3))
+    pos = centres[rng.integers(0, blobs, n)] + rng.normal(scale=0.1, size=(n, 3))
+    if dense:  # a tight knot: many more links per particle than the pair buffer's first size
+        pos[: n // 2] = 1e-3 * rng.normal(size=(n // 2, 3))
+    labels, length = clusters(pos, link)
+    ref, ref_length = _kd_tree_labels(pos, link)
+    assert length == ref_length
+    assert np.array_equal(labels, ref)
