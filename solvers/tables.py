@@ -175,13 +175,14 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
     return "\n".join(lines)
 
 
-def update_readme(readme: Path, block: str) -> None:
+def update_readme(readme: Path, block: str, begin: str = README_BEGIN, end: str = README_END) -> None:
+    """Replace what lies between the begin and end markers of the README with block."""
     text = Path(readme).read_text()
-    if README_BEGIN not in text or README_END not in text:
-        raise ValueError(f"{readme} has no results block ({README_BEGIN} ... {README_END})")
-    head, rest = text.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
-    Path(readme).write_text(head + README_BEGIN + "\n" + block + "\n" + README_END + tail)
+    if begin not in text or end not in text:
+        raise ValueError(f"{readme} has no generated block ({begin} ... {end})")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    Path(readme).write_text(head + begin + "\n" + block + "\n" + end + tail)
 
 
 def write_report(store, out_dir: Path, command: str, readme: Path | None = None) -> dict:
