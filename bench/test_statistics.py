@@ -66,6 +66,47 @@ def _compare(frames: dict, baseline: str, hs) -> pd.DataFrame:
     return out
 
 
+def _is_replica(label: str) -> bool:
+    """Runs of the baseline's method and tolerance (any precision or kernel build): chaotic replicas of one ensemble."""
+    return label.startswith("ode113 rtol 1e-3") or label.startswith("ode113 rtol 0.001")
+
+
+def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Replica spread (chi^2 of the replicas' rows about their weighted mean) and each other run against the pool.
+
+    If the quoted errors (SEM over ~25 broken drops) describe how much a row moves between chaotic replicas,
+    chi^2 / dof is about 1.  Each other run is then compared with the replicas' weighted mean, and its break-up
+    times with all replica drops pooled (log-rank).
+    """
+    from scipy.stats import chi2
+
+    reps = [lab for lab in dict.fromkeys(out["settings"]) if _is_replica(lab)]
+    spread, versus = [], []
+    for h in dict.fromkeys(out["h_over_d"]):
+        hv = math.inf if h == "inf" else float(h)
+        r = out[(out["h_over_d"] == h) & out["settings"].isin(reps)]
+        row = {"h_over_d": h, "replicas": len(r)}
+        pool = {}
+        for q in ("length", "time"):
+            w = 1.0 / r[f"{q}_err"].to_numpy() ** 2
+            x = r[q].to_numpy()
+            mean = float((w * x).sum() / w.sum())
+            stat = float((w * (x - mean) ** 2).sum())
+            row.update({f"{q}_pool": mean, f"{q}_pool_err": float(w.sum() ** -0.5), f"{q}_chi2": stat,
+                        f"{q}_chi2_p": float(chi2.sf(stat, len(r) - 1)) if len(r) > 1 else float("nan")})
+            pool[q] = (mean, float(w.sum() ** -0.5))
+        spread.append(row)
+        pooled = pd.concat([frames[lab][frames[lab]["h_over_d"].astype(float) == hv] for lab in reps])
+        for _, o in out[(out["h_over_d"] == h) & ~out["settings"].isin(reps)].iterrows():
+            v = {"settings": o["settings"], "h_over_d": h, "n_drops": o["n_drops"]}
+            for q in ("length", "time"):
+                m, e = pool[q]
+                v[f"{q}_shift_sigma"] = (o[q] - m) / math.hypot(o[f"{q}_err"], e)
+            v["logrank_p"] = _logrank_p(frames[o["settings"]], pooled, hv)
+            versus.append(v)
+    return pd.DataFrame(spread), pd.DataFrame(versus)
+
+
 COLS = ["settings", "h_over_d", "n_drops", "n_broke", "length", "length_err", "length_shift_sigma", "time",
         "time_err", "time_shift_sigma", "logrank_p"]
 
@@ -118,6 +159,26 @@ def test_statistics_against_baseline(results_dir, full):
              "uses the drops that did not break.  The drops are the same 30 configurations, but chaos makes each "
              "run's drops independent samples after a few hundred tau (the float64 replica differs from the "
              "baseline only by rounding).", "", *_md_table(out)]
+    spread, versus = _against_pool(out, frames)
+    spread.to_csv(dest / "replica_spread.csv", index=False)
+    versus.to_csv(dest / "against_replicas.csv", index=False)
+    lines += ["", "## How far do chaotic replicas of the baseline move?", "",
+              "The runs with the baseline's method and tolerance (ode113, rtol 1e-3, any precision or kernel build) "
+              "are replicas of one ensemble.  chi2 of their rows about the weighted mean, with replicas - 1 degrees "
+              "of freedom: if the quoted errors describe the replica-to-replica spread, chi2_p is not small.", "",
+              "| h_over_d | replicas | length_pool | length_pool_err | length_chi2 | length_chi2_p | time_pool | "
+              "time_pool_err | time_chi2 | time_chi2_p |", "|" + "---|" * 10]
+    for _, r in spread.iterrows():
+        lines.append(f"| {r['h_over_d']} | {r['replicas']} | {r['length_pool']:.3g} | {r['length_pool_err']:.3g} | "
+                     f"{r['length_chi2']:.3g} | {r['length_chi2_p']:.3g} | {r['time_pool']:.3g} | "
+                     f"{r['time_pool_err']:.3g} | {r['time_chi2']:.3g} | {r['time_chi2_p']:.3g} |")
+    lines += ["", "Other methods and tolerances against the pooled replicas (shift in combined errors of the row and "
+              "the pool; log-rank against all replica drops together):", "",
+              "| settings | h_over_d | n_drops | length_shift_sigma | time_shift_sigma | logrank_p |", "|---|---|---|---|---|---|"]
+    for _, r in versus.iterrows():
+        partial = "" if r["n_drops"] >= 30 else " (partial store)"
+        lines.append(f"| {r['settings']}{partial} | {r['h_over_d']} | {r['n_drops']} | {r['length_shift_sigma']:.2f} | "
+                     f"{r['time_shift_sigma']:.2f} | {r['logrank_p']:.3g} |")
     if mixed is not None:
         full_h = sorted({float(h) for h in base["h_over_d"]}, reverse=True)
         both = {baseline: base, "ode113 rtol 1e-3 mixed (full protocol)": mixed}

@@ -1,6 +1,8 @@
 """Property-based checks of the fast kernels against the dense reference and physics."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -136,3 +138,18 @@ def test_mixed_precision_close_to_float64(p, wall):
 def test_unknown_precision_is_refused():
     with pytest.raises(ValueError, match="precision must be one of float64, mixed"):
         kernels.velocities(np.ones((2, 3)), True, precision="float16")
+
+
+@pytest.mark.parametrize("h", [math.inf, 5.0, 1.0, 0.55])
+@pytest.mark.parametrize("stretch", [1.0, 300.0], ids=["ball", "tail-300D"])
+def test_mixed_precision_on_drop_scenes_within_1e5(h, stretch):
+    """The issue's bound: mixed-precision velocities within 1e-5 of the largest float64 velocity, on
+    N = 700 drops as the protocol starts them, and stretched 300 D along gravity like a drop with its tail."""
+    from solvers import Scene
+
+    for seed in range(3):
+        p = Scene(700, h, seed).y0().reshape(-1, 3).copy()
+        p[:, 0] *= stretch
+        v64 = kernels.velocities(p, math.isfinite(h))
+        v32 = kernels.velocities(p, math.isfinite(h), precision="mixed")
+        assert np.abs(v32 - v64).max() <= 1e-5 * np.abs(v64).max()
