@@ -17,10 +17,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 BEGIN, END = "<!-- speed:begin (written by python bench/readme_speed.py) -->", "<!-- speed:end -->"
-PROTOCOL_RUNS = {  # store: what it is
-    "timing/paper_protocol_mixed": "the paper's protocol, mixed precision",
-    "paper_mixed": "the paper's protocol plus the 8 detector variants (each run 60 tau past break-up), mixed precision",
-    "paper": "the paper's protocol plus the detector variants, float64, earlier kernels (shared machine)",
+PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
+    "timing/paper_protocol_mixed": (
+        "the paper's protocol, mixed precision",
+        "python -m solvers tables --preset paper --no-sensitivity --precision mixed --workers 2 "
+        "--out results/timing/paper_protocol_mixed"),
+    "paper_mixed": (
+        "the paper's protocol plus the 8 detector variants (each drop run 60 tau past break-up), mixed precision, "
+        "before the detector was made 3-6x cheaper",
+        "python -m solvers tables --preset paper --precision mixed --workers 2 --out results/paper_mixed"),
+    "paper": (
+        "the paper's protocol plus the detector variants, float64, the first kernels, on a machine shared with "
+        "other jobs",
+        "python -m solvers tables --preset paper --out results/paper"),
 }
 
 
@@ -52,20 +61,21 @@ def block() -> str:
                              f"{x['speedup_vs_pystokes']:.1f}x |")
         lines.append("")
     runs = []
-    for store, what in PROTOCOL_RUNS.items():
+    for store, (what, command) in PROTOCOL_RUNS.items():
         path = RESULTS / store / "report.json"
         rep = _load(path)
         if rep and rep.get("elapsed_seconds_first_start_to_last_end"):
-            runs.append((store, what, rep, path))
+            runs.append((what, command, rep, path))
     if runs:
         lines += ["Whole protocol, 330 drops (N = 700, ode113 at rtol 1e-3, 11 wall distances x 30 seeds, "
                   "2 worker processes of 1 thread each):", "",
-                  "| run | wall time, first drop start to last drop end | velocity evaluations | source |",
-                  "|---|---|---|---|"]
-        for store, what, rep, path in runs:
+                  "| run | wall time, first drop start to last drop end | velocity evaluations | command | source |",
+                  "|---|---|---|---|---|"]
+        for what, command, rep, path in runs:
             sec = rep["elapsed_seconds_first_start_to_last_end"]
             nfev = f"{rep['nfev_sum']:,}" if rep.get("nfev_sum") else "n/a"
-            lines.append(f"| {what} | {int(sec // 60)} min {sec % 60:.0f} s | {nfev} | {_source(rep, path)} |")
+            lines.append(f"| {what} | {int(sec // 60)} min {sec % 60:.0f} s | {nfev} | `{command}` | "
+                         f"{_source(rep, path)} |")
         lines.append("")
     prof_path = RESULTS / "profile.json"
     prof = _load(prof_path)
