@@ -24,7 +24,8 @@ Dimensionless velocity in D/tau with lengths in D:  v = -(5 / (32 N)) * sum.
 from __future__ import annotations
 
 import numpy as np
-from numba import prange, uint64
+from numba import prange, types, uint64
+from numba.extending import overload
 
 from ._jit import kernel
 from .validation import positions_array
@@ -43,6 +44,18 @@ BLOCK = 64  # pairs summed in the pair precision before adding to the float64 ro
 def drop_scale(n: int) -> float:
     """Factor from 8*pi*eta*u/F (lengths in D) to D/tau for a force along -x."""
     return -5.0 / (32.0 * n)
+
+
+def as_pair(v, one):
+    """v (a float64 difference or height) in the pair arithmetic's type, the type of `one` (compiled only)."""
+    raise NotImplementedError("as_pair is only callable from compiled kernels")
+
+
+@overload(as_pair, inline="always")
+def _as_pair(v, one):
+    if one == types.float32:
+        return lambda v, one: np.float32(v)
+    return lambda v, one: v
 
 
 @kernel(inline="always")
@@ -80,9 +93,9 @@ def _free_row(a, x, y, z, one, part):
     uy = 0.0
     uz = 0.0
     for b in range(uint64(a + 1), uint64(n)):
-        dx = xa - x[b]
-        dy = ya - y[b]
-        dz = za - z[b]
+        dx = as_pair(xa - x[b], one)
+        dy = as_pair(ya - y[b], one)
+        dz = as_pair(za - z[b], one)
         gx, gy, gz = _oseen_x(dx, dy, dz, one / np.sqrt(dx * dx + dy * dy + dz * dz))
         ux += gx
         uy += gy
@@ -99,8 +112,9 @@ def _free_row(a, x, y, z, one, part):
 def free_space_sum(x, y, z, one, scale, part, out):
     """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space, each pair computed once.
 
-    x, y, z: contiguous coordinates (float64, or float32 for mixed precision),
-    `one` of the same type; pair terms in that type, all sums in float64.
+    x, y, z: contiguous float64 coordinates.  `one` sets the pair arithmetic:
+    float64, or float32 for mixed precision, where each difference is formed
+    in float64 and only then rounded (see PRECISIONS).  All sums in float64.
     part: float64 scratch (CHUNKS, 3, n).  Chunk c takes the row pairs
     (p, n-1-p) for p = c, c + CHUNKS, ...: each row pair holds n - 1 pair
     terms, so the chunks carry equal work, and each accumulates into its own
@@ -156,11 +170,11 @@ def wall_sum(x, y, z, zabs, one, scale, out):
             bz = zero
             for b in range(uint64(b0), uint64(min(b0 + BLOCK, n))):
                 same = one if ua == b else zero
-                dx = xa - x[b]
-                dy = ya - y[b]
-                dz = za - z[b]
-                h = zabs[b]
-                rz = ha + h
+                dx = as_pair(xa - x[b], one)
+                dy = as_pair(ya - y[b], one)
+                dz = as_pair(za - z[b], one)
+                h = as_pair(zabs[b], one)
+                rz = as_pair(ha + zabs[b], one)
                 rxy2 = dx * dx + dy * dy
                 sr = np.sqrt(rxy2 + dz * dz + same)
                 sR = np.sqrt(rxy2 + rz * rz)
@@ -178,6 +192,10 @@ def wall_sum(x, y, z, zabs, one, scale, out):
         out[a, 2] = scale * uz
 
 
+# "mixed": pair arithmetic in float32, on differences formed in float64, summed in float64.  An earlier
+# version rounded the centred coordinates to float32 before differencing: exact enough for a compact drop
+# (5e-7), but once a tail stretches the cloud over hundreds of D, coordinates rounded at eps32 * extent
+# swamp the separations of close pairs (1e-3 to 1e-2 relative error on late snapshots of real runs).
 PRECISIONS = ("float64", "mixed")
 
 
@@ -189,17 +207,15 @@ class VelocityKernel:
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
         self.n, self.wall, self.precision = int(n), bool(wall), precision
         self.scale = drop_scale(self.n) if scale is None else float(scale)
-        dtype = np.float64 if precision == "float64" else np.float32
-        self.soa = np.empty((4, self.n), dtype=dtype)
+        self.soa = np.empty((4, self.n))  # coordinates and differences stay float64 in both precisions
         self.part = None if self.wall else np.empty((CHUNKS, 3, self.n))
-        self.one = dtype(1.0)
+        self.one = np.float64(1.0) if precision == "float64" else np.float32(1.0)  # the pair arithmetic's type
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
         p = pos.reshape(self.n, 3)
         o = out.reshape(self.n, 3)
         soa = self.soa
-        # centred coordinates: float32 differences of close pairs stay resolved far from the origin
-        np.subtract(p.T, p.mean(axis=0)[:, None], out=soa[:3], casting="same_kind")
+        np.subtract(p.T, p.mean(axis=0)[:, None], out=soa[:3])  # centred (kept: float64 results unchanged)
         if self.wall:
             soa[3] = p[:, 2]
             wall_sum(soa[0], soa[1], soa[2], soa[3], self.one, self.scale, o)
@@ -219,7 +235,7 @@ def velocities(positions, wall: bool, precision: str = "float64") -> np.ndarray:
     wall: include Blake's image system; with False no image term is computed.
     Frame moving with V0: one particle far from walls has velocity 0, one at
     height h moves with +15/(128 h) along x.
-    precision: "float64", or "mixed" (float32 pair arithmetic, float64 centring and block sums).
+    precision: "float64", or "mixed" (float32 pair arithmetic on float64 differences, float64 sums).
     """
     wall = bool(wall)
     pos = positions_array(positions, wall)

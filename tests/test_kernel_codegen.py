@@ -17,7 +17,7 @@ from solvers import _jit, kernels
 def test_pair_loop_is_packed_and_gather_free(wall, precision):
     dtype = np.float64 if precision == "float64" else np.float32
     n = 40
-    x, y, z = (np.random.default_rng(3).random((3, n)) + np.array([[0.0], [0.0], [1.0]])).astype(dtype)
+    x, y, z = np.random.default_rng(3).random((3, n)) + np.array([[0.0], [0.0], [1.0]])  # float64 always
     out = np.empty((n, 3))
     src = kernels.wall_sum if wall else kernels.free_space_sum
     fresh = _jit.kernel(parallel=True, cache=False)(src.py_func)

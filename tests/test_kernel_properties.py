@@ -141,15 +141,21 @@ def test_unknown_precision_is_refused():
 
 
 @pytest.mark.parametrize("h", [math.inf, 5.0, 1.0, 0.55])
-@pytest.mark.parametrize("stretch", [1.0, 300.0], ids=["ball", "tail-300D"])
-def test_mixed_precision_on_drop_scenes_within_1e5(h, stretch):
-    """The issue's bound: mixed-precision velocities within 1e-5 of the largest float64 velocity, on
-    N = 700 drops as the protocol starts them, and stretched 300 D along gravity like a drop with its tail."""
+@pytest.mark.parametrize("scene", ["ball", "tail-1000D", "stretched-300D"])
+def test_mixed_precision_on_drop_scenes_within_1e5(h, scene):
+    """The bound asked of mixed precision: within 1e-5 of the largest float64 velocity, on N = 700 drops
+    as the protocol starts them; with a tail of 100 particles strung 200-1000 D behind the body (as late
+    in a run: the centroid then lies ~100 D from the body, where float32 coordinates would resolve
+    only ~1e-5 D); and with the whole cloud stretched 300 D along gravity."""
     from solvers import Scene
 
     for seed in range(3):
         p = Scene(700, h, seed).y0().reshape(-1, 3).copy()
-        p[:, 0] *= stretch
+        rng = np.random.default_rng(seed)
+        if scene == "tail-1000D":
+            p[:100, 0] += rng.uniform(200.0, 1000.0, 100)
+        elif scene == "stretched-300D":
+            p[:, 0] *= 300.0
         v64 = kernels.velocities(p, math.isfinite(h))
         v32 = kernels.velocities(p, math.isfinite(h), precision="mixed")
         assert np.abs(v32 - v64).max() <= 1e-5 * np.abs(v64).max()
