@@ -46,16 +46,29 @@ def drop_scale(n: int) -> float:
     return -5.0 / (32.0 * n)
 
 
-def as_pair(v, one):
-    """v (a float64 difference or height) in the pair arithmetic's type, the type of `one` (compiled only)."""
-    raise NotImplementedError("as_pair is only callable from compiled kernels")
+def pair_diff(hi_a, lo_a, hi, lo, b):
+    """Coordinate difference of particles a and b: hi_a - hi[b] in float64, or, with float32 hi/lo parts,
+    (hi_a - hi[b]) + (lo_a - lo[b]) (compiled only; see PRECISIONS)."""
+    raise NotImplementedError("pair_diff is only callable from compiled kernels")
 
 
-@overload(as_pair, inline="always")
-def _as_pair(v, one):
-    if one == types.float32:
-        return lambda v, one: np.float32(v)
-    return lambda v, one: v
+@overload(pair_diff, inline="always")
+def _pair_diff(hi_a, lo_a, hi, lo, b):
+    if isinstance(lo, types.NoneType):
+        return lambda hi_a, lo_a, hi, lo, b: hi_a - hi[b]
+    return lambda hi_a, lo_a, hi, lo, b: (hi_a - hi[b]) + (lo_a - lo[b])
+
+
+def low_part(lo, a):
+    """lo[a], or 0 when there is no low part (float64)."""
+    raise NotImplementedError("low_part is only callable from compiled kernels")
+
+
+@overload(low_part, inline="always")
+def _low_part(lo, a):
+    if isinstance(lo, types.NoneType):
+        return lambda lo, a: 0.0
+    return lambda lo, a: lo[a]
 
 
 @kernel(inline="always")
@@ -83,19 +96,19 @@ CHUNKS = 16  # fixed partition of the free-space pairs: the sum order is the sam
 
 
 @kernel(inline="always")
-def _free_row(a, x, y, z, one, part):
+def _free_row(a, x, xl, y, yl, z, zl, one, part):
     """Pairs (a, b > a): G is even in r, so each pair term goes to both rows; b's share into part."""
     n = x.shape[0]
-    xa = x[a]
-    ya = y[a]
-    za = z[a]
+    xa, xla = x[a], low_part(xl, a)
+    ya, yla = y[a], low_part(yl, a)
+    za, zla = z[a], low_part(zl, a)
     ux = 0.0
     uy = 0.0
     uz = 0.0
     for b in range(uint64(a + 1), uint64(n)):
-        dx = as_pair(xa - x[b], one)
-        dy = as_pair(ya - y[b], one)
-        dz = as_pair(za - z[b], one)
+        dx = pair_diff(xa, xla, x, xl, b)
+        dy = pair_diff(ya, yla, y, yl, b)
+        dz = pair_diff(za, zla, z, zl, b)
         gx, gy, gz = _oseen_x(dx, dy, dz, one / np.sqrt(dx * dx + dy * dy + dz * dz))
         ux += gx
         uy += gy
@@ -109,12 +122,13 @@ def _free_row(a, x, y, z, one, part):
 
 
 @kernel(parallel=True)
-def free_space_sum(x, y, z, one, scale, part, out):
+def free_space_sum(x, xl, y, yl, z, zl, one, scale, part, out):
     """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space, each pair computed once.
 
-    x, y, z: contiguous float64 coordinates.  `one` sets the pair arithmetic:
-    float64, or float32 for mixed precision, where each difference is formed
-    in float64 and only then rounded (see PRECISIONS).  All sums in float64.
+    x, y, z: contiguous coordinates, float64, or for mixed precision the
+    float32 high parts with xl, yl, zl their float32 low parts (None for
+    float64); `one` of the pair arithmetic's type (see PRECISIONS).  All sums
+    in float64.
     part: float64 scratch (CHUNKS, 3, n).  Chunk c takes the row pairs
     (p, n-1-p) for p = c, c + CHUNKS, ...: each row pair holds n - 1 pair
     terms, so the chunks carry equal work, and each accumulates into its own
@@ -128,10 +142,10 @@ def free_space_sum(x, y, z, one, scale, part, out):
         pc = part[c]
         pc[:] = 0.0
         for p in range(c, half, CHUNKS):
-            _free_row(p, x, y, z, one, pc)
-            _free_row(n - 1 - p, x, y, z, one, pc)
+            _free_row(p, x, xl, y, yl, z, zl, one, pc)
+            _free_row(n - 1 - p, x, xl, y, yl, z, zl, one, pc)
         if n % 2 == 1 and c == CHUNKS - 1:
-            _free_row(half, x, y, z, one, pc)
+            _free_row(half, x, xl, y, yl, z, zl, one, pc)
     for a in prange(n):
         sx = 0.0
         sy = 0.0
@@ -146,7 +160,7 @@ def free_space_sum(x, y, z, one, scale, part, out):
 
 
 @kernel(parallel=True)
-def wall_sum(x, y, z, zabs, one, scale, out):
+def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
     """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0.
 
     Differences from (x, y, z), heights from zabs (so z may be centred).
@@ -157,9 +171,9 @@ def wall_sum(x, y, z, zabs, one, scale, out):
     zero = one - one
     for a in prange(n):
         ua = uint64(a)
-        xa = x[a]
-        ya = y[a]
-        za = z[a]
+        xa, xla = x[a], low_part(xl, a)
+        ya, yla = y[a], low_part(yl, a)
+        za, zla = z[a], low_part(zl, a)
         ha = zabs[a]
         ux = 0.0
         uy = 0.0
@@ -170,11 +184,11 @@ def wall_sum(x, y, z, zabs, one, scale, out):
             bz = zero
             for b in range(uint64(b0), uint64(min(b0 + BLOCK, n))):
                 same = one if ua == b else zero
-                dx = as_pair(xa - x[b], one)
-                dy = as_pair(ya - y[b], one)
-                dz = as_pair(za - z[b], one)
-                h = as_pair(zabs[b], one)
-                rz = as_pair(ha + zabs[b], one)
+                dx = pair_diff(xa, xla, x, xl, b)
+                dy = pair_diff(ya, yla, y, yl, b)
+                dz = pair_diff(za, zla, z, zl, b)
+                h = zabs[b]
+                rz = ha + h
                 rxy2 = dx * dx + dy * dy
                 sr = np.sqrt(rxy2 + dz * dz + same)
                 sR = np.sqrt(rxy2 + rz * rz)
@@ -192,10 +206,14 @@ def wall_sum(x, y, z, zabs, one, scale, out):
         out[a, 2] = scale * uz
 
 
-# "mixed": pair arithmetic in float32, on differences formed in float64, summed in float64.  An earlier
-# version rounded the centred coordinates to float32 before differencing: exact enough for a compact drop
-# (5e-7), but once a tail stretches the cloud over hundreds of D, coordinates rounded at eps32 * extent
-# swamp the separations of close pairs (1e-3 to 1e-2 relative error on late snapshots of real runs).
+# "mixed": pair arithmetic in float32, summed in float64, on centred coordinates held as float32 high and low
+# parts (x = hi + lo, the "float-float" positions of single-precision N-body codes).  A difference is
+# (hi_a - hi_b) + (lo_a - lo_b): for a close pair far from the centre hi_a - hi_b is exact (Sterbenz), so the
+# difference keeps float32 accuracy relative to itself wherever the pair is.  A first version rounded the
+# centred coordinates to float32 and differenced those: good to 5e-7 on a compact drop, but once a tail
+# stretches the cloud over hundreds of D the rounding, eps32 * extent, swamps the separations of close pairs
+# (1e-3 to 1.5e-2 relative error on late snapshots of real runs).  Differences formed in float64 fix that too,
+# at ~30 % more time; the hi/lo split costs ~5 %.
 PRECISIONS = ("float64", "mixed")
 
 
@@ -207,20 +225,33 @@ class VelocityKernel:
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
         self.n, self.wall, self.precision = int(n), bool(wall), precision
         self.scale = drop_scale(self.n) if scale is None else float(scale)
-        self.soa = np.empty((4, self.n))  # coordinates and differences stay float64 in both precisions
+        mixed = precision == "mixed"
+        self.one = np.float32(1.0) if mixed else np.float64(1.0)  # the pair arithmetic's type
+        self.centred = np.empty((3, self.n))
+        self.hi = np.empty((4, self.n), dtype=np.float32) if mixed else None  # x, y, z, height
+        self.lo = np.empty((3, self.n), dtype=np.float32) if mixed else None
+        self.height = None if mixed else np.empty(self.n)
         self.part = None if self.wall else np.empty((CHUNKS, 3, self.n))
-        self.one = np.float64(1.0) if precision == "float64" else np.float32(1.0)  # the pair arithmetic's type
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
         p = pos.reshape(self.n, 3)
         o = out.reshape(self.n, 3)
-        soa = self.soa
-        np.subtract(p.T, p.mean(axis=0)[:, None], out=soa[:3])  # centred (kept: float64 results unchanged)
-        if self.wall:
-            soa[3] = p[:, 2]
-            wall_sum(soa[0], soa[1], soa[2], soa[3], self.one, self.scale, o)
+        c = self.centred
+        np.subtract(p.T, p.mean(axis=0)[:, None], out=c)  # centred: float64 results as before, hi parts small
+        if self.hi is None:
+            np.copyto(self.height, p[:, 2])
+            x, xl, y, yl, z, zl, zabs = c[0], None, c[1], None, c[2], None, self.height
         else:
-            free_space_sum(soa[0], soa[1], soa[2], self.one, self.scale, self.part, o)
+            hi, lo = self.hi, self.lo
+            np.copyto(hi[:3], c, casting="same_kind")
+            np.subtract(c, hi[:3], out=c)  # the rounding error, exact in float64 ...
+            np.copyto(lo, c, casting="same_kind")  # ... and rounded once more
+            hi[3] = p[:, 2]
+            x, xl, y, yl, z, zl, zabs = hi[0], lo[0], hi[1], lo[1], hi[2], lo[2], hi[3]
+        if self.wall:
+            wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.scale, o)
+        else:
+            free_space_sum(x, xl, y, yl, z, zl, self.one, self.scale, self.part, o)
         return out
 
 

@@ -17,12 +17,20 @@ from solvers import _jit, kernels
 def test_pair_loop_is_packed_and_gather_free(wall, precision):
     dtype = np.float64 if precision == "float64" else np.float32
     n = 40
-    x, y, z = np.random.default_rng(3).random((3, n)) + np.array([[0.0], [0.0], [1.0]])  # float64 always
-    out = np.empty((n, 3))
+    p = np.random.default_rng(3).random((n, 3)) + np.array([0.0, 0.0, 1.0])
+    k = kernels.VelocityKernel(n, wall, precision)
+    captured = {}
     src = kernels.wall_sum if wall else kernels.free_space_sum
     fresh = _jit.kernel(parallel=True, cache=False)(src.py_func)
-    args = (x, y, z, z, dtype(1.0), -1.0, out) if wall else (x, y, z, dtype(1.0), -1.0, np.empty((kernels.CHUNKS, 3, n)), out)
-    fresh(*args)
+    # run the fresh copy with exactly the arguments VelocityKernel passes
+    name = "wall_sum" if wall else "free_space_sum"
+    original = getattr(kernels, name)
+    setattr(kernels, name, lambda *args: (captured.setdefault("args", args), fresh(*args)))
+    try:
+        k(p, np.empty_like(p))
+    finally:
+        setattr(kernels, name, original)
+    assert "args" in captured
     asm = fresh.inspect_asm(fresh.signatures[0]).lower()
     packed = "sqrtpd" if dtype is np.float64 else "sqrtps"
     assert packed in asm, f"{src.__name__}[{precision}]: no packed square root, the pair loop did not vectorize"
