@@ -56,6 +56,10 @@ def _compare(frames: dict, baseline: str, hs) -> pd.DataFrame:
         hv = [math.inf if h == "inf" else float(h) for h in t4["h_over_d"]]
         t4["n_drops"] = [int((df["h_over_d"].astype(float) == h).sum()) for h in hv]
         t4["logrank_p"] = [_logrank_p(df, frames[baseline], h) if label != baseline else float("nan") for h in hv]
+        # the cost of the statistic: velocity evaluations per drop (robust to machine load, unlike seconds)
+        nfev = [pd.to_numeric(df.loc[df["h_over_d"].astype(float) == h, "nfev"], errors="coerce") for h in hv]
+        t4["nfev_median"] = [float(v.median()) for v in nfev]
+        t4["nfev_max"] = [float(v.max()) for v in nfev]
         tables.append(t4)
     out = pd.concat(tables, ignore_index=True)
     b = out[out["settings"] == baseline].set_index("h_over_d")
@@ -108,7 +112,7 @@ def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.Dat
 
 
 COLS = ["settings", "h_over_d", "n_drops", "n_broke", "length", "length_err", "length_shift_sigma", "time",
-        "time_err", "time_shift_sigma", "logrank_p"]
+        "time_err", "time_shift_sigma", "logrank_p", "nfev_median", "nfev_max"]
 
 
 def _md_table(out) -> list[str]:
@@ -156,7 +160,7 @@ def test_statistics_against_baseline(results_dir, full):
              "Shift: (row - baseline) / sqrt(err_row^2 + err_baseline^2); T is the geometric mean, its error from "
              "the SEM of ln T.  logrank_p: two-sided log-rank test that the row's break-up times and the baseline's "
              "come from one distribution (drops that did not break are censored where they stopped), so it also "
-             "uses the drops that did not break.  The drops are the same 30 configurations, but chaos makes each "
+             "uses the drops that did not break.  nfev_median/max: velocity evaluations per drop, the cost (the baseline and the full-protocol mixed run go on 60 tau past break-up for the detector variants, so theirs are higher).  The drops are the same 30 configurations, but chaos makes each "
              "run's drops independent samples after a few hundred tau (the float64 replica differs from the "
              "baseline only by rounding).", "", *_md_table(out)]
     spread, versus = _against_pool(out, frames)
