@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import conditioning_tolerance, configurations, min_separation
+from strategies import conditioning_tolerance, configurations
 
 from reference import tensors
 from solvers import kernels
@@ -124,15 +124,12 @@ def test_permutation_equivariance(p, wall, rnd):
 
 @given(configurations(min_n=2, max_n=40), walls)
 def test_mixed_precision_close_to_float64(p, wall):
-    """float32 pair arithmetic: error ~ float32 eps times the conditioning bound."""
+    """float32 pair arithmetic on float-float coordinates: error ~ float32 eps times the conditioning bound,
+    whatever the extent of the cloud (no eps32 * extent / separation term, which plain float32 coordinates had)."""
     v64 = kernels.velocities(p, wall)
     v32 = kernels.velocities(p, wall, precision="mixed")
     tol = conditioning_tolerance(p, wall)[:, None] * (np.finfo(np.float32).eps / np.finfo(float).eps)
-    # centring and rounding the coordinates to float32 moves each pair by ~eps32 * extent
-    extent = np.abs(p - p.mean(axis=0)).max() + np.abs(p[:, 2]).max()
-    dmin = min_separation(p)
-    tol = tol * (1.0 + 10.0 * extent / dmin)
-    assert np.all(np.abs(v32 - v64) <= tol)
+    assert np.all(np.abs(v32 - v64) <= 4.0 * tol)
 
 
 def test_unknown_precision_is_refused():
