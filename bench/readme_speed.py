@@ -23,8 +23,7 @@ PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
         "python -m solvers tables --preset paper --no-sensitivity --precision mixed --workers 2 "
         "--out results/timing/paper_protocol_mixed"),
     "paper_mixed": (
-        "the paper's protocol plus the 8 detector variants (each drop run 60 tau past break-up), mixed precision, "
-        "before the detector was made 3-6x cheaper",
+        "the paper's protocol plus the 8 detector variants (each drop run 60 tau past break-up), mixed precision",
         "python -m solvers tables --preset paper --precision mixed --workers 2 --out results/paper_mixed"),
     "paper": (
         "the paper's protocol plus the detector variants, float64, the first kernels, on a machine shared with "
