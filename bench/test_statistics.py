@@ -19,14 +19,17 @@ from solvers.provenance import markdown_footer
 from solvers.store import Store
 from solvers.tables import table4
 
-VARIANTS = {  # store name: (method, rtol, atol, precision)
+VARIANTS = {  # store name: (method, rtol, atol, precision[, evaluation budget per drop])
     # the baseline's settings again, run by a later kernel build (centred coordinates, blocked sums): it
     # differs from the baseline only by rounding, so it measures the spread between chaotic replicas
     "ode113_rtol1e-3_replica": ("ode113", 1e-3, 1e-6, "float64"),
     "ode113_rtol1e-3_mixed": ("ode113", 1e-3, 1e-6, "mixed"),
     "ode113_rtol1e-5": ("ode113", 1e-5, 1e-8, "float64"),
     "vode-adams_rtol1e-3": ("vode-adams", 1e-3, 1e-6, "float64"),
-    "lsoda_rtol1e-3": ("lsoda", 1e-3, 1e-6, "float64"),
+    # LSODA switches to BDF on some drops and then pays 3N + 1 = 2101 evaluations per finite-difference
+    # Jacobian (one drop: 181,666 evaluations, 50x an Adams drop).  A budget of 50,000 evaluations per drop
+    # (12x ode113's median) lets the ensemble finish; drops over it are failures, censored where they stopped.
+    "lsoda_rtol1e-3_max_nfev5e4": ("lsoda", 1e-3, 1e-6, "float64", 50_000),
 }
 H = [math.inf, 1.0]
 
@@ -136,16 +139,18 @@ def test_statistics_against_baseline(results_dir, full):
         pytest.skip("no paper-protocol store at results/paper: run python -m solvers tables --preset paper")
     baseline = "ode113 rtol 1e-3 float64 (baseline)"
     frames = {baseline: base}
-    for name, (method, rtol, atol, precision) in VARIANTS.items():
+    for name, (method, rtol, atol, precision, *budget) in VARIANTS.items():
         root = results_dir / "statistics" / name
         if full:
-            specs = make_specs(700, H, 30, method, rtol, atol, None, 3920.0, precision=precision)
+            specs = make_specs(700, H, 30, method, rtol, atol, None, 3920.0, precision=precision,
+                               max_nfev=budget[0] if budget else None)
             run_ensemble(specs, Store(root), LocalExecutor())
         if not (root / "drops").is_dir():
             continue
         df = Store(root).frame()
         if not df.empty:
-            frames[f"{method} rtol {rtol:g} {precision}" + (" (replica)" if "replica" in name else "")] = df
+            label = f"{method} rtol {rtol:g} {precision}" + (" (replica)" if "replica" in name else "")
+            frames[label + (f" max_nfev {budget[0]:g}" if budget else "")] = df
     mixed = _paper_store(results_dir, "paper_mixed")
     if mixed is not None:
         frames["ode113 rtol 1e-3 mixed (full protocol)"] = mixed

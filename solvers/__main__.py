@@ -71,8 +71,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", type=Path, help="results store and report directory (default runs/<preset>)")
     t.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     t.add_argument("--scheduler", help="address of a dask.distributed scheduler to send the drops to")
+    t.add_argument("--max-nfev", type=int, default=None, metavar="N",
+                   help="evaluation budget per drop for adaptive methods: a drop that needs more fails with "
+                        "reason max_nfev (default: none)")
     t.add_argument("--precision", choices=["float64", "mixed"], default="float64",
-                   help="kernel arithmetic (mixed: float32 pair terms on centred coordinates)")
+                   help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument("--sensitivity", action=argparse.BooleanOptionalAction, default=None,
                    help="also run the one-parameter detector variants (paper preset: on)")
@@ -147,7 +150,8 @@ def main(argv=None) -> int:
 
         out = args.out or Path("runs") / args.preset
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["rtol"], s["atol"],
-                           s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision)
+                           s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision,
+                           max_nfev=args.max_nfev)
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
         print(f"{len(specs)} drops -> {out} ({s['method']}, N = {s['n_particles']}, h/D = {s['h_over_d']}, "

@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import time
 import traceback
@@ -35,6 +36,7 @@ class DropSpec:
     detector: DetectorParameters = field(default_factory=DetectorParameters)
     sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
     precision: str = "float64"  # kernel arithmetic: "float64" or "mixed"
+    max_nfev: int | None = None  # evaluation budget per drop (adaptive methods); beyond it the drop fails
 
     def settings(self) -> dict:
         d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
@@ -43,6 +45,8 @@ class DropSpec:
         d.update({f"detector_{k}": v for k, v in asdict(self.detector).items()})
         if self.precision != "float64":  # absent for float64, so earlier stores keep their keys
             d["precision"] = self.precision
+        if self.max_nfev is not None:  # likewise absent when there is no budget
+            d["max_nfev"] = self.max_nfev
         return d
 
     @classmethod
@@ -52,7 +56,7 @@ class DropSpec:
                                  rec["detector_confirm_time"])
         scene = Scene(rec["n_particles"], float(rec["h_over_d"]), rec["seed"], rec["t_max"])
         spec = cls(scene, rec["method"], rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det,
-                   bool(rec.get("sensitivity", False)), rec.get("precision", "float64"))
+                   bool(rec.get("sensitivity", False)), rec.get("precision", "float64"), _budget(rec))
         if spec.key != rec["key"]:
             raise ValueError(f"record {rec['key']} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -64,8 +68,14 @@ class DropSpec:
         return f"{self.scene.label()}_{self.method}_{digest}"
 
 
+def _budget(rec: dict) -> int | None:
+    v = rec.get("max_nfev")
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else int(v)
+
+
 def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, snapshot_dt=SNAPSHOT_DT,
-               detector=None, first_seed=0, sensitivity=False, precision="float64") -> list[DropSpec]:
+               detector=None, first_seed=0, sensitivity=False, precision="float64",
+               max_nfev=None) -> list[DropSpec]:
     m = SOLVERS.get(method)
     if m is None:
         raise ValueError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
@@ -79,6 +89,9 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
             raise ValueError(f"{method} is fixed-step and needs dt")
         dt = positive_finite(dt, "dt")
         rtol = atol = None
+        if max_nfev is not None:
+            raise ValueError(f"{method} is fixed-step: its cost is set by dt, so max_nfev does not apply")
+    max_nfev = None if max_nfev is None else positive_int(max_nfev, "max_nfev")
     n_seeds = positive_int(n_seeds, "seeds")
     from .kernels import PRECISIONS
 
@@ -87,7 +100,7 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
-                     bool(sensitivity), precision)
+                     bool(sensitivity), precision, max_nfev)
             for h in h_values for seed in range(first_seed, first_seed + n_seeds)]
 
 
@@ -109,7 +122,8 @@ def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
         detector = make(scene.n_particles, x0=float(scene.centre[0]), params=spec.detector, keep_every=keep_every)
         samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
         samples = samples[samples <= scene.t_max]
-        kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol}
+        kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol,
+                                                           "max_nfev": spec.max_nfev}
         res = integrate(scene.rhs(spec.precision), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
                         keep_samples=False, **kw)
         record.update(status=res.status, reason=res.reason, message=res.message, t_final=res.t_final,

@@ -172,6 +172,23 @@ def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_pa
 
 def test_spec_rebuilds_from_its_record():
     for spec in make_specs(30, [math.inf, 2.0], 2, "ode113", 1e-4, 1e-7, None, 50.0, sensitivity=True,
-                           precision="mixed") + make_specs(30, [1.0], 1, "abm4", None, None, 0.1, 20.0):
+                           precision="mixed") + make_specs(30, [1.0], 1, "abm4", None, None, 0.1, 20.0) + \
+            make_specs(30, [1.0], 1, "lsoda", 1e-3, 1e-6, None, 20.0, max_nfev=5000):
         rec = {"key": spec.key, **spec.settings()}
         assert DropSpec.from_record(rec) == spec
+
+
+def test_no_budget_leaves_the_key_as_before():
+    # stores written before max_nfev existed must still be found: the key only changes when a budget is set
+    plain = make_specs(30, [1.0], 1, "ode113", 1e-3, 1e-6, None, 20.0)[0]
+    budget = make_specs(30, [1.0], 1, "ode113", 1e-3, 1e-6, None, 20.0, max_nfev=1000)[0]
+    assert "max_nfev" not in plain.settings() and budget.settings()["max_nfev"] == 1000
+    assert plain.key != budget.key
+
+
+def test_a_drop_over_its_budget_is_a_recorded_failure():
+    spec = make_specs(200, [1.0], 1, "ode113", 1e-3, 1e-6, None, 500.0, max_nfev=300)[0]
+    rec = run_drop(spec)
+    assert rec["status"] == -1 and rec["reason"] == "max_nfev", rec["message"]
+    assert 300 < rec["nfev"] <= 300 + 2  # checked after each step: ode113 makes at most 2 per step
+    assert "max_nfev = 300" in rec["message"] and not rec["broke"]

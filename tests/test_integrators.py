@@ -276,3 +276,21 @@ def test_unknown_method_lists_the_valid_ones():
 def test_bad_tolerances(bad):
     with pytest.raises(ValueError, match="must be a positive finite number"):
         integrate(decay, [1.0, 2.0], (0.0, 1.0), "ode113", **bad)
+
+
+@pytest.mark.parametrize("name", [m for m in SOLVERS if SOLVERS[m].adaptive])
+def test_evaluation_budget_stops_every_adaptive_method_with_its_reason(name):
+    sc = Scene(60, 1.0, seed=1)
+    # VODE is driven from sample to sample, so its budget is checked at the samples (and every VODE_CHUNK
+    # internal steps); the others check after every step
+    res = integrate(sc.rhs(), sc.y0(), (0.0, 200.0), name, rtol=1e-8, atol=1e-11, max_nfev=200,
+                    t_eval=np.arange(0.0, 200.5, 1.0), keep_samples=False)
+    assert res.status == -1 and res.reason == "max_nfev", res.message
+    assert res.nfev > 200 and res.t_final < 200.0
+    assert res.nfev < 200 + (200 if name == "vode-adams" else 20)  # never a whole run past the budget
+
+
+def test_evaluation_budget_is_refused_by_fixed_step_methods():
+    sc = Scene(10, 1.0, seed=1)
+    with pytest.raises(TypeError, match="max_nfev"):
+        integrate(sc.rhs(), sc.y0(), (0.0, 1.0), "abm4", dt=0.1, max_nfev=100)

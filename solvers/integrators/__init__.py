@@ -7,6 +7,9 @@ Options:
   t_eval        sample times (sorted, inside t_span), by dense output or exact stepping
   observer      observer(t, y) called at each sample; a truthy return stops the run (status 1)
   max_steps     accepted steps allowed before the run is stopped (status -1, reason max_steps)
+  max_nfev      adaptive methods: right-hand-side evaluations allowed (status -1, reason max_nfev),
+                checked after each step (vode-adams: at each sample time); a budget for methods whose cost can explode (LSODA's
+                finite-difference Jacobian after a switch to BDF costs 3N + 1 evaluations)
   max_step, first_step   adaptive methods only
   keep_samples  False: samples go to the observer only, Result.y holds just the last one
 """
@@ -25,8 +28,9 @@ from .ode113 import ODE113
 from .scipy_peers import run_dop853, run_lsoda, run_vode_adams
 
 
-def _run_ode113(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max_step=np.inf, first_step=None):
-    return run_odesolver("ode113", ODE113, rhs, y0, t0, t1, sampler, max_steps, options, rtol=rtol, atol=atol,
+def _run_ode113(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max_step=np.inf, first_step=None,
+                max_nfev=None):
+    return run_odesolver("ode113", ODE113, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev, rtol=rtol, atol=atol,
                          max_step=max_step, first_step=first_step)
 
 
@@ -62,7 +66,7 @@ def method(name: str) -> Method:
 
 def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=None, rtol=None,
               atol=None, dt=None, max_steps: int = 1_000_000, max_step=None, first_step=None,
-              keep_samples: bool = True) -> Result:
+              keep_samples: bool = True, max_nfev: int | None = None) -> Result:
     """Integrate dy/dt = rhs(t, y) from t_span[0] to t_span[1] with a registered method."""
     m = globals()["method"](method)
     y0 = np.asarray(y0, dtype=float)
@@ -75,6 +79,7 @@ def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise ValueError(f"t_span must be finite with t1 > t0, got {t_span!r}")
     max_steps = positive_int(max_steps, "max_steps")
+    max_nfev = None if max_nfev is None else positive_int(max_nfev, "max_nfev")
     if t_eval is not None:
         t_eval = np.asarray(t_eval, dtype=float)
         if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t1)):
@@ -89,11 +94,12 @@ def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=
         first_step = None if first_step is None else positive_finite(first_step, "first_step")
         options = {"rtol": rtol, "atol": atol}
         return m.run(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max_step=max_step,
-                     first_step=first_step)
+                     first_step=first_step, max_nfev=max_nfev)
     if dt is None:
         raise ValueError(f"{m.name} is a fixed-step method and needs dt (the step size); none was given")
-    if rtol is not None or atol is not None or max_step is not None or first_step is not None:
-        raise TypeError(f"{m.name} is fixed-step: it takes dt, not rtol/atol/max_step/first_step")
+    if rtol is not None or atol is not None or max_step is not None or first_step is not None or max_nfev is not None:
+        raise TypeError(f"{m.name} is fixed-step: it takes dt, not rtol/atol/max_step/first_step/max_nfev "
+                        "(its cost is fixed by dt)")
     dt = positive_finite(dt, "dt")
     return m.run(rhs, y0, t0, t1, sampler, dt, max_steps, {"dt": dt})
 

@@ -22,6 +22,7 @@ UNSTABLE = "unstable"
 MAX_STEPS = "max_steps"
 SOLVER_FAILURE = "solver_failure"
 STALLED = "stalled"
+MAX_NFEV = "max_nfev"
 STALL_STEPS = 50  # accepted steps in a row that leave t unchanged
 
 
@@ -168,8 +169,13 @@ def finish(method, sampler, t, y, rhs, nsteps, nfailed, started, options, status
                   failure_particle=particle, options=dict(options))
 
 
-def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, **solver_options) -> Result:
-    """Drive any scipy OdeSolver step by step: sample by dense output, check every accepted step."""
+def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev=None,
+                  **solver_options) -> Result:
+    """Drive any scipy OdeSolver step by step: sample by dense output, check every accepted step.
+
+    max_nfev: a budget of right-hand-side evaluations, checked after each step (so one step's
+    evaluations, e.g. a finite-difference Jacobian, may overshoot it).
+    """
     started = time.perf_counter()
     counted = CountingRHS(rhs)
     y0 = np.array(y0, dtype=float)
@@ -210,6 +216,10 @@ def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, **sol
                 if sampler.record(ts, y if ts == t else dense(ts)):
                     return finish(name, sampler, ts, sampler.y[-1], counted, nsteps, nfailed, started,
                                   options, 1, OBSERVER)
+        if max_nfev is not None and counted.calls > max_nfev and solver.status == "running":
+            return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_NFEV,
+                           f"{name}: {counted.calls} right-hand-side evaluations exceed max_nfev = {max_nfev} "
+                           f"at t = {t:.6g} ({counted.calls / max(nsteps, 1):.1f} per step)")
         if nsteps >= max_steps and solver.status == "running":
             return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_STEPS,
                            f"{name}: {nsteps} steps reached max_steps at t = {t:.6g} without reaching "
