@@ -58,6 +58,7 @@ def _compare(frames: dict, baseline: str, hs) -> pd.DataFrame:
         t4.insert(0, "settings", label)
         hv = [math.inf if h == "inf" else float(h) for h in t4["h_over_d"]]
         t4["n_drops"] = [int((df["h_over_d"].astype(float) == h).sum()) for h in hv]
+        t4["n_failed"] = [int(((df["h_over_d"].astype(float) == h) & (df["status"] < 0)).sum()) for h in hv]
         t4["logrank_p"] = [_logrank_p(df, frames[baseline], h) if label != baseline else float("nan") for h in hv]
         # the cost of the statistic: velocity evaluations per drop (robust to machine load, unlike seconds)
         nfev = [pd.to_numeric(df.loc[df["h_over_d"].astype(float) == h, "nfev"], errors="coerce") for h in hv]
@@ -105,7 +106,7 @@ def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.Dat
         spread.append(row)
         pooled = pd.concat([frames[lab][frames[lab]["h_over_d"].astype(float) == hv] for lab in reps])
         for _, o in out[(out["h_over_d"] == h) & ~out["settings"].isin(reps)].iterrows():
-            v = {"settings": o["settings"], "h_over_d": h, "n_drops": o["n_drops"]}
+            v = {"settings": o["settings"], "h_over_d": h, "n_drops": o["n_drops"], "n_failed": o["n_failed"]}
             for q in ("length", "time"):
                 m, e = pool[q]
                 v[f"{q}_shift_sigma"] = (o[q] - m) / math.hypot(o[f"{q}_err"], e)
@@ -114,7 +115,7 @@ def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.Dat
     return pd.DataFrame(spread), pd.DataFrame(versus)
 
 
-COLS = ["settings", "h_over_d", "n_drops", "n_broke", "length", "length_err", "length_shift_sigma", "time",
+COLS = ["settings", "h_over_d", "n_drops", "n_failed", "n_broke", "length", "length_err", "length_shift_sigma", "time",
         "time_err", "time_shift_sigma", "logrank_p", "nfev_median", "nfev_max"]
 
 
@@ -165,7 +166,7 @@ def test_statistics_against_baseline(results_dir, full):
              "Shift: (row - baseline) / sqrt(err_row^2 + err_baseline^2); T is the geometric mean, its error from "
              "the SEM of ln T.  logrank_p: two-sided log-rank test that the row's break-up times and the baseline's "
              "come from one distribution (drops that did not break are censored where they stopped), so it also "
-             "uses the drops that did not break.  nfev_median/max: velocity evaluations per drop, the cost (the baseline and the full-protocol mixed run go on 60 tau past break-up for the detector variants, so theirs are higher).  The drops are the same 30 configurations, but chaos makes each "
+             "uses the drops that did not break.  n_failed: drops that ended with a failure status (for LSODA mostly its evaluation budget; they count in the log-rank test as censored where they stopped, not in L and T).  nfev_median/max: velocity evaluations per drop, the cost (the baseline and the full-protocol mixed run go on 60 tau past break-up for the detector variants, so theirs are higher).  The drops are the same 30 configurations, but chaos makes each "
              "run's drops independent samples after a few hundred tau (the float64 replica differs from the "
              "baseline only by rounding).", "", *_md_table(out)]
     spread, versus = _against_pool(out, frames)
@@ -183,10 +184,12 @@ def test_statistics_against_baseline(results_dir, full):
                      f"{r['time_pool_err']:.3g} | {r['time_chi2']:.3g} | {r['time_chi2_p']:.3g} |")
     lines += ["", "Other methods and tolerances against the pooled replicas (shift in combined errors of the row and "
               "the pool; log-rank against all replica drops together):", "",
-              "| settings | h_over_d | n_drops | length_shift_sigma | time_shift_sigma | logrank_p |", "|---|---|---|---|---|---|"]
+              "| settings | h_over_d | n_drops | n_failed | length_shift_sigma | time_shift_sigma | logrank_p |",
+              "|---|---|---|---|---|---|---|"]
     for _, r in versus.iterrows():
         partial = "" if r["n_drops"] >= 30 else " (partial store)"
-        lines.append(f"| {r['settings']}{partial} | {r['h_over_d']} | {r['n_drops']} | {r['length_shift_sigma']:.2f} | "
+        lines.append(f"| {r['settings']}{partial} | {r['h_over_d']} | {r['n_drops']} | {r['n_failed']} | "
+                     f"{r['length_shift_sigma']:.2f} | "
                      f"{r['time_shift_sigma']:.2f} | {r['logrank_p']:.3g} |")
     if mixed is not None:
         full_h = sorted({float(h) for h in base["h_over_d"]}, reverse=True)
