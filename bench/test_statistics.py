@@ -88,12 +88,21 @@ def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.Dat
     """
     from scipy.stats import chi2
 
-    reps = [lab for lab in dict.fromkeys(out["settings"]) if _is_replica(lab)]
+    candidates = [lab for lab in dict.fromkeys(out["settings"]) if _is_replica(lab)]
     spread, versus = [], []
     for h in dict.fromkeys(out["h_over_d"]):
         hv = math.inf if h == "inf" else float(h)
+        # two runs by the same code and settings are one sample, not two: keep the first of any that ended
+        # drop for drop identically (the mixed statistics store and the mixed protocol share their drops)
+        reps, seen = [], set()
+        for lab in candidates:
+            g = frames[lab][frames[lab]["h_over_d"].astype(float) == hv]
+            outcome = tuple(sorted(zip(g["seed"], g["broke"].astype(bool), g["time"].fillna(-1.0))))
+            if outcome not in seen:
+                seen.add(outcome)
+                reps.append(lab)
         r = out[(out["h_over_d"] == h) & out["settings"].isin(reps)]
-        row = {"h_over_d": h, "replicas": len(r)}
+        row = {"h_over_d": h, "replicas": len(r), "replica_runs": "; ".join(reps)}
         pool = {}
         for q in ("length", "time"):
             w = 1.0 / r[f"{q}_err"].to_numpy() ** 2
@@ -105,7 +114,7 @@ def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.Dat
             pool[q] = (mean, float(w.sum() ** -0.5))
         spread.append(row)
         pooled = pd.concat([frames[lab][frames[lab]["h_over_d"].astype(float) == hv] for lab in reps])
-        for _, o in out[(out["h_over_d"] == h) & ~out["settings"].isin(reps)].iterrows():
+        for _, o in out[(out["h_over_d"] == h) & ~out["settings"].isin(candidates)].iterrows():
             v = {"settings": o["settings"], "h_over_d": h, "n_drops": o["n_drops"], "n_failed": o["n_failed"]}
             for q in ("length", "time"):
                 m, e = pool[q]
@@ -174,8 +183,10 @@ def test_statistics_against_baseline(results_dir, full):
     versus.to_csv(dest / "against_replicas.csv", index=False)
     lines += ["", "## How far do chaotic replicas of the baseline move?", "",
               "The runs with the baseline's method and tolerance (ode113, rtol 1e-3, any precision or kernel build) "
-              "are replicas of one ensemble.  chi2 of their rows about the weighted mean, with replicas - 1 degrees "
-              "of freedom: if the quoted errors describe the replica-to-replica spread, chi2_p is not small.", "",
+              "are replicas of one ensemble, if their code differs (runs by the same code whose drops ended identically "
+              "count once; replica_spread.csv names those kept).  chi2 of their rows about the weighted mean, with "
+              "replicas - 1 degrees of freedom: if the quoted errors describe the replica-to-replica spread, chi2_p "
+              "is not small.", "",
               "| h_over_d | replicas | length_pool | length_pool_err | length_chi2 | length_chi2_p | time_pool | "
               "time_pool_err | time_chi2 | time_chi2_p |", "|" + "---|" * 10]
     for _, r in spread.iterrows():
