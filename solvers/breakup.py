@@ -346,7 +346,8 @@ class DetectorBank:
     """The main detector plus one-parameter variants on the same snapshots (for sensitivity).
 
     The detectors share one SnapshotGeometry per snapshot, so a clustering,
-    a fragment list or a bending amplitude is computed once for all who need it.  The run stops once the main detector has confirmed and every variant
+    a fragment list or a bending amplitude is computed once for all who need
+    it.  The run stops once the main detector has confirmed and every variant
     has too, or VARIANT_MARGIN tau later: a variant still unconfirmed then is
     recorded as censored (broke = False, confirm beyond the margin).
     """

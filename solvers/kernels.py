@@ -163,7 +163,8 @@ def free_space_sum(x, xl, y, yl, z, zl, one, scale, part, out):
 def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
     """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0.
 
-    Differences from (x, y, z), heights from zabs (so z may be centred).
+    Coordinates as for free_space_sum (float64, or float32 high parts x, y, z with low parts xl, yl,
+    zl); heights from zabs, in the pair arithmetic's type, since z is centred.
     1/r and 1/R come from two square roots and one division:
     q = 1/(sqrt(r2) sqrt(R2)), 1/r = sqrt(R2) q, 1/R = sqrt(r2) q.
     """
@@ -213,7 +214,7 @@ def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
 # centred coordinates to float32 and differenced those: good to 5e-7 on a compact drop, but once a tail
 # stretches the cloud over hundreds of D the rounding, eps32 * extent, swamps the separations of close pairs
 # (1e-3 to 1.5e-2 relative error on late snapshots of real runs).  Differences formed in float64 fix that too,
-# at ~30 % more time; the hi/lo split costs ~5 %.
+# at ~30 % more time; the hi/lo split costs ~10 % (results/kernel_benchmark.md).
 PRECISIONS = ("float64", "mixed")
 
 
@@ -266,7 +267,7 @@ def velocities(positions, wall: bool, precision: str = "float64") -> np.ndarray:
     wall: include Blake's image system; with False no image term is computed.
     Frame moving with V0: one particle far from walls has velocity 0, one at
     height h moves with +15/(128 h) along x.
-    precision: "float64", or "mixed" (float32 pair arithmetic on float64 differences, float64 sums).
+    precision: "float64", or "mixed" (float32 pair arithmetic on float-float coordinates, float64 sums).
     """
     wall = bool(wall)
     pos = positions_array(positions, wall)

@@ -8,8 +8,9 @@ Options:
   observer      observer(t, y) called at each sample; a truthy return stops the run (status 1)
   max_steps     accepted steps allowed before the run is stopped (status -1, reason max_steps)
   max_nfev      adaptive methods: right-hand-side evaluations allowed (status -1, reason max_nfev),
-                checked after each step (vode-adams: at each sample time); a budget for methods whose cost can explode (LSODA's
-                finite-difference Jacobian after a switch to BDF costs 3N + 1 evaluations)
+                checked after each step (vode-adams: at each sample time); a budget for methods
+                whose cost can explode (LSODA's finite-difference Jacobian after a switch to BDF
+                costs 3N + 1 evaluations)
   max_step, first_step   adaptive methods only
   keep_samples  False: samples go to the observer only, Result.y holds just the last one
 """
@@ -30,7 +31,8 @@ from .scipy_peers import run_dop853, run_lsoda, run_vode_adams
 
 def _run_ode113(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max_step=np.inf, first_step=None,
                 max_nfev=None):
-    return run_odesolver("ode113", ODE113, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev, rtol=rtol, atol=atol,
+    return run_odesolver("ode113", ODE113, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev, rtol=rtol,
+                         atol=atol,
                          max_step=max_step, first_step=first_step)
 
 
@@ -97,7 +99,7 @@ def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=
                      first_step=first_step, max_nfev=max_nfev)
     if dt is None:
         raise ValueError(f"{m.name} is a fixed-step method and needs dt (the step size); none was given")
-    if rtol is not None or atol is not None or max_step is not None or first_step is not None or max_nfev is not None:
+    if any(v is not None for v in (rtol, atol, max_step, first_step, max_nfev)):
         raise TypeError(f"{m.name} is fixed-step: it takes dt, not rtol/atol/max_step/first_step/max_nfev "
                         "(its cost is fixed by dt)")
     dt = positive_finite(dt, "dt")

@@ -169,6 +169,14 @@ def finish(method, sampler, t, y, rhs, nsteps, nfailed, started, options, status
                   failure_particle=particle, options=dict(options))
 
 
+def over_budget(name: str, counted: CountingRHS, max_nfev, t: float, nsteps: int) -> str | None:
+    """The max_nfev failure message once the evaluations exceed the budget, else None."""
+    if max_nfev is None or counted.calls <= max_nfev:
+        return None
+    return (f"{name}: {counted.calls} right-hand-side evaluations exceed max_nfev = {max_nfev} at t = {t:.6g} "
+            f"({counted.calls / max(nsteps, 1):.1f} per step)")
+
+
 def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev=None,
                   **solver_options) -> Result:
     """Drive any scipy OdeSolver step by step: sample by dense output, check every accepted step.
@@ -216,10 +224,9 @@ def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, max_n
                 if sampler.record(ts, y if ts == t else dense(ts)):
                     return finish(name, sampler, ts, sampler.y[-1], counted, nsteps, nfailed, started,
                                   options, 1, OBSERVER)
-        if max_nfev is not None and counted.calls > max_nfev and solver.status == "running":
-            return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_NFEV,
-                           f"{name}: {counted.calls} right-hand-side evaluations exceed max_nfev = {max_nfev} "
-                           f"at t = {t:.6g} ({counted.calls / max(nsteps, 1):.1f} per step)")
+        spent = over_budget(name, counted, max_nfev, t, nsteps) if solver.status == "running" else None
+        if spent is not None:
+            return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_NFEV, spent)
         if nsteps >= max_steps and solver.status == "running":
             return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_STEPS,
                            f"{name}: {nsteps} steps reached max_steps at t = {t:.6g} without reaching "

@@ -15,8 +15,8 @@ import warnings
 import numpy as np
 from scipy.integrate import DOP853, LSODA, ode
 
-from .base import (MAX_NFEV, MAX_STEPS, NONFINITE, OBSERVER, SOLVER_FAILURE, STALLED, STEP_COLLAPSE, CountingRHS, failure,
-                   finish, run_odesolver, state_problem)
+from .base import (MAX_NFEV, MAX_STEPS, NONFINITE, OBSERVER, SOLVER_FAILURE, STALLED, STEP_COLLAPSE, CountingRHS,
+                   failure, finish, over_budget, run_odesolver, state_problem)
 
 VODE_CHUNK = 5000  # internal steps per call; a chunk that leaves t (almost) unchanged is a stall
 
@@ -24,7 +24,8 @@ VODE_CHUNK = 5000  # internal steps per call; a chunk that leaves t (almost) unc
 def run_lsoda(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max_step=np.inf, first_step=None,
               max_nfev=None):
     """LSODA (ODEPACK, via scipy.integrate.LSODA): Adams, switching to BDF if it finds stiffness. RMS norm."""
-    return run_odesolver("lsoda", LSODA, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev, rtol=rtol, atol=atol,
+    return run_odesolver("lsoda", LSODA, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev, rtol=rtol,
+                         atol=atol,
                          max_step=max_step, first_step=first_step)
 
 
@@ -97,20 +98,20 @@ def run_vode_adams(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max
             if nsteps() >= max_steps:
                 return failure("vode-adams", sampler, t, y, counted, nsteps(), nfailed(), started, options,
                                MAX_STEPS, f"vode-adams: {nsteps()} steps reached max_steps at t = {t:.6g}")
-            if max_nfev is not None and counted.calls > max_nfev:
+            spent = over_budget("vode-adams", counted, max_nfev, t, nsteps())
+            if spent is not None:
                 return failure("vode-adams", sampler, t, y, counted, nsteps(), nfailed(), started, options,
-                               MAX_NFEV, f"vode-adams: {counted.calls} right-hand-side evaluations exceed "
-                               f"max_nfev = {max_nfev} at t = {t:.6g}")
+                               MAX_NFEV, spent)
             steps_before_restarts = nsteps()
             solver.set_initial_value(y, t)
         if not solver.successful():
             reason, what = _VODE_FLAGS.get(flag, (SOLVER_FAILURE, f"istate {flag}"))
             return failure("vode-adams", sampler, t, y, counted, nsteps(), nfailed(), started, options,
                            reason, f"vode-adams: {what} at t = {t:.6g}")
-        if max_nfev is not None and counted.calls > max_nfev and t < t1:
+        spent = over_budget("vode-adams", counted, max_nfev, t, nsteps()) if t < t1 else None
+        if spent is not None:
             return failure("vode-adams", sampler, t, y, counted, nsteps(), nfailed(), started, options, MAX_NFEV,
-                           f"vode-adams: {counted.calls} right-hand-side evaluations exceed max_nfev = {max_nfev} "
-                           f"at t = {t:.6g}")
+                           spent)
         bad = state_problem(counted, y, t)
         if bad is not None:
             reason, msg, particle = bad
