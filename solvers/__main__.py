@@ -13,8 +13,10 @@ import sys
 from pathlib import Path
 
 PAPER_H = "inf,70,30,10,6.5,5,3.5,2.5,1.5,1,0.75"
+# the experiments' h = 2 mm (paper, Sec. II): an extra row, not in the paper's Table IV
+EXPERIMENT_H = "1.77"
 PRESETS = {
-    "paper": {"n_particles": 700, "h_over_d": PAPER_H, "seeds": 30, "method": "ode113", "rtol": 1e-3,
+    "paper": {"n_particles": 700, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30, "method": "ode113", "rtol": 1e-3,
               "atol": 1e-6, "dt": None, "t_max": 3920.0, "sensitivity": True},
     # the README's main job: the same code path, small enough for a few minutes on 2 cores
     "smoke": {"n_particles": 700, "h_over_d": "inf,5,1", "seeds": 4, "method": "ode113", "rtol": 1e-3,
@@ -77,14 +79,20 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--precision", choices=["float64", "mixed"], default="float64",
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
+                   help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
+                        "(default 30; 0: none; ~0.1 MB per drop at N = 700)")
     t.add_argument("--sensitivity", action=argparse.BooleanOptionalAction, default=None,
                    help="also run the one-parameter detector variants (paper preset: on)")
     r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store")
     r.add_argument("--out", type=Path, required=True, help="the results store directory")
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
-    pic = sub.add_parser("pictures", help="re-run a few broken drops of a store and draw them around T")
+    pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
     pic.add_argument("--count", type=int, default=4, help="how many drops (spread over h/D)")
+    pic.add_argument("--fragments", type=int, default=2, help="only drops that broke into at least this many")
+    pic.add_argument("--key", action="append", help="draw this drop (its record's key); repeatable")
+    pic.add_argument("--name", default="breakup_snapshots.png", help="file name of the picture in --out")
     return p
 
 
@@ -140,10 +148,19 @@ def main(argv=None) -> int:
                 raise UsageError(f"--out: {args.out} is not a results store directory")
             if args.count < 1:
                 raise UsageError(f"--count must be a positive integer, got {args.count}")
-            chosen = pick(Store(args.out).records(), args.count)
+            store = Store(args.out)
+            records = store.records()
+            if args.key:
+                by_key = {r["key"]: r for r in records}
+                missing = [k for k in args.key if k not in by_key]
+                if missing:
+                    raise UsageError(f"--key: {', '.join(missing)} not in {args.out}")
+                chosen = [by_key[k] for k in args.key]
+            else:
+                chosen = pick(records, args.count, args.fragments)
             if not chosen:
-                raise UsageError(f"--out: {args.out} holds no broken drops to draw")
-            print(f"pictures written to {draw(chosen, args.out, command)}")
+                raise UsageError(f"--out: {args.out} holds no broken drops with stored snapshots to draw")
+            print(f"pictures written to {draw(store, chosen, args.out, command, args.name)}")
             return 0
         s = _settings(args)
         from .ensemble import DaskExecutor, LocalExecutor, make_specs, run_ensemble
@@ -151,7 +168,8 @@ def main(argv=None) -> int:
         out = args.out or Path("runs") / args.preset
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["rtol"], s["atol"],
                            s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision,
-                           max_nfev=args.max_nfev)
+                           max_nfev=args.max_nfev,
+                           **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
         print(f"{len(specs)} drops -> {out} ({s['method']}, N = {s['n_particles']}, h/D = {s['h_over_d']}, "

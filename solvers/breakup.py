@@ -21,11 +21,27 @@ per snapshot, and a rule joining them.
    a saddle-shaped torus, thin parts lagging above thick ones, has a large
    m = 2 mode: BEND = 0.5 means the bend has reached half the thickness.
 3. Rule.  A *split* is two or more fragments.  It is *confirmed* once it has
-   lasted CONFIRM_TIME (in tau) with no snapshot in between where the fragments
-   reconnect; a split that heals before that is forgotten.  Then the
-   destabilization time T is the start of the last unbroken run of snapshots,
-   ending at the split, whose bending amplitude exceeds BEND; if the split came
-   without such a run, T is the time of the split itself.
+   lasted CONFIRM_TIME (in tau); a reconnection lasting at most MAX_GAP does
+   not interrupt it, a longer one means the split healed and is forgotten.
+   Then the destabilization time T is the start of the run of bent snapshots
+   (bending amplitude >= BEND) that reaches the split, where again a dip below
+   BEND lasting at most MAX_GAP does not cut the run; if no bent snapshot
+   reaches the split, T is the time of the split itself.
+
+   Why a gap.  Both measured things flicker on a time scale set by sampling,
+   not by the dynamics.  The bending amplitude carries noise ~2/sqrt(N_body);
+   particles circulate through the torus at ~0.5 D/tau, so in one snapshot
+   interval (2 tau) the sample is largely renewed and the noise is nearly
+   independent from snapshot to snapshot: a torus bent 1 sigma above BEND dips
+   below it in ~16 % of snapshots, two in a row in ~2.5 %, three in ~0.4 %.
+   A bridge of one or two tail particles across a neck (link length ~0.15 D
+   at N = 700) lasts as long as they take to cross it at the relative speeds
+   of ~0.1 D/tau inside the drop: a few tau.  The shape itself changes over
+   tens to hundreds of tau (confirmation alone is 20 tau).  MAX_GAP = 4 tau,
+   two snapshot intervals, therefore bridges sampling flicker and no real
+   healing.  A gap's duration is the time from the last snapshot before it to
+   the last snapshot in it (a one-snapshot gap lasts one interval, 2 tau).
+   The rule before this gap (MAX_GAP = 0) runs as the variant "gap_0".
 
 Reported at T: T, (L - V0 T)/D (distance travelled by the body's centroid
 along gravity, in the moving frame), the body's particle count; at
@@ -45,7 +61,10 @@ LINK = 2.5  # link length in units of the snapshot's median nearest-neighbour di
 MIN_FRAGMENT = 0.1  # smallest fragment, as a fraction of N
 BEND = 0.5  # bending amplitude (axial mode amplitude / axial thickness) that counts as "bent"
 CONFIRM_TIME = 20.0  # tau a split must last to count (the drop moves ~10 D meanwhile)
+MAX_GAP = 4.0  # tau: a reconnection or a bending dip this short is sampling flicker (module docstring)
 SNAPSHOT_DT = 2.0  # tau between snapshots in the ensemble runs
+PRE_ONSET = 100.0  # tau before T of the earliest stored snapshot (pictures: the drop before it bends)
+PATH_DT = 10.0  # tau between the points of the body's coarse path z(t) kept in each record
 
 
 @dataclass(frozen=True)
@@ -54,6 +73,7 @@ class DetectorParameters:
     min_fragment: float = MIN_FRAGMENT
     bend: float = BEND
     confirm_time: float = CONFIRM_TIME
+    max_gap: float = MAX_GAP
 
     def __post_init__(self):
         for name in ("link", "min_fragment", "bend", "confirm_time"):
@@ -62,6 +82,9 @@ class DetectorParameters:
                 raise ValueError(f"{name} must be a positive finite number, got {v!r}")
         if self.min_fragment >= 0.5:
             raise ValueError(f"min_fragment must be < 0.5 (two fragments must fit), got {self.min_fragment!r}")
+        g = self.max_gap
+        if not (isinstance(g, (int, float)) and math.isfinite(g) and 0 <= g < self.confirm_time):
+            raise ValueError(f"max_gap must be a finite number in [0, confirm_time), got {g!r}")
 
 
 @kernel()
@@ -211,8 +234,8 @@ class SnapshotGeometry:
             self._fragments[key] = [np.flatnonzero(labels == c) for c in big]
         return self._fragments[key]
 
-    def summary(self, link: float, min_size: int) -> tuple[int, int, float, float]:
-        """(number of fragments, body size, body centroid x, bending amplitude) of the drop body."""
+    def summary(self, link: float, min_size: int) -> tuple[int, int, float, float, float]:
+        """(number of fragments, body size, body centroid x and z, bending amplitude) of the drop body."""
         key = (link, min_size)
         if key not in self._summaries:
             frags = self.fragments(link, min_size)
@@ -221,7 +244,9 @@ class SnapshotGeometry:
             members = body_idx.tobytes()  # same particles in the same order: the same amplitude
             if members not in self._bends:
                 self._bends[members] = bending_amplitude(body)
-            self._summaries[key] = (len(frags), len(body_idx), float(body[:, 0].mean()), self._bends[members])
+            centroid = body.mean(axis=0)
+            self._summaries[key] = (len(frags), len(body_idx), float(centroid[0]), float(centroid[2]),
+                                    self._bends[members])
         return self._summaries[key]
 
 
@@ -256,6 +281,7 @@ class Snapshot:
     n_fragments: int
     body_size: int
     body_x: float
+    body_z: float  # body centroid's z: its distance from the wall, in D, where there is a wall
     bend: float
 
 
@@ -269,54 +295,110 @@ class Outcome:
     orientation_deg: float | None = None  # angle of the two largest fragments' centre line to the wall
     split_time: float | None = None  # first snapshot of the confirmed split
     confirm_time: float | None = None
+    z_at_time: float | None = None  # body centroid's z at T (distance from the wall / D, if there is one)
+    fragment_sizes: list | None = None  # particles in each fragment at confirmation, largest first
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
+def _joined(history: list[Snapshot], last: int, before: int, max_gap: float) -> bool:
+    """Whether events at snapshots `last` (earlier) and `before + 1` (later) are one run.
+
+    The gap between them is the snapshots last+1 .. before; it lasts
+    t[before] - t[last] (zero when they are adjacent, one interval for a
+    one-snapshot gap).
+    """
+    return history[before].t - history[last].t <= max_gap
+
+
 class BreakupDetector:
-    """Observer for `integrate`: call with (t, y) at each snapshot; True once break-up is confirmed."""
+    """Observer for `integrate`: call with (t, y) at each snapshot; True once break-up is confirmed.
+
+    keep_snapshots: also keep the positions (float32) at T - PRE_ONSET, T, the
+    split and the confirmation, as `snapshots` {label: (t, positions)}.  Only
+    what can still be one of them is held: snapshots since PRE_ONSET before the
+    earliest moment that may yet become T.
+    """
+
+    SNAPSHOT_LABELS = ("before", "onset", "split", "confirmed")
 
     def __init__(self, n_particles: int, x0: float, params: DetectorParameters | None = None,
-                 keep_every: int = 0):
+                 keep_snapshots: bool = False):
         self.n = int(n_particles)
         self.x0 = float(x0)
         self.params = params or DetectorParameters()
         self.min_size = max(2, int(math.ceil(self.params.min_fragment * self.n)))
         self.history: list[Snapshot] = []
-        self.split_start: int | None = None  # index into history
+        self.split_start: int | None = None  # index into history of the split now running
+        self.split_onset: int | None = None  # its T candidate: onset_index(split_start), fixed when it starts
+        self.last_split: int | None = None  # its latest snapshot with >= 2 fragments
+        self.bent_start: int | None = None  # start of the run of bent snapshots now running
+        self.last_bent: int | None = None
         self.outcome = Outcome(broke=False)
-        self.keep_every = int(keep_every)
-        self.kept: list[tuple[float, np.ndarray]] = []  # snapshots kept for pictures
+        self.keep_snapshots = bool(keep_snapshots)
+        self._held: list[tuple[float, np.ndarray]] = []
+        self.snapshots: dict[str, tuple[float, np.ndarray]] = {}
+
+    def _bent(self, i: int) -> bool:
+        return self.history[i].bend >= self.params.bend
 
     def __call__(self, t: float, y: np.ndarray, geometry: SnapshotGeometry | None = None) -> bool:
         if self.outcome.broke:
             return True
         pos = y.reshape(self.n, 3)
-        if self.keep_every and len(self.history) % self.keep_every == 0:
-            self.kept.append((t, pos.copy()))
         geometry = geometry if geometry is not None else SnapshotGeometry(pos)
         snap = Snapshot(t, *geometry.summary(self.params.link, self.min_size))
         self.history.append(snap)
+        i = len(self.history) - 1
+        gap = self.params.max_gap
+        if self._bent(i):
+            if self.last_bent is None or not _joined(self.history, self.last_bent, i - 1, gap):
+                self.bent_start = i
+            self.last_bent = i
         if snap.n_fragments >= 2:
-            if self.split_start is None:
-                self.split_start = len(self.history) - 1
-            if t - self.history[self.split_start].t >= self.params.confirm_time:
-                self._confirm(t, pos, geometry.fragments(self.params.link, self.min_size))
-                return True
-        else:
-            self.split_start = None  # healed, or never split
+            if self.last_split is None or not _joined(self.history, self.last_split, i - 1, gap):
+                self.split_start = i  # a new split (or the previous one healed for longer than the gap)
+                self.split_onset = self.onset_index(i)  # depends only on the snapshots up to the split
+            self.last_split = i
+        elif self.split_start is not None and not _joined(self.history, self.last_split, i, gap):
+            self.split_start = self.last_split = self.split_onset = None  # healed
+        if self.keep_snapshots:
+            self._hold(t, pos)
+        if self.split_start is not None and snap.n_fragments >= 2 \
+                and t - self.history[self.split_start].t >= self.params.confirm_time:
+            self._confirm(t, pos, geometry.fragments(self.params.link, self.min_size))
+            return True
         return False
+
+    def _hold(self, t, pos):
+        self._held.append((t, pos.astype(np.float32)))
+        earliest = t
+        if self.split_onset is not None:
+            earliest = min(earliest, self.history[self.split_onset].t)
+        if self.last_bent is not None and _joined(self.history, self.last_bent, len(self.history) - 1,
+                                                  self.params.max_gap):
+            earliest = min(earliest, self.history[self.bent_start].t)  # a run that may still reach a split
+        keep_from = earliest - PRE_ONSET - 1e-9
+        k = 0
+        while k < len(self._held) - 1 and self._held[k + 1][0] <= keep_from:
+            k += 1  # keep the last snapshot at or before keep_from: the nearest to T - PRE_ONSET
+        del self._held[:k]
+
+    def onset_index(self, split: int) -> int:
+        """Start of the run of bent snapshots reaching the split (gaps up to max_gap); the split if none."""
+        ref = split  # the run's earliest member found so far (the split anchors it)
+        start = split if self._bent(split) else None
+        for j in range(split - 1, -1, -1):
+            if not _joined(self.history, j, ref - 1, self.params.max_gap):
+                break
+            if self._bent(j):
+                start = ref = j
+        return split if start is None else start
 
     def _confirm(self, t, pos, frags):
         split = self.split_start
-        start = split
-        while start - 1 >= 0 and self.history[start - 1].bend >= self.params.bend:
-            start -= 1
-        if self.history[split].bend < self.params.bend and start == split:
-            onset = self.history[split]
-        else:
-            onset = self.history[start]
+        onset = self.history[self.split_onset]
         a, b = pos[frags[0]].mean(axis=0), pos[frags[1]].mean(axis=0)
         d = b - a
         # horizontal projection of the centre line: 0 deg along the wall (y), 90 deg normal to it (z)
@@ -324,13 +406,32 @@ class BreakupDetector:
         self.outcome = Outcome(
             broke=True, time=onset.t, length=self.x0 - onset.body_x, n_fragments=len(frags),
             retained=onset.body_size, orientation_deg=angle, split_time=self.history[split].t, confirm_time=t,
+            z_at_time=onset.body_z, fragment_sizes=[int(len(f)) for f in frags],
         )
+        if self.keep_snapshots:
+            times = (onset.t - PRE_ONSET, onset.t, self.history[split].t, t)
+            for label, want in zip(self.SNAPSHOT_LABELS, times):
+                self.snapshots[label] = min(self._held, key=lambda s: (abs(s[0] - want), s[0]))
+            self._held = []
+
+    def path(self, every: float = PATH_DT) -> list[list[float]]:
+        """The body centroid's coarse path [[t, z], ...], one point per `every` tau, up to the last snapshot."""
+        out, next_t = [], -math.inf
+        for s in self.history:
+            if s.t >= next_t - 1e-9:
+                out.append([s.t, s.body_z])
+                next_t = s.t + every
+        return out
 
 
 VARIANT_MARGIN = 60.0  # tau the run goes on after the main detector's confirmation, for the variants
 
-# One parameter moved at a time, by about x1.4 (bend), x1.2 (link) or x2 (the others), each way.
+# One parameter moved at a time, by about x1.4 (bend), x1.2 (link) or x2 (the others), each way;
+# gap_0 is the rule without the gap (reconnections and bending dips of one snapshot count).
 VARIANTS = {
+    "gap_0": DetectorParameters(max_gap=0.0),
+    "gap_2": DetectorParameters(max_gap=2.0),
+    "gap_8": DetectorParameters(max_gap=8.0),
     "link_2.0": DetectorParameters(link=2.0),
     "link_3.0": DetectorParameters(link=3.0),
     "min_fragment_0.05": DetectorParameters(min_fragment=0.05),
@@ -353,8 +454,8 @@ class DetectorBank:
     """
 
     def __init__(self, n_particles: int, x0: float, params: DetectorParameters | None = None,
-                 variants: dict | None = None, keep_every: int = 0):
-        self.main = BreakupDetector(n_particles, x0, params, keep_every=keep_every)
+                 variants: dict | None = None, keep_snapshots: bool = False):
+        self.main = BreakupDetector(n_particles, x0, params, keep_snapshots=keep_snapshots)
         self.variants = {name: BreakupDetector(n_particles, x0, p) for name, p in (variants or VARIANTS).items()}
 
     @property
@@ -362,8 +463,11 @@ class DetectorBank:
         return self.main.outcome
 
     @property
-    def kept(self):
-        return self.main.kept
+    def snapshots(self):
+        return self.main.snapshots
+
+    def path(self, every: float = PATH_DT):
+        return self.main.path(every)
 
     @property
     def history(self):

@@ -37,12 +37,17 @@ class DropSpec:
     sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
     precision: str = "float64"  # kernel arithmetic: "float64" or "mixed"
     max_nfev: int | None = None  # evaluation budget per drop (adaptive methods); beyond it the drop fails
+    # store the positions at T - 100 tau, T, split and confirmation beside the record; not a setting of
+    # the drop (the outcome is the same either way), so not in its key
+    keep_snapshots: bool = field(default=False, compare=False)
 
     def settings(self) -> dict:
         d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
              "t_max": self.scene.t_max, "method": self.method, "rtol": self.rtol, "atol": self.atol,
              "dt": self.dt, "snapshot_dt": self.snapshot_dt, "sensitivity": self.sensitivity}
         d.update({f"detector_{k}": v for k, v in asdict(self.detector).items()})
+        if self.detector.max_gap == 0:  # the rule before the gap: absent, so earlier stores keep their keys
+            del d["detector_max_gap"]
         if self.precision != "float64":  # absent for float64, so earlier stores keep their keys
             d["precision"] = self.precision
         if self.max_nfev is not None:  # likewise absent when there is no budget
@@ -53,7 +58,7 @@ class DropSpec:
     def from_record(cls, rec: dict) -> "DropSpec":
         """The spec a store record was made from (the inverse of settings())."""
         det = DetectorParameters(rec["detector_link"], rec["detector_min_fragment"], rec["detector_bend"],
-                                 rec["detector_confirm_time"])
+                                 rec["detector_confirm_time"], _number(rec, "detector_max_gap", 0.0))
         scene = Scene(rec["n_particles"], float(rec["h_over_d"]), rec["seed"], rec["t_max"])
         spec = cls(scene, rec["method"], rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det,
                    bool(rec.get("sensitivity", False)), rec.get("precision", "float64"), _budget(rec))
@@ -69,13 +74,22 @@ class DropSpec:
 
 
 def _budget(rec: dict) -> int | None:
-    v = rec.get("max_nfev")
-    return None if v is None or (isinstance(v, float) and math.isnan(v)) else int(v)
+    v = _number(rec, "max_nfev", None)
+    return None if v is None else int(v)
+
+
+def _number(rec: dict, name: str, absent):
+    """rec[name], or `absent` where the record lacks it (a missing key, or NaN in a pooled frame)."""
+    v = rec.get(name)
+    return absent if v is None or (isinstance(v, float) and math.isnan(v)) else v
+
+
+SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their positions around the event
 
 
 def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, snapshot_dt=SNAPSHOT_DT,
                detector=None, first_seed=0, sensitivity=False, precision="float64",
-               max_nfev=None) -> list[DropSpec]:
+               max_nfev=None, snapshot_seeds=SNAPSHOT_SEEDS) -> list[DropSpec]:
     m = SOLVERS.get(method)
     if m is None:
         raise ValueError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
@@ -99,8 +113,11 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
         raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
+    snapshot_seeds = int(snapshot_seeds)
+    if snapshot_seeds < 0:
+        raise ValueError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
-                     bool(sensitivity), precision, max_nfev)
+                     bool(sensitivity), precision, max_nfev, keep_snapshots=seed < snapshot_seeds)
             for h in h_values for seed in range(first_seed, first_seed + n_seeds)]
 
 
@@ -111,15 +128,21 @@ def code_version() -> str:
     return _git_commit()
 
 
-def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
-    """Integrate one drop until confirmed break-up or t_max; never raises, always a record."""
+def run_drop(spec: DropSpec, keep_history: bool = False) -> dict:
+    """Integrate one drop until confirmed break-up or t_max; never raises, always a record.
+
+    With spec.keep_snapshots the record carries "_snapshots" (the store writes
+    them beside it); with keep_history, "_history" (the detector's per-snapshot
+    measurements, for analysis in memory; never stored).
+    """
     started = time.perf_counter()
     scene = spec.scene
     record = {"key": spec.key, **spec.settings(), "code": code_version()}
     try:
         y0 = scene.y0()
         make = DetectorBank if spec.sensitivity else BreakupDetector
-        detector = make(scene.n_particles, x0=float(scene.centre[0]), params=spec.detector, keep_every=keep_every)
+        detector = make(scene.n_particles, x0=float(scene.centre[0]), params=spec.detector,
+                        keep_snapshots=spec.keep_snapshots)
         samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
         samples = samples[samples <= scene.t_max]
         kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol,
@@ -129,11 +152,12 @@ def run_drop(spec: DropSpec, keep_every: int = 0) -> dict:
         record.update(status=res.status, reason=res.reason, message=res.message, t_final=res.t_final,
                       nfev=res.nfev, nsteps=res.nsteps, nfailed=res.nfailed, integrate_seconds=res.wall_time,
                       failure_time=res.failure_time, failure_particle=res.failure_particle,
-                      **detector.outcome.as_dict())
+                      **detector.outcome.as_dict(), z_path=detector.path())
         if spec.sensitivity:
             record["variants"] = detector.variant_outcomes()
-        if keep_every:
-            record["_kept"] = detector.kept
+        if detector.snapshots:
+            record["_snapshots"] = detector.snapshots
+        if keep_history:
             record["_history"] = detector.history
     except Exception as exc:  # a failure is a result: record it, let the ensemble go on
         record.update(status=-1, reason="error", message=f"{exc.__class__.__name__}: {exc}",

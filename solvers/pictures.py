@@ -1,23 +1,31 @@
 """Side views of drops at and around the detected destabilization time (cf. the paper's shape-evolution figure).
 
-Drops are taken from a store, re-run with their snapshots kept, and drawn with gravity pointing down: x against y (along the wall) and x against
-z (normal to the wall, wall at the left edge where there is one).
+What is drawn is what the store holds: the positions each drop kept at
+T - 100 tau, T, the split and the confirmation, from the very run whose
+outcome is in its record.  A drop is never re-run for a picture: chaos would
+make the re-run a different drop with a different T.  Gravity points down:
+x against y (along the wall) and x against z (normal to the wall, wall at the
+left edge where there is one).
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 
 from .breakup import fragments
-from .ensemble import DropSpec, run_drop
 
 
-def pick(records: list[dict], count: int) -> list[dict]:
-    """Broken drops spread over h/D: for each h (far to near), the lowest seed, until count."""
-    broke = sorted((r for r in records if r.get("broke")), key=lambda r: (-float(r["h_over_d"]), r["seed"]))
+class NoSnapshots(ValueError):
+    """A drop chosen for a picture has no stored snapshots."""
+
+
+def pick(records: list[dict], count: int, min_fragments: int = 2) -> list[dict]:
+    """Broken drops with stored snapshots spread over h/D: for each h (far to near), the lowest seed."""
+    broke = sorted((r for r in records if r.get("broke") and (r.get("n_fragments") or 0) >= min_fragments
+                    and isinstance(r.get("snapshots_file"), str)),
+                   key=lambda r: (-float(r["h_over_d"]), r["seed"]))
     by_h: dict = {}
     for r in broke:
         by_h.setdefault(float(r["h_over_d"]), r)
@@ -28,31 +36,29 @@ def pick(records: list[dict], count: int) -> list[dict]:
     return [by_h[h] for h in hs]
 
 
-def draw(records: list[dict], out: Path, command: str) -> Path:
+def stored_views(store, records: list[dict]) -> list[tuple[dict, list]]:
+    """For each record its stored (t, positions) at T - 100, T, split, confirmation; refuses a drop without."""
+    from .breakup import BreakupDetector
+
+    rows = []
+    for rec in records:
+        shots = store.snapshots(rec)
+        if shots is None:
+            raise NoSnapshots(f"drop {rec['key']} has no stored snapshots (only drops run with snapshots kept, "
+                              "by default seeds below 30, can be drawn)")
+        rows.append((rec, [shots[label] for label in BreakupDetector.SNAPSHOT_LABELS]))
+    return rows
+
+
+def draw(store, records: list[dict], out: Path, command: str, name: str = "breakup_snapshots.png") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = []
-    for rec in records:
-        # the main detector alone: the sensitivity variants do not change what it finds
-        spec = dataclasses.replace(DropSpec.from_record(rec), sensitivity=False)
-        again = run_drop(spec, keep_every=1)
-        if again["time"] != rec["time"]:
-            # same code: bit-identical; another kernel build: chaos amplifies rounding into another history
-            print(f"note: re-run of {rec['key']} (stored by code {rec.get('code')}) detected T = "
-                  f"{again['time']}, the store has {rec['time']}; drawing the re-run")
-        if not again.get("broke"):
-            print(f"note: re-run of {rec['key']} did not break by t_max; skipped")
-            continue
-        kept = dict(again["_kept"])
-        times = sorted(kept)
-        T, split, confirm = again["time"], again["split_time"], again["confirm_time"]
-        want = [max(times[0], T - 100.0), T, split, confirm]
-        rows.append((rec, [(t, kept[min(times, key=lambda s: abs(s - t))]) for t in want]))
+    rows = stored_views(store, records)
     if not rows:
-        raise ValueError("none of the chosen drops broke when re-run")
+        raise ValueError("no drops to draw")
     fig, axes = plt.subplots(2 * len(rows), 4, figsize=(13, 5.2 * len(rows)), squeeze=False)
     labels = ["T - 100", "T (bending onset)", "split", "confirmed"]
     for i, (rec, shots) in enumerate(rows):
@@ -64,7 +70,7 @@ def draw(records: list[dict], out: Path, command: str) -> Path:
             colour = np.full(len(pos), -1)
             for k, f in enumerate(frags):
                 colour[f] = k
-            for row, (c, name) in enumerate(((1, "y (along wall)"), (2, "z (from wall)"))):
+            for row, (c, axis_name) in enumerate(((1, "y (along wall)"), (2, "z (from wall)"))):
                 ax = axes[2 * i + row, j]
                 tail = colour < 0
                 ax.scatter(pos[tail, c], pos[tail, 0], s=1, c="0.6")
@@ -79,13 +85,15 @@ def draw(records: list[dict], out: Path, command: str) -> Path:
                 ax.set_aspect("equal")
                 ax.tick_params(labelsize=6)
                 if row == 0:
+                    sizes = "/".join(str(len(f)) for f in frags)
                     ax.set_title(f"h/D = {float(rec['h_over_d']):g}, seed {rec['seed']}: {labels[j]}, "
-                                 f"t = {t:.0f}", fontsize=8)
-                ax.set_xlabel(name, fontsize=7)
+                                 f"t = {t:.0f}\nfragments {sizes or 'none'}", fontsize=8)
+                ax.set_xlabel(axis_name, fontsize=7)
                 ax.set_ylabel("x (gravity down)", fontsize=7)
-    fig.text(0.01, 0.002, command + "  (colours: fragments; grey: tail)", fontsize=7)
+    fig.text(0.01, 0.002, command + "  (stored positions of the recorded run; colours: fragments; grey: tail)",
+             fontsize=7)
     fig.tight_layout()
-    path = Path(out) / "breakup_snapshots.png"
+    path = Path(out) / name
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path

@@ -3,7 +3,9 @@
 A drop's file appears complete or not at all (write to a temporary name,
 fsync, rename), so a run killed at any moment leaves only whole records.
 Re-running skips drops whose record exists: nothing is recomputed or
-doubled.  A record that cannot be read back (truncated, corrupt, or not what
+doubled.  A drop that kept its positions around the event has them in
+`<key>.npz` beside its record (float32, compressed), written before the
+record, so a record that names its snapshots always finds them.  A record that cannot be read back (truncated, corrupt, or not what
 its name promises) is moved aside to `corrupt/` and reported, never read as
 data, and the drop is run again.
 """
@@ -29,8 +31,16 @@ class Store:
     def path(self, key: str) -> Path:
         return self.drops / f"{key}.json"
 
+    def snapshot_path(self, key: str) -> Path:
+        return self.drops / f"{key}.npz"
+
     def write(self, record: dict) -> Path:
+        record = {k: v for k, v in record.items() if k != "_history"}  # in-memory analysis only
+        snapshots = record.pop("_snapshots", None)
         path = self.path(record["key"])
+        if snapshots:
+            record["snapshot_times"] = {label: float(t) for label, (t, _) in snapshots.items()}
+            record["snapshots_file"] = self._write_snapshots(record["key"], snapshots).name
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         with open(tmp, "w") as fh:
             json.dump(record, fh, indent=1, default=_jsonable)
@@ -38,6 +48,31 @@ class Store:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
         return path
+
+    def _write_snapshots(self, key: str, snapshots: dict) -> Path:
+        import numpy as np
+
+        path = self.snapshot_path(key)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+        arrays = {label: np.asarray(pos, dtype=np.float32) for label, (_, pos) in snapshots.items()}
+        arrays.update({f"t_{label}": np.float64(t) for label, (t, _) in snapshots.items()})
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        return path
+
+    def snapshots(self, record: dict) -> dict[str, tuple[float, "np.ndarray"]] | None:
+        """{label: (t, positions (N, 3))} stored with a drop, or None if it kept none."""
+        import numpy as np
+
+        name = record.get("snapshots_file")
+        if not isinstance(name, str):
+            return None
+        with np.load(self.drops / name) as z:
+            labels = [k for k in z.files if not k.startswith("t_")]
+            return {label: (float(z[f"t_{label}"]), z[label].astype(float)) for label in labels}
 
     def _read(self, path: Path) -> dict | None:
         try:
@@ -54,8 +89,9 @@ class Store:
             return None
 
     def records(self) -> list[dict]:
-        for stale in self.drops.glob(".*.tmp"):  # a writer killed mid-write
-            stale.unlink(missing_ok=True)
+        for stale in self.drops.glob(".*.tmp*"):  # a writer killed mid-write; never a live writer's file
+            if not _alive(_writer_pid(stale.name)):
+                stale.unlink(missing_ok=True)
         out = []
         for path in sorted(self.drops.glob("*.json")):
             rec = self._read(path)
@@ -79,6 +115,27 @@ class Store:
         self.frame().to_csv(tmp, index=False)
         os.replace(tmp, path)
         return path
+
+
+def _writer_pid(name: str) -> int | None:
+    """The pid in a temporary name .<file>.<pid>.tmp[.npz]."""
+    parts = name.split(".")
+    for i in range(len(parts) - 1, 0, -1):
+        if parts[i] == "tmp" and parts[i - 1].isdigit():
+            return int(parts[i - 1])
+    return None
+
+
+def _alive(pid: int | None) -> bool:
+    if pid is None:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _jsonable(v):

@@ -57,13 +57,19 @@ def table4(df: pd.DataFrame) -> pd.DataFrame:
         lnt = np.log(b["time"].to_numpy(float))
         sem = (lambda a: float(a.std(ddof=1) / math.sqrt(len(a))) if len(a) > 1 else float("nan"))
         t_mean = float(math.exp(lnt.mean())) if n else float("nan")
+        z = b["z_at_time"].to_numpy(float) if ("z_at_time" in b and math.isfinite(float(h))) else np.array([])
+        z = z[np.isfinite(z)]
         rows.append({
             "h_over_d": _h_key(h), "n_broke": n,
             "length": float(length.mean()) if n else float("nan"), "length_err": sem(length),
             "time": t_mean, "time_err": t_mean * sem(lnt),
             "ln_time": float(lnt.mean()) if n else float("nan"), "ln_time_err": sem(lnt),
+            # where the body is when it breaks: near-wall drops migrate away first
+            "h_at_T": float(z.mean()) if len(z) else float("nan"), "h_at_T_err": sem(z),
         })
-    return beside_paper(pd.DataFrame(rows), "IV", "h_over_d", ("length", "time"))
+    out = beside_paper(pd.DataFrame(rows), "IV", "h_over_d", ("length", "time"))
+    out["in_paper"] = out["length_paper"].notna()  # e.g. h/D = 1.77, the experiments' h, is not
+    return out
 
 
 def _linear_fit(x, y, sigma=None):
@@ -75,18 +81,27 @@ def _linear_fit(x, y, sigma=None):
 
 
 def fits(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
+    """The paper's two fits over its rows (h/D = inf at D/h = 0; extra rows such as 1.77 left out).
+
+    (L - V0 T)/D against D/h: the paper's fit is reproduced by an unweighted least-squares fit of its
+    own 11 rows, so that is the row compared with the paper; the fit weighted by our errors stands
+    beside it as "..._weighted" (no paper value).  ln T against L: over every broken drop, unweighted.
+    """
     rows = []
-    ok = t4[t4["n_broke"] > 1]
+    ok = t4[(t4["n_broke"] > 1) & t4["in_paper"]] if "in_paper" in t4 else t4[t4["n_broke"] > 1]
     inv_h = ok["h_over_d"].map(lambda s: 0.0 if s == "inf" else 1.0 / float(s))
     if len(ok) >= 2:
-        a, da, b, db = _linear_fit(inv_h, ok["length"], ok["length_err"])
-        rows.append({"fit": "simulation_length_vs_inverse_h", "slope": a, "slope_err": da, "intercept": b,
-                     "intercept_err": db})
+        for name, sigma in (("simulation_length_vs_inverse_h", None),
+                            ("simulation_length_vs_inverse_h_weighted", ok["length_err"])):
+            a, da, b, db = _linear_fit(inv_h, ok["length"], sigma)
+            rows.append({"fit": name, "convention": "weighted by our errors" if sigma is not None else
+                         "unweighted (the paper's)", "slope": a, "slope_err": da, "intercept": b,
+                         "intercept_err": db})
     broke = df[(df["status"] >= 0) & df["broke"].astype(bool)]
     if len(broke) >= 3:
         a, da, b, db = _linear_fit(broke["length"], np.log(broke["time"].astype(float)))
-        rows.append({"fit": "simulation_lntime_vs_length", "slope": a, "slope_err": da, "intercept": b,
-                     "intercept_err": db})
+        rows.append({"fit": "simulation_lntime_vs_length", "convention": "unweighted, every broken drop",
+                     "slope": a, "slope_err": da, "intercept": b, "intercept_err": db})
     out = pd.DataFrame(rows)
     if out.empty:
         return out
@@ -94,7 +109,22 @@ def fits(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
 
 
 OUTCOME_FIELDS = ("broke", "time", "length", "n_fragments", "retained", "orientation_deg", "split_time",
-                  "confirm_time")
+                  "confirm_time", "z_at_time", "fragment_sizes")
+
+
+def variant_frames(df: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The store's frame once per detector variant, its outcome columns replaced by the variant's."""
+    names = sorted({c.split("/")[1] for c in df.columns if c.startswith("variants/")})
+    out = {}
+    for name in names:
+        v = df.copy()
+        for f in OUTCOME_FIELDS:
+            key = f"variants/{name}/{f}"
+            if key in v:
+                v[f] = v[key]
+        v["broke"] = v["broke"].fillna(False).astype(bool)
+        out[name] = v
+    return out
 
 
 def sensitivity(df: pd.DataFrame) -> pd.DataFrame:
@@ -104,19 +134,12 @@ def sensitivity(df: pd.DataFrame) -> pd.DataFrame:
     so the errors are not independent: this says how far a parameter choice moves
     the statistic against its own statistical spread).
     """
-    cols = [c for c in df.columns if c.startswith("variants/")]
-    names = sorted({c.split("/")[1] for c in cols})
-    if not names:
+    frames = variant_frames(df)
+    if not frames:
         return pd.DataFrame()
     main4 = table4(df).set_index("h_over_d")
     rows = []
-    for name in names:
-        v = df.copy()
-        for f in OUTCOME_FIELDS:
-            key = f"variants/{name}/{f}"
-            if key in v:
-                v[f] = v[key]
-        v["broke"] = v["broke"].fillna(False).astype(bool)
+    for name, v in frames.items():
         t4 = table4(v).set_index("h_over_d")
         for h, r in t4.iterrows():
             m = main4.loc[h]
@@ -147,31 +170,77 @@ README_BEGIN = "<!-- results:begin (written by python -m solvers report --readme
 README_END = "<!-- results:end -->"
 
 
-def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str) -> str:
+def _fit_line(r) -> str:
+    def pm(v, e):
+        return f"{v:.3g} +- {e:.2g}" if np.isfinite(e) else f"{v:.3g} (no error estimate: too few rows)"
+
+    text = f"- Fit {r['fit']} ({r['convention']}): slope {pm(r['slope'], r['slope_err'])}"
+    if pd.notna(r.get("slope_paper")):
+        text += f" (paper {r['slope_paper']:g} +- {r['slope_err_paper']:g}, {r['slope_diff_sigma']:+.1f} sigma)"
+    text += f", intercept {pm(r['intercept'], r['intercept_err'])}"
+    if pd.notna(r.get("intercept_paper")):
+        text += (f" (paper {r['intercept_paper']:g} +- {r['intercept_err_paper']:g}, "
+                 f"{r['intercept_diff_sigma']:+.1f} sigma)")
+    return text + "."
+
+
+def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str,
+                     extra: dict | None = None) -> str:
     """The README's comparison block: generated, never typed."""
-    ok = t4[t4["n_broke"] > 1]
+    extra = extra or {}
     lines = [f"Generated from `{source}` (see its `tables.md` for every column, machine and versions).", ""]
-    tot = t3[["breakup_2", "breakup_3", "no_breakup", "failed", "total"]].sum()
-    ptot = t3[["breakup_2_paper", "breakup_3_paper", "no_breakup_paper", "total_paper"]].sum()
-    lines.append(f"- Outcomes over {int(tot['total'])} drops: {int(tot['breakup_2'])} broke into 2, "
-                 f"{int(tot['breakup_3'])} into 3 or more, {int(tot['no_breakup'])} did not break by T_k, "
-                 f"{int(tot['failed'])} failed (paper, {int(ptot['total_paper'])} drops: "
-                 f"{int(ptot['breakup_2_paper'])}, {int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
-    for q, name in (("length", "(L - V0 T)/D"), ("time", "T/tau")):
-        d = ok[f"{q}_diff_sigma"].dropna()
-        if len(d):
-            worst = ok.loc[d.abs().idxmax()]
-            lines.append(f"- {name}: rows within 1 combined error of the paper: {int((d.abs() <= 1).sum())} of "
-                         f"{len(d)}; within 2: {int((d.abs() <= 2).sum())}; mean difference "
-                         f"{d.mean():+.2f} combined errors; largest {worst[f'{q}_diff_sigma']:+.2f} at h/D = "
-                         f"{worst['h_over_d']} ({worst[q]:.0f} against {worst[f'{q}_paper']:.0f}).")
+    in_paper = t3["total_paper"].notna()
+    tot = t3.loc[in_paper, ["breakup_2", "breakup_3", "no_breakup", "failed", "total"]].sum()
+    ptot = t3.loc[in_paper, ["breakup_2_paper", "breakup_3_paper", "no_breakup_paper", "total_paper"]].sum()
+    lines.append(f"- Outcomes over the paper's {int(in_paper.sum())} distances, {int(tot['total'])} drops: "
+                 f"{int(tot['breakup_2'])} broke into 2, {int(tot['breakup_3'])} into 3 or more, "
+                 f"{int(tot['no_breakup'])} did not break by T_k, {int(tot['failed'])} failed (paper, "
+                 f"{int(ptot['total_paper'])} drops: {int(ptot['breakup_2_paper'])}, "
+                 f"{int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
+    agree = extra.get("agreement")
+    if agree is not None and not agree.empty:
+        for q, name in (("length", "(L - V0 T)/D"), ("time", "T/tau")):
+            parts = [f"{int(r['within_1'])} of {int(r['rows'])} within 1 combined error, {int(r['within_2'])} "
+                     f"within 2, chi2 {r['chi2']:.1f} for {int(r['dof'])} (p = {r['chi2_p']:.2g}), "
+                     f"{int(r['above_paper'])} rows above the paper (sign test p = {r['sign_test_p']:.2g}) "
+                     f"with the paper's errors {r['convention']}"
+                     for _, r in agree[agree["quantity"] == q].iterrows()]
+            lines.append(f"- {name}: " + "; ".join(parts) + ".")
+    lean = extra.get("lean")
+    if lean is not None and not lean.empty:
+        for _, r in lean.iterrows():
+            if r["detector"] not in ("main", "gap_0") or pd.isna(r.get("time_ratio")):
+                continue
+            label = "main detector" if r["detector"] == "main" else "rule without the gap (gap_0)"
+            lines.append(f"- Lean, pooled over the paper's rows ({label}): T x {r['time_ratio']:.3f} "
+                         f"({r['ln_time_shift_sigma']:+.1f} sigma), L {r['length_shift']:+.1f} D "
+                         f"({r['length_shift_sigma']:+.1f} sigma).")
     for _, r in ft.iterrows():
-        lines.append(f"- Fit {r['fit']}: slope {r['slope']:.3g} +- {r['slope_err']:.2g} (paper {r['slope_paper']:g} "
-                     f"+- {r['slope_err_paper']:g}, {r['slope_diff_sigma']:+.1f} sigma), intercept "
-                     f"{r['intercept']:.3g} +- {r['intercept_err']:.2g} (paper {r['intercept_paper']:g} +- "
-                     f"{r['intercept_err_paper']:g}, {r['intercept_diff_sigma']:+.1f} sigma).")
+        lines.append(_fit_line(r))
+    frag = extra.get("fragments")
+    if frag is not None and not frag.empty:
+        r = frag.iloc[0]
+        lines.append(f"- Three or more fragments: {int(r['three_or_more'])} of {int(r['broke'])} break-ups "
+                     f"(paper {int(r['paper_three_or_more'])} of {int(r['paper_broke'])}; Fisher p = "
+                     f"{r['fisher_p']:.2g}); third fragment below 1.5x the size threshold in "
+                     f"{int(r['third_below_1.5x_threshold'])} of {int(r['third_sizes_known'])}.")
+    orient = extra.get("orientation")
+    if orient is not None and not orient.empty:
+        sim = orient[orient["source"] == "simulation"]
+        exp = orient[orient["source"] == "experiment"].iloc[0]
+        near = sim[sim["h_over_d"] == exp["h_over_d"]]
+        text = (f"- Fragments' centre line within 30 deg of the wall (random: 1/3): "
+                + ", ".join(f"{r['h_over_d']}: {int(r['along_wall'])}/{int(r['drops'])}" for _, r in sim.iterrows())
+                + f"; experiments at h/D = {exp['h_over_d']}: {int(exp['along_wall'])}/{int(exp['drops'])}")
+        if len(near):
+            text += f" against {int(near.iloc[0]['along_wall'])}/{int(near.iloc[0]['drops'])} simulated"
+        lines.append(text + ".")
+    mig = extra.get("migration")
+    if mig is not None and not mig.empty:
+        lines.append("- Body centroid's distance from the wall at T (mean, in D; start in brackets): "
+                     + ", ".join(f"{r['h_at_T']:.2f} ({r['h_over_d']})" for _, r in mig.iterrows()) + ".")
     lines += ["", _markdown(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
-                                "time", "time_err", "time_paper", "time_diff_sigma"]], ".3g")]
+                                "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]], ".3g")]
     return "\n".join(lines)
 
 
@@ -196,15 +265,17 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
         raise ValueError(f"the store at {store.root} holds no finished drops")
     df = df.copy()  # Store.frame() is sorted far-to-near, then by seed
     df["h_over_d"] = df["h_over_d"].astype(float)
+    refuse_mixed_settings(df, store.root)
     t3, t4 = table3(df), table4(df)
     ft = fits(df, t4)
     sens = sensitivity(df)
+    extra = comparison_tables(df, t4)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
     settings["precision"] = precision if isinstance(precision, str) else "float64"
     settings["sensitivity"] = bool(df.iloc[0].get("sensitivity", False))
     footer = markdown_footer(command)
-    for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens)):
+    for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens), *extra.items()):
         if not table.empty:
             table.to_csv(out_dir / f"{name}.csv", index=False)
     md = ["# Tables III and IV from the store", "",
@@ -214,8 +285,13 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
           "T/tau is exp(mean ln T/tau); diff_sigma is (ours - paper) / combined error.", "",
           _markdown(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_err_paper",
                         "length_diff_sigma", "time", "time_err", "time_paper", "time_err_paper",
-                        "time_diff_sigma"]]), "",
+                        "time_diff_sigma", "h_at_T", "h_at_T_err", "in_paper"]]), "",
+          "h_at_T: the body centroid's mean distance from the wall at T, in D (h_over_d is where it started); "
+          "rows with in_paper False are not in the paper's Table IV.", "",
           "## Fits", "", _markdown(ft) if not ft.empty else "(too few broken drops)\n"]
+    for name, title, note in EXTRA_SECTIONS:
+        if name in extra and not extra[name].empty:
+            md += [f"## {title}", "", note, "", _markdown(extra[name])]
     if not sens.empty:
         md += ["## Detector sensitivity: Table IV with one parameter moved", "",
                "Shift in units of the main detector's error for that row; n_broke counts drops the variant "
@@ -239,14 +315,74 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
-    summary = summary_markdown(t3, t4, ft, str(out_dir)) + "\n" + footer
+    summary = summary_markdown(t3, t4, ft, str(out_dir), extra) + "\n" + footer
     (out_dir / "summary.md").write_text(summary)
     if readme is not None:
         update_readme(readme, summary)
     _figures(df, t4, out_dir, command)
     if not sens.empty:
         _sensitivity_figure(sens, out_dir, command)
-    return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens}
+    from .report_figures import migration_figure, orientation_figure
+
+    if not extra["orientation"].empty:
+        orientation_figure(extra["orientation"], out_dir, command)
+    migration_figure(df, out_dir, command)
+    return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens, **extra}
+
+
+EXTRA_SECTIONS = (
+    ("agreement", "Agreement with the paper in two error conventions",
+     "'as printed': the paper's errors as they stand.  'consistent with our spread': the paper's error on L "
+     "replaced by SD_ours(L)/sqrt(n_paper), the SEM its row would have with our spread (the printed L errors "
+     "are about twice that, which cannot be an SEM given how closely ln T follows L).  T errors as printed in both."),
+    ("lean", "The lean: ours against the paper pooled over its rows, per detector",
+     "time_ratio = exp(weighted mean of ln T_ours - ln T_paper); length_shift in D; sigma from the combined "
+     "errors as printed.  gap_0 is the rule without the gap; the other rows are the sensitivity variants."),
+    ("fragments", "Break-ups into three or more fragments",
+     "Fisher's exact test against the paper's count; third_over_threshold is the third fragment's size over "
+     "the fragment-size threshold (a third fragment just above it is a small lump, not a third lobe)."),
+    ("orientation", "Orientation of the fragments' centre line against the wall",
+     "along_wall: angle <= 30 deg between the centre line's horizontal projection and the wall; a random "
+     "orientation gives 1/3.  Wilson 95 % interval; two-sided binomial test against 1/3.  The experiment row is "
+     "the paper's 23 of 25 drops at h = 2 mm."),
+    ("orientation_trends", "Does the orientation follow the distance from the wall?",
+     "Spearman rank correlation of the angle with D/h at the start, and with D/h at T (the body centroid's "
+     "distance when it breaks), over broken wall drops."),
+    ("migration", "Migration away from the wall before break-up",
+     "h_at_T: the body centroid's distance from the wall at T, in D; drift = h_at_T - h/D at the start."),
+)
+
+
+def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    from . import comparison
+
+    frames = variant_frames(df)
+    min_fragment = float(df["detector_min_fragment"].iloc[0])
+    return {
+        "agreement": comparison.agreement(df, t4),
+        "lean": comparison.lean_by_detector(df, {n: table4(v) for n, v in frames.items()}),
+        "fragments": comparison.fragments(df, min_fragment),
+        "orientation": comparison.orientation(df),
+        "orientation_trends": comparison.orientation_trends(df),
+        "migration": comparison.migration(df),
+    }
+
+
+SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
+                   "precision", "max_nfev")
+
+
+def refuse_mixed_settings(df: pd.DataFrame, root) -> None:
+    """One store, one setting (h/D and seed aside): pooling drops run differently would mix their statistics."""
+    cols = [c for c in df.columns if c in SETTING_COLUMNS or c.startswith("detector_")]
+    differing = []
+    for c in cols:
+        values = {("absent" if (isinstance(v, float) and math.isnan(v)) or v is None else v) for v in df[c]}
+        if len(values) > 1:
+            differing.append(f"{c} ({', '.join(sorted(map(str, values)))})")
+    if differing:
+        raise ValueError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
+                         "give each setting its own --out")
 
 
 def _sensitivity_figure(sens, out_dir, command):
@@ -296,7 +432,8 @@ def _figures(df, t4, out_dir, command):
             ax.axhline(r[q], color="C0", lw=1)
             ax.axhspan(r[q] - r[f"{q}_err"], r[q] + r[f"{q}_err"], color="C0", alpha=0.15, label="ours, h = inf")
             ax.axhline(r[f"{q}_paper"], color="C1", lw=1, ls="--", label="paper, h = inf")
-        ax.set_xscale("log")
+        if len(finite):  # a wall-free store has no h axis to scale
+            ax.set_xscale("log")
         ax.set_xlabel("h/D")
         ax.set_ylabel(label)
         ax.legend(fontsize=8)

@@ -199,3 +199,103 @@ def test_sweep_clustering_matches_the_kd_tree(seed, n, blobs, spread, link, dens
     ref, ref_length = _kd_tree_labels(pos, link)
     assert length == ref_length
     assert np.array_equal(labels, ref)
+
+
+def _split_frames(rng, n_frames, apart, half_apart=0.8, half_together=0.2):
+    """Two 350-particle blobs side by side along y: apart(k) says whether frame k shows them separated."""
+    frames = []
+    for k in range(n_frames):
+        half = half_apart if apart(k) else half_together
+        frames.append(np.vstack([blob(rng, 350, np.array([0.0, -half, 5.0])),
+                                 blob(rng, 350, np.array([0.0, half, 5.0]))]))
+    return frames
+
+
+def test_one_snapshot_reconnection_does_not_restart_the_split():
+    """Split from frame 10 on, reconnected in frame 14 only: the gap rule keeps the split's start."""
+    rng = np.random.default_rng(RNG_SEED)
+    frames = _split_frames(rng, 60, lambda k: k >= 10 and k != 14)
+    new = BreakupDetector(700, x0=0.0)
+    run(new, frames)
+    assert new.outcome.broke
+    assert new.outcome.split_time == pytest.approx(20.0)  # frame 10
+    assert new.outcome.confirm_time == pytest.approx(40.0)  # 20 tau after the split's start
+    old = BreakupDetector(700, x0=0.0, params=DetectorParameters(max_gap=0.0))
+    run(old, frames)
+    assert old.outcome.split_time == pytest.approx(30.0)  # the clock restarted after frame 14
+    assert old.outcome.confirm_time == pytest.approx(50.0)
+
+
+def test_reconnection_longer_than_the_gap_heals_the_split():
+    rng = np.random.default_rng(RNG_SEED)
+    frames = _split_frames(rng, 60, lambda k: k >= 10 and not 14 <= k <= 16)  # three frames: 6 tau > 4 tau
+    det = BreakupDetector(700, x0=0.0)
+    run(det, frames)
+    assert det.outcome.split_time == pytest.approx(34.0)  # frame 17: the split healed and began again
+
+
+def _bend_then_split(rng, dip_frames):
+    """Flat torus (frames 0-9), bent torus (10-19) except in dip_frames, then two blobs from frame 20."""
+    frames = []
+    for k in range(50):
+        c = np.array([-k * 1.0, 0.0, 5.0])
+        if k < 10 or k in dip_frames:
+            frames.append(torus(rng, 700, bend=0.0, centre=c))
+        elif k < 20:
+            frames.append(torus(rng, 700, bend=1.5, centre=c))
+        else:
+            frames.append(np.vstack([blob(rng, 350, c + [0, -1.5, 0]), blob(rng, 350, c + [0, 1.5, 0])]))
+    return frames
+
+
+def test_one_snapshot_bending_dip_does_not_cut_the_run():
+    """The bend dips below BEND in frame 13 only: T stays at the bending onset (frame 10)."""
+    rng = np.random.default_rng(RNG_SEED)
+    frames = _bend_then_split(rng, {13})
+    new = BreakupDetector(700, x0=0.0)
+    run(new, frames)
+    assert new.outcome.time == pytest.approx(20.0)
+    assert new.outcome.length == pytest.approx(10.0, abs=0.1)
+    old = BreakupDetector(700, x0=0.0, params=DetectorParameters(max_gap=0.0))
+    run(old, frames)
+    assert old.outcome.time == pytest.approx(28.0)  # frame 14: the dip cut the run
+
+
+def test_a_long_dip_does_cut_the_bending_run():
+    rng = np.random.default_rng(RNG_SEED)
+    det = BreakupDetector(700, x0=0.0)
+    run(det, _bend_then_split(rng, {12, 13, 14}))  # 6 tau below BEND > MAX_GAP
+    assert det.outcome.time == pytest.approx(30.0)  # frame 15
+
+
+def test_a_gap_at_the_split_joins_the_bending_run():
+    """Bent until frame 17, flat in 18-19, split at 20: a 4-tau gap joins the run to the split."""
+    rng = np.random.default_rng(RNG_SEED)
+    det = BreakupDetector(700, x0=0.0)
+    run(det, _bend_then_split(rng, {18, 19}))
+    assert det.outcome.time == pytest.approx(20.0)
+
+
+def test_stored_snapshots_are_the_event_the_record_names():
+    rng = np.random.default_rng(RNG_SEED)
+    frames = _bend_then_split(rng, set()) + [None] * 0
+    # lengthen the flat phase so that T - 100 tau lies inside the run, and check the pruning kept it
+    frames = [torus(rng, 700, centre=(5.0, 0.0, 5.0)) for _ in range(60)] + frames
+    det = BreakupDetector(700, x0=0.0, keep_snapshots=True)
+    run(det, frames)
+    out = det.outcome
+    assert out.time == pytest.approx(140.0)  # frame 70
+    shots = det.snapshots
+    assert [shots[k][0] for k in ("before", "onset", "split", "confirmed")] == \
+        pytest.approx([40.0, 140.0, out.split_time, out.confirm_time])
+    i_onset = int(round(out.time / 2.0))
+    assert np.allclose(shots["onset"][1], frames[i_onset], atol=1e-6)  # float32 of those very positions
+    assert shots["onset"][1].dtype == np.float32
+    assert len(det._held) == 0
+
+
+def test_max_gap_must_be_shorter_than_the_confirmation():
+    with pytest.raises(ValueError, match="max_gap"):
+        DetectorParameters(max_gap=25.0)
+    with pytest.raises(ValueError, match="max_gap"):
+        DetectorParameters(max_gap=-1.0)

@@ -21,6 +21,8 @@ from solvers.store import Store
 
 # fields that depend on the machine's speed, not on the computation
 TIMING = {"wall_seconds", "integrate_seconds", "code", "finished_unix"}
+# how the stored positions are held: in memory as arrays, in the store as a file beside the record
+SNAPSHOT_FIELDS = {"_snapshots", "snapshots_file", "snapshot_times"}
 
 
 def small_specs(n_seeds=2, h=(math.inf, 1.0), t_max=60.0):
@@ -28,7 +30,7 @@ def small_specs(n_seeds=2, h=(math.inf, 1.0), t_max=60.0):
 
 
 def comparable(rec):
-    return {k: v for k, v in rec.items() if k not in TIMING}
+    return {k: v for k, v in rec.items() if k not in TIMING | SNAPSHOT_FIELDS}
 
 
 class InProcess:

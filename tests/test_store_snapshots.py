@@ -1,0 +1,118 @@
+"""Positions stored with each drop around its event, pictures drawn from them, and what a store refuses."""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from solvers.__main__ import main
+from solvers.ensemble import DropSpec, make_specs, run_drop, run_ensemble
+from solvers.store import Store
+from solvers.tables import write_report
+
+RNG_SEED = 20261213
+
+
+def fake_record(key: str, rng, snapshots: bool) -> dict:
+    rec = {"key": key, "status": 1, "reason": "observer", "broke": True, "h_over_d": 1.0, "seed": 0,
+           "n_particles": 200, "n_fragments": 2, "detector_link": 2.5, "detector_min_fragment": 0.1,
+           "time": 100.0, "split_time": 120.0, "confirm_time": 140.0}
+    if snapshots:
+        rec["_snapshots"] = {label: (t, (rng.normal(size=(200, 3)) + [0, 0, 3]).astype(np.float32))
+                             for label, t in (("before", 0.0), ("onset", 100.0), ("split", 120.0),
+                                              ("confirmed", 140.0))}
+    return rec
+
+
+def test_snapshots_round_trip_beside_the_record(tmp_path):
+    rng = np.random.default_rng(RNG_SEED)
+    store = Store(tmp_path)
+    rec = fake_record("a", rng, snapshots=True)
+    expected = {k: v[1].copy() for k, v in rec["_snapshots"].items()}
+    store.write(rec)
+    (back,) = store.records()
+    assert "_snapshots" not in back and back["snapshots_file"] == "a.npz"
+    assert back["snapshot_times"] == {"before": 0.0, "onset": 100.0, "split": 120.0, "confirmed": 140.0}
+    shots = store.snapshots(back)
+    for label, pos in expected.items():
+        assert np.array_equal(shots[label][1], pos)  # float32 stored exactly
+    assert store.snapshots({"key": "b"}) is None
+
+
+def test_pictures_draw_the_stored_event_and_refuse_a_drop_without(tmp_path, capsys):
+    rng = np.random.default_rng(RNG_SEED)
+    store = Store(tmp_path)
+    store.write(fake_record("with", rng, snapshots=True))
+    store.write(fake_record("without", rng, snapshots=False))
+    assert main(["pictures", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "breakup_snapshots.png").stat().st_size > 0
+    capsys.readouterr()
+    assert main(["pictures", "--out", str(tmp_path), "--key", "without"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "without has no stored snapshots" in err
+
+
+def test_snapshots_kept_below_the_seed_limit_and_outside_the_key():
+    specs = make_specs(60, [1.0], 3, "ode113", 1e-3, 1e-6, None, 20.0, snapshot_seeds=2)
+    assert [s.keep_snapshots for s in specs] == [True, True, False]
+    plain = make_specs(60, [1.0], 3, "ode113", 1e-3, 1e-6, None, 20.0, snapshot_seeds=0)
+    assert [s.key for s in specs] == [s.key for s in plain]
+
+
+def test_a_real_drop_stores_its_event(tmp_path):
+    """A small drop that breaks: its stored onset snapshot is at the recorded T, and its path ends at the end."""
+    spec = DropSpec(__import__("solvers").Scene(120, math.inf, seed=3, t_max=600.0), precision="mixed",
+                    keep_snapshots=True)
+    rec = run_drop(spec)
+    assert rec["broke"], rec["message"]
+    store = Store(tmp_path)
+    store.write(rec)
+    (back,) = store.records()
+    assert back["snapshot_times"]["onset"] == back["time"]
+    assert back["snapshot_times"]["split"] == back["split_time"]
+    assert back["snapshot_times"]["confirmed"] == back["confirm_time"]
+    assert back["snapshot_times"]["before"] == pytest.approx(max(0.0, back["time"] - 100.0))
+    assert back["z_path"][0] == [0.0, pytest.approx(0.0, abs=0.1)]
+    assert sum(back["fragment_sizes"]) <= 120 and len(back["fragment_sizes"]) == back["n_fragments"]
+
+
+def test_an_old_record_without_the_gap_rebuilds_under_the_old_rule():
+    spec = make_specs(60, [1.0], 1, "ode113", 1e-3, 1e-6, None, 20.0)[0]
+    rec = {"key": spec.key, **spec.settings()}
+    assert DropSpec.from_record(rec).detector.max_gap == spec.detector.max_gap
+    old = dict(rec)
+    del old["detector_max_gap"]
+    import dataclasses
+
+    old_spec = dataclasses.replace(spec, detector=dataclasses.replace(spec.detector, max_gap=0.0))
+    old["key"] = old_spec.key
+    assert "detector_max_gap" not in old_spec.settings()
+    assert DropSpec.from_record(old).detector.max_gap == 0.0
+
+
+class InProcess:
+    def run(self, specs, on_done):
+        for s in specs:
+            on_done(run_drop(s))
+
+
+def test_report_refuses_a_store_with_mixed_settings(tmp_path):
+    store = Store(tmp_path)
+    for t_max in (20.0, 30.0):
+        run_ensemble(make_specs(40, [math.inf], 1, "ode113", 1e-3, 1e-6, None, t_max, snapshot_dt=4.0), store,
+                     InProcess(), progress=False)
+    with pytest.raises(ValueError, match=r"different settings: t_max \(20.0, 30.0\)"):
+        write_report(store, tmp_path, "test")
+
+
+def test_records_never_delete_a_live_writers_temporary_file(tmp_path):
+    store = Store(tmp_path)
+    live = store.drops / f".x.json.{os.getpid()}.tmp"
+    live.write_text("{")
+    dead_pid = 2 ** 22 + 12345  # above the default pid_max: no such process
+    dead = store.drops / f".y.json.{dead_pid}.tmp"
+    dead.write_text("{")
+    store.records()
+    assert live.exists() and not dead.exists()
