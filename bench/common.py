@@ -31,9 +31,37 @@ def options(method: str, level: float) -> dict:
     return {"dt": level}
 
 
+# Set by conftest from the command line: why this run is a partial selection (-k, -m, a node id, --lf...),
+# or None.  A partial run must not overwrite a result file with a subset of its rows.
+PARTIAL: str | None = None
+
+
+def partial_selection(config) -> str | None:
+    """The reason a benchmark run covers only part of its modules' tests, or None for a whole run."""
+    opt = config.option
+    if getattr(opt, "keyword", ""):
+        return f"-k {opt.keyword!r}"
+    if getattr(opt, "markexpr", ""):
+        return f"-m {opt.markexpr!r}"
+    if getattr(opt, "lf", False) or getattr(opt, "failedfirst", False):
+        return "--lf/--ff"
+    if getattr(opt, "deselect", None):
+        return "--deselect"
+    named = [a for a in config.args if "::" in a]
+    return f"node id {named[0]}" if named else None
+
+
 def publish(results_dir, stem: str, payload: dict, lines: list[str], command: str) -> None:
-    """results/<stem>.json (payload + provenance) and results/<stem>.md (lines + provenance footer)."""
+    """results/<stem>.json (payload + provenance) and results/<stem>.md (lines + provenance footer).
+
+    Only from a whole run: a partial selection would replace a complete set of rows by a subset.
+    """
     from solvers.provenance import markdown_footer, write_json
+
+    if PARTIAL is not None:
+        print(f"\nbench: results/{stem}.* not written: this run is a partial selection ({PARTIAL}); "
+              "run the whole module to publish")
+        return
 
     write_json(results_dir / f"{stem}.json", payload, command)
     (results_dir / f"{stem}.md").write_text("\n".join(lines) + "\n" + markdown_footer(command))

@@ -15,6 +15,12 @@ def pytest_addoption(parser):
     )
 
 
+def pytest_configure(config):
+    import common
+
+    common.PARTIAL = common.partial_selection(config)
+
+
 @pytest.fixture(scope="session")
 def full(request) -> bool:
     return bool(request.config.getoption("--full"))

@@ -52,6 +52,11 @@ def block() -> str:
                   f"from {_source(kb, kb_path)}:", "",
                   "| scene | ours float64 [ms] | ours mixed [ms] | pystokes [ms] | float64 vs pystokes | mixed vs pystokes |",
                   "|---|---|---|---|---|---|"]
+        missing = [f"{impl} {scene}" for scene in ("wall", "free") for impl in ("ours", "ours-mixed", "pystokes")
+                   if (impl, scene) not in rows]
+        if missing:  # a partial benchmark file: say so, never drop rows in silence
+            raise SystemExit(f"readme_speed: {kb_path} lacks the N = 700 rows {', '.join(missing)}; "
+                             "rerun pytest bench/test_kernels.py in full")
         for scene in ("wall", "free"):
             o, x, p = rows.get(("ours", scene)), rows.get(("ours-mixed", scene)), rows.get(("pystokes", scene))
             if o and x and p:

@@ -1,4 +1,4 @@
-"""Command line: `python -m solvers tables ...` runs an ensemble and writes Tables III-IV; `report` only tables.
+"""Command line: `tables` runs an ensemble and writes Tables III-IV and figures; `report` rewrites them from a store.
 
 Bad input gives a one-line message on stderr and exit status 2; Ctrl-C keeps
 every finished drop (re-run the same command to resume) and exits 130, SIGTERM
@@ -8,9 +8,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shlex
 import sys
+import traceback
 from pathlib import Path
+
+from .validation import InputError
+
+# the name the user typed: the console script or the module
+PROG = "suspension-drops" if os.path.basename(sys.argv[0] or "") == "suspension-drops" else "python -m solvers"
 
 PAPER_H = "inf,70,30,10,6.5,5,3.5,2.5,1.5,1,0.75"
 # the experiments' h = 2 mm (paper, Sec. II): an extra row, not in the paper's Table IV
@@ -58,42 +65,69 @@ def _h_list(text: str) -> list[float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="python -m solvers", description=__doc__.splitlines()[0])
+    from .ensemble import SNAPSHOT_SEEDS
+    from .integrators import SOLVERS
+
+    smoke = PRESETS["smoke"]
+    p = Parser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    t = sub.add_parser("tables", help="run an ensemble (resumable) and write Tables III-IV and figures")
-    t.add_argument("--preset", choices=sorted(PRESETS), default="smoke")
-    t.add_argument("--n-particles", type=int)
-    t.add_argument("--h-over-d", help="comma list, inf allowed (paper: %s)" % PAPER_H)
-    t.add_argument("--seeds", type=int, help="number of configurations (seeds 0..S-1)")
-    t.add_argument("--method")
-    t.add_argument("--rtol", type=float)
-    t.add_argument("--atol", type=float)
-    t.add_argument("--dt", type=float, help="step size for fixed-step methods (abm4)")
-    t.add_argument("--t-max", type=float, help="T_k in tau (paper: 3920)")
-    t.add_argument("--out", type=Path, help="results store and report directory (default runs/<preset>)")
+    t = sub.add_parser("tables", help="run an ensemble (resumable) and write Tables III-IV and figures",
+                       description="Run every drop not yet in the store (resumable), then write Tables III-IV, "
+                                   "fits and figures. Options left out take the preset's value.")
+    t.add_argument("--preset", choices=sorted(PRESETS), default="smoke",
+                   help="settings to start from: smoke (N = %d, h/D = %s, %d seeds, T_k = %g; a few minutes) or "
+                        "paper (the paper's protocol: N = 700, 11 h/D plus 1.77, 30 seeds, T_k = 3920, detector "
+                        "variants on) (default: smoke)" % (smoke["n_particles"], smoke["h_over_d"], smoke["seeds"],
+                                                          smoke["t_max"]))
+    t.add_argument("--n-particles", type=int, metavar="N", help="particles per drop (default: %d)" % smoke["n_particles"])
+    t.add_argument("--h-over-d", metavar="LIST",
+                   help="comma list of distances from the wall in D, inf for no wall (paper: %s)" % PAPER_H)
+    t.add_argument("--seeds", type=int, metavar="S", help="number of configurations, seeds 0..S-1")
+    t.add_argument("--method", metavar="NAME",
+                   help="integrator: %s (default: %s)" % (", ".join(SOLVERS), smoke["method"]))
+    t.add_argument("--rtol", type=float, help="relative tolerance, adaptive methods (default: %g)" % smoke["rtol"])
+    t.add_argument("--atol", type=float, help="absolute tolerance, adaptive methods (default: %g)" % smoke["atol"])
+    t.add_argument("--dt", type=float, help="step size in tau, fixed-step methods (abm4); required there")
+    t.add_argument("--t-max", type=float, help="T_k in tau: a drop unbroken by then counts as no break-up "
+                                               "(default: smoke %g, paper 3920)" % smoke["t_max"])
+    t.add_argument("--out", type=Path, help="results store and report directory (default: runs/<preset>)")
     t.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    t.add_argument("--scheduler", help="address of a dask.distributed scheduler to send the drops to")
+    t.add_argument("--scheduler", metavar="ADDRESS",
+                   help="send the drops to this dask.distributed scheduler (needs the [dask] extra)")
     t.add_argument("--max-nfev", type=int, default=None, metavar="N",
                    help="evaluation budget per drop for adaptive methods: a drop that needs more fails with "
                         "reason max_nfev (default: none)")
     t.add_argument("--precision", choices=["float64", "mixed"], default="float64",
-                   help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates)")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+                   help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
+                        "(default: float64)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
-                        "(default 30; 0: none; ~0.1 MB per drop at N = 700)")
+                        "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
     t.add_argument("--sensitivity", action=argparse.BooleanOptionalAction, default=None,
-                   help="also run the one-parameter detector variants (paper preset: on)")
-    r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store")
+                   help="also run the one-parameter detector variants (default: on for paper, off for smoke)")
+    r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store",
+                       description="Rewrite the tables, fits and figures of a store without running any drop.")
     r.add_argument("--out", type=Path, required=True, help="the results store directory")
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
-    pic.add_argument("--count", type=int, default=4, help="how many drops (spread over h/D)")
-    pic.add_argument("--fragments", type=int, default=2, help="only drops that broke into at least this many")
+    pic.add_argument("--count", type=int, default=4, help="how many drops, spread over h/D (default: 4)")
+    pic.add_argument("--fragments", type=int, default=2,
+                     help="only drops that broke into at least this many fragments (default: 2)")
     pic.add_argument("--key", action="append", help="draw this drop (its record's key); repeatable")
-    pic.add_argument("--name", default="breakup_snapshots.png", help="file name of the picture in --out")
+    pic.add_argument("--name", default="breakup_snapshots.png",
+                     help="file name of the picture in --out (default: breakup_snapshots.png)")
     return p
+
+
+def _writable_dir(path: Path, option: str) -> None:
+    """--out must be a directory we can write (or creatable): say so in one line, before any work."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option}: {path} is a file, not a directory")
+    probe = path if path.exists() else next((q for q in path.parents if q.exists()), Path("."))
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(f"{option}: {probe} is not writable; choose another directory")
 
 
 def _settings(args) -> dict:
@@ -127,9 +161,15 @@ def _settings(args) -> dict:
     return s
 
 
+def _say_missing(report: dict, out: Path) -> None:
+    if report.get("missing"):
+        print(f"note: {len(report['missing'])} record(s) in {out / 'corrupt'} could not be read; their drops are "
+              "missing from the tables: run the same tables command again to recompute them", file=sys.stderr)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    command = "python -m solvers " + " ".join(shlex.quote(a) for a in argv)
+    command = PROG + " " + " ".join(shlex.quote(a) for a in argv)
     try:
         args = build_parser().parse_args(argv)
         from .store import Store
@@ -138,8 +178,12 @@ def main(argv=None) -> int:
         if args.command == "report":
             if not args.out.is_dir():
                 raise UsageError(f"--out: {args.out} is not a results store directory")
-            write_report(Store(args.out), args.out, command, readme=args.readme)
+            _writable_dir(args.out, "--out")
+            if args.readme is not None and not args.readme.is_file():
+                raise UsageError(f"--readme: {args.readme} is not a file")
+            report = write_report(Store(args.out), args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
+            _say_missing(report, args.out)
             return 0
         if args.command == "pictures":
             from .pictures import draw, pick
@@ -166,39 +210,53 @@ def main(argv=None) -> int:
         from .ensemble import DaskExecutor, LocalExecutor, make_specs, run_ensemble
 
         out = args.out or Path("runs") / args.preset
+        _writable_dir(out, "--out")
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["rtol"], s["atol"],
                            s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision,
                            max_nfev=args.max_nfev,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
+        from .breakup import MIN_VALID_N
+
+        if s["n_particles"] < MIN_VALID_N:
+            print(f"note: the break-up detector is valid for N >= {MIN_VALID_N}; at N = {s['n_particles']} "
+                  "the sampling noise of its bending amplitude reaches half its threshold, so T is noise-dominated",
+                  file=sys.stderr)
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
         print(f"{len(specs)} drops -> {out} ({s['method']}, N = {s['n_particles']}, h/D = {s['h_over_d']}, "
               f"{s['seeds']} seeds, T_k = {s['t_max']:g} tau)", file=sys.stderr)
         counts = run_ensemble(specs, store, executor, progress=not args.no_progress)
-        print(f"ran {counts['ran']} drops ({counts['already']} already in the store); "
+        print(f"ran {counts['ran']} drops ({counts['already']} already in the store"
+              + (f", {counts['elsewhere']} run by another process on this store" if counts.get("elsewhere") else "")
+              + "); "
               f"{counts['broke']} broke, {counts['failed']} failed", file=sys.stderr)
         store.export_csv()
-        write_report(store, out, command)
+        report = write_report(store, out, command)
         print(f"tables and figures written to {out}")
+        _say_missing(report, out)
         return 0
-    except UsageError as exc:
-        print(f"python -m solvers: error: {exc}", file=sys.stderr)
-        return 2
-    except (ValueError, TypeError) as exc:
-        print(f"python -m solvers: error: {exc}", file=sys.stderr)
+    except (UsageError, InputError) as exc:  # bad input or environment: the user can fix it
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
         print("\ninterrupted: every finished drop is in the store; run the same command again to resume",
               file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130
-    except Exception as exc:  # e.g. a worker process killed by the system: no traceback for the user
-        print(f"python -m solvers: failed: {exc.__class__.__name__}: {exc} (finished drops are kept in the "
-              "store; run the same command again to resume)", file=sys.stderr)
+    except Exception as exc:  # a defect, or e.g. a worker killed by the system: one line, no traceback
+        where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        at = f" at {Path(where.filename).name}:{where.lineno}" if where else ""
+        print(f"{PROG}: failed: {exc.__class__.__name__}: {exc}{at} (an internal failure, not your input: "
+              "finished drops are kept in the store; please report it with the command)", file=sys.stderr)
         return 1
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """The entry point of `python -m solvers` and of the `suspension-drops` console script."""
     import signal
 
     signal.signal(signal.SIGTERM, _on_sigterm)  # here, not in main(): main() is also called in-process
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    cli()

@@ -43,6 +43,16 @@ per snapshot, and a rule joining them.
    the last snapshot in it (a one-snapshot gap lasts one interval, 2 tau).
    The rule before this gap (MAX_GAP = 0) runs as the variant "gap_0".
 
+Validity.  A split counts only once the drop has been seen whole, and a
+snapshot counts as bent only after one has been seen flat: at small N the
+initial random cloud itself can fall apart under the link length, or show
+an amplitude above BEND from noise alone; neither is a break-up, and
+together they gave T = 0.
+The bending criterion means something only where its sampling noise,
+~BEND_NOISE_SQRT_N / sqrt(N_body), is at most half of BEND on a body that has
+kept half the particles: N >= MIN_VALID_N (288).  Below that, T is
+noise-dominated; the command line says so.
+
 Reported at T: T, (L - V0 T)/D (distance travelled by the body's centroid
 along gravity, in the moving frame), the body's particle count; at
 confirmation: the number of fragments, and the angle of the line between the
@@ -50,6 +60,8 @@ two largest fragments' centroids to the wall (0 = along the wall, 90 deg =
 normal to it).
 """
 from __future__ import annotations
+
+from .validation import InputError
 
 import math
 from dataclasses import dataclass
@@ -63,6 +75,12 @@ BEND = 0.5  # bending amplitude (axial mode amplitude / axial thickness) that co
 CONFIRM_TIME = 20.0  # tau a split must last to count (the drop moves ~10 D meanwhile)
 MAX_GAP = 4.0  # tau: a reconnection or a bending dip this short is sampling flicker (module docstring)
 SNAPSHOT_DT = 2.0  # tau between snapshots in the ensemble runs
+# Sampling noise of the bending amplitude, times sqrt(N_body), measured on real runs (results/detector_gaps.md:
+# ~2.2 on the initial sphere, ~3 over the early run).  The bending criterion means something only where the
+# noise is at most half of BEND on a body that has kept about half the particles:
+BEND_NOISE_SQRT_N = 3.0
+VALID_BODY_FRACTION = 0.5
+MIN_VALID_N = int(math.ceil((2 * BEND_NOISE_SQRT_N / BEND) ** 2 / VALID_BODY_FRACTION))  # 288
 PRE_ONSET = 100.0  # tau before T of the earliest stored snapshot (pictures: the drop before it bends)
 PATH_DT = 10.0  # tau between the points of the body's coarse path z(t) kept in each record
 
@@ -79,12 +97,12 @@ class DetectorParameters:
         for name in ("link", "min_fragment", "bend", "confirm_time"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+                raise InputError(f"{name} must be a positive finite number, got {v!r}")
         if self.min_fragment >= 0.5:
-            raise ValueError(f"min_fragment must be < 0.5 (two fragments must fit), got {self.min_fragment!r}")
+            raise InputError(f"min_fragment must be < 0.5 (two fragments must fit), got {self.min_fragment!r}")
         g = self.max_gap
         if not (isinstance(g, (int, float)) and math.isfinite(g) and 0 <= g < self.confirm_time):
-            raise ValueError(f"max_gap must be a finite number in [0, confirm_time), got {g!r}")
+            raise InputError(f"max_gap must be a finite number in [0, confirm_time), got {g!r}")
 
 
 @kernel()
@@ -336,12 +354,18 @@ class BreakupDetector:
         self.bent_start: int | None = None  # start of the run of bent snapshots now running
         self.last_bent: int | None = None
         self.outcome = Outcome(broke=False)
+        # A split counts only after the drop has been seen whole: at small N the initial random cloud
+        # itself can fall apart under the link length, which is no break-up (and gave T = 0).
+        self.seen_whole = False
+        self.first_flat: int | None = None  # first snapshot below BEND
         self.keep_snapshots = bool(keep_snapshots)
         self._held: list[tuple[float, np.ndarray]] = []
         self.snapshots: dict[str, tuple[float, np.ndarray]] = {}
 
     def _bent(self, i: int) -> bool:
-        return self.history[i].bend >= self.params.bend
+        # Only after a flat snapshot: the drop starts as a random sphere, so an amplitude above BEND
+        # from the first snapshot on is sampling noise (small N), not bending.
+        return self.first_flat is not None and i > self.first_flat and self.history[i].bend >= self.params.bend
 
     def __call__(self, t: float, y: np.ndarray, geometry: SnapshotGeometry | None = None) -> bool:
         if self.outcome.broke:
@@ -352,16 +376,21 @@ class BreakupDetector:
         self.history.append(snap)
         i = len(self.history) - 1
         gap = self.params.max_gap
+        if self.first_flat is None and snap.bend < self.params.bend:
+            self.first_flat = i
         if self._bent(i):
             if self.last_bent is None or not _joined(self.history, self.last_bent, i - 1, gap):
                 self.bent_start = i
             self.last_bent = i
-        if snap.n_fragments >= 2:
+        if snap.n_fragments < 2:
+            self.seen_whole = True
+        if snap.n_fragments >= 2 and self.seen_whole:
             if self.last_split is None or not _joined(self.history, self.last_split, i - 1, gap):
                 self.split_start = i  # a new split (or the previous one healed for longer than the gap)
                 self.split_onset = self.onset_index(i)  # depends only on the snapshots up to the split
             self.last_split = i
-        elif self.split_start is not None and not _joined(self.history, self.last_split, i, gap):
+        elif snap.n_fragments < 2 and self.split_start is not None and \
+                not _joined(self.history, self.last_split, i, gap):
             self.split_start = self.last_split = self.split_onset = None  # healed
         if self.keep_snapshots:
             self._hold(t, pos)

@@ -22,7 +22,8 @@ import numpy as np
 from .breakup import SNAPSHOT_DT, BreakupDetector, DetectorBank, DetectorParameters
 from .integrators import SOLVERS, integrate
 from .scene import Scene
-from .validation import positive_finite, positive_int
+from .store import RERUN_REASON
+from .validation import InputError, positive_finite, positive_int
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ class DropSpec:
         spec = cls(scene, rec["method"], rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det,
                    bool(rec.get("sensitivity", False)), rec.get("precision", "float64"), _budget(rec))
         if spec.key != rec["key"]:
-            raise ValueError(f"record {rec['key']} does not rebuild its own spec (got {spec.key})")
+            raise InputError(f"record {rec['key']} does not rebuild its own spec (got {spec.key})")
         return spec
 
     @property
@@ -92,33 +93,34 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
                max_nfev=None, snapshot_seeds=SNAPSHOT_SEEDS) -> list[DropSpec]:
     m = SOLVERS.get(method)
     if m is None:
-        raise ValueError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
+        raise InputError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
     if m.adaptive:
         if dt is not None:
-            raise ValueError(f"{method} is adaptive: give rtol/atol, not dt")
+            raise InputError(f"{method} is adaptive: give rtol/atol, not dt")
         rtol = 1e-3 if rtol is None else positive_finite(rtol, "rtol")
         atol = 1e-6 if atol is None else positive_finite(atol, "atol")
     else:
         if dt is None:
-            raise ValueError(f"{method} is fixed-step and needs dt")
+            raise InputError(f"{method} is fixed-step and needs dt")
         dt = positive_finite(dt, "dt")
         rtol = atol = None
         if max_nfev is not None:
-            raise ValueError(f"{method} is fixed-step: its cost is set by dt, so max_nfev does not apply")
+            raise InputError(f"{method} is fixed-step: its cost is set by dt, so max_nfev does not apply")
     max_nfev = None if max_nfev is None else positive_int(max_nfev, "max_nfev")
     n_seeds = positive_int(n_seeds, "seeds")
     from .kernels import PRECISIONS
 
     if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
+        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
     snapshot_seeds = int(snapshot_seeds)
     if snapshot_seeds < 0:
-        raise ValueError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
+        raise InputError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
                      bool(sensitivity), precision, max_nfev, keep_snapshots=seed < snapshot_seeds)
-            for h in h_values for seed in range(first_seed, first_seed + n_seeds)]
+            # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
+            for seed in range(first_seed, first_seed + n_seeds) for h in h_values]
 
 
 @functools.lru_cache(maxsize=1)
@@ -160,7 +162,7 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> dict:
         if keep_history:
             record["_history"] = detector.history
     except Exception as exc:  # a failure is a result: record it, let the ensemble go on
-        record.update(status=-1, reason="error", message=f"{exc.__class__.__name__}: {exc}",
+        record.update(status=-1, reason=RERUN_REASON, message=f"{exc.__class__.__name__}: {exc}",
                       traceback=traceback.format_exc(limit=5), broke=False)
     record["wall_seconds"] = time.perf_counter() - started
     record["finished_unix"] = time.time()
@@ -209,12 +211,23 @@ class LocalExecutor:
         ctx = mp.get_context("spawn")  # no fork after Numba's threading layer has started
         pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
                                    initargs=(self.threads, os.getpid()))
+        specs = iter(specs)  # drawn one at a time: run_ensemble claims each drop only when it starts
+        pending: set = set()
+
+        def fill():
+            while len(pending) < self.workers:
+                spec = next(specs, None)
+                if spec is None:
+                    return
+                pending.add(pool.submit(run_drop, spec))
+
         try:
-            pending = {pool.submit(run_drop, s) for s in specs}
+            fill()
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     on_done(fut.result())
+                fill()
         except BaseException:
             # interrupted: the drops in flight are not recorded and are rerun on resume, so stop them
             # now rather than wait minutes for them to finish
@@ -225,16 +238,36 @@ class LocalExecutor:
 
 
 class DaskExecutor:
-    """The same drops on a dask.distributed cluster at `address` (retried if a worker dies)."""
+    """The same drops on a dask.distributed cluster at `address` (retried if a worker dies).
+
+    A scheduler with no worker would leave the run waiting in silence: after NO_WORKER_NOTICE seconds
+    it says so on stderr once, and goes on waiting (Ctrl-C stops it, keeping every finished drop).
+    """
+
+    NO_WORKER_NOTICE = 60.0
 
     def __init__(self, address: str, retries: int = 2):
         self.address = address
         self.retries = retries
 
+    def _wait_for_a_worker(self, client) -> None:
+        import sys
+
+        try:
+            client.wait_for_workers(1, timeout=self.NO_WORKER_NOTICE)
+        except Exception:  # dask raises its own TimeoutError
+            print(f"note: no worker has joined the scheduler at {self.address} after {self.NO_WORKER_NOTICE:g} s; "
+                  "still waiting (start one with: dask worker " + self.address + "; Ctrl-C stops)", file=sys.stderr)
+            client.wait_for_workers(1)
+
     def run(self, specs, on_done):
-        from distributed import Client, as_completed
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed: pip install -e '.[dask]'") from None
 
         with Client(self.address, timeout="30s") as client:
+            self._wait_for_a_worker(client)
             futures = [client.submit(run_drop, s, key=f"drop-{s.key}", pure=True, retries=self.retries)
                        for s in specs]
             try:
@@ -249,17 +282,31 @@ def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
     """Run every spec not yet in the store; returns counts.  Interrupt-safe: finished drops are kept."""
     from tqdm.auto import tqdm
 
-    done_keys = store.keys()
+    done_keys = store.finished_keys()
     todo = [s for s in specs if s.key not in done_keys]
-    counts = {"total": len(specs), "already": len(specs) - len(todo), "ran": 0, "broke": 0, "failed": 0}
+    counts = {"total": len(specs), "already": len(specs) - len(todo), "ran": 0, "broke": 0, "failed": 0,
+              "elsewhere": 0}
     if not todo:
         return counts
+    held: set[str] = set()
+
+    def claimed():
+        """The drops this process takes, claimed as they start: a concurrent run takes the others."""
+        for s in todo:
+            if store.claim(s.key):
+                held.add(s.key)
+                yield s
+            else:
+                counts["elsewhere"] += 1
+                bar.update(1)
     executor = executor or LocalExecutor()
     bar = tqdm(total=len(specs), initial=counts["already"], unit="drop", disable=not progress,
                dynamic_ncols=True, desc="drops")
 
     def on_done(rec):
         store.write(rec)
+        store.release(rec["key"])
+        held.discard(rec["key"])
         counts["ran"] += 1
         counts["broke"] += bool(rec.get("broke"))
         counts["failed"] += rec.get("status", -1) < 0
@@ -267,7 +314,9 @@ def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
         bar.update(1)
 
     try:
-        executor.run(todo, on_done)
+        executor.run(claimed(), on_done)
     finally:
+        for key in held:  # interrupted: the drops in flight are free for the next run
+            store.release(key)
         bar.close()
     return counts

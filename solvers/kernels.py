@@ -28,7 +28,7 @@ from numba import prange, types, uint64
 from numba.extending import overload
 
 from ._jit import kernel
-from .validation import positions_array
+from .validation import InputError, positions_array
 
 __all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS"]
 
@@ -223,7 +223,7 @@ class VelocityKernel:
 
     def __init__(self, n: int, wall: bool, precision: str = "float64", scale: float | None = None):
         if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
+            raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
         self.n, self.wall, self.precision = int(n), bool(wall), precision
         self.scale = drop_scale(self.n) if scale is None else float(scale)
         mixed = precision == "mixed"
@@ -292,9 +292,9 @@ def point_force_velocities(positions, force, eta: float = 1.0, wall: bool = True
     eta = positive_finite(eta, "eta")
     f = np.asarray(force, dtype=np.float64)
     if f.shape != (3,) or not np.all(np.isfinite(f)):
-        raise ValueError(f"force must be a finite 3-vector, got {force!r}")
+        raise InputError(f"force must be a finite 3-vector, got {force!r}")
     if wall and f[2] != 0.0:
-        raise ValueError(
+        raise InputError(
             f"force must be parallel to the wall (z component 0) when wall=True, got {f.tolist()}"
         )
     out = np.empty_like(pos)

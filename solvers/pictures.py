@@ -9,6 +9,8 @@ left edge where there is one).
 """
 from __future__ import annotations
 
+from .validation import InputError
+
 import math
 from pathlib import Path
 
@@ -17,7 +19,7 @@ import numpy as np
 from .breakup import fragments
 
 
-class NoSnapshots(ValueError):
+class NoSnapshots(InputError):
     """A drop chosen for a picture has no stored snapshots."""
 
 
@@ -58,7 +60,7 @@ def draw(store, records: list[dict], out: Path, command: str, name: str = "break
 
     rows = stored_views(store, records)
     if not rows:
-        raise ValueError("no drops to draw")
+        raise InputError("no drops to draw")
     fig, axes = plt.subplots(2 * len(rows), 4, figsize=(13, 5.2 * len(rows)), squeeze=False)
     labels = ["T - 100", "T (bending onset)", "split", "confirmed"]
     for i, (rec, shots) in enumerate(rows):

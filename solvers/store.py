@@ -19,6 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 RECORD_KEYS = ("key", "status", "reason")
+RERUN_REASON = "error"  # run_drop's reason for an exception: such a drop is run again on resume
 
 
 class Store:
@@ -30,6 +31,47 @@ class Store:
 
     def path(self, key: str) -> Path:
         return self.drops / f"{key}.json"
+
+    def claim(self, key: str) -> bool:
+        """Take the drop for this process: False if its record exists or a live process holds its claim.
+
+        A claim is a file `.<key>.claim` holding the owner's pid, made with O_EXCL so two processes
+        cannot both make it; a claim whose owner is dead is taken over.  It lets concurrent runs on one
+        store share the drops instead of each computing all of them.
+        """
+        if self.path(key).exists() and key in self._finished_one(key):
+            return False
+        path = self.drops / f".{key}.claim"
+        for _ in range(2):
+            try:
+                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                try:
+                    owner = int(path.read_text() or "0")
+                except (OSError, ValueError):
+                    owner = None
+                if owner == os.getpid():
+                    return True
+                if owner is not None and _alive(owner):
+                    return False
+                path.unlink(missing_ok=True)  # its owner died: take it over
+                continue
+            with os.fdopen(fd, "w") as fh:
+                fh.write(str(os.getpid()))
+            return True
+        return False
+
+    def release(self, key: str) -> None:
+        path = self.drops / f".{key}.claim"
+        try:
+            if int(path.read_text() or "0") == os.getpid():
+                path.unlink(missing_ok=True)
+        except (OSError, ValueError):
+            pass
+
+    def _finished_one(self, key: str) -> set[str]:
+        rec = self._read(self.path(key)) if self.path(key).exists() else None
+        return {key} if rec is not None and rec.get("reason") != RERUN_REASON else set()
 
     def snapshot_path(self, key: str) -> Path:
         return self.drops / f"{key}.npz"
@@ -79,6 +121,7 @@ class Store:
             rec = json.loads(path.read_text())
             if not isinstance(rec, dict) or any(k not in rec for k in RECORD_KEYS) or rec["key"] != path.stem:
                 raise ValueError("record is incomplete or does not match its file name")
+            check_schema(rec)
             return rec
         except (OSError, ValueError) as exc:
             self.corrupt.mkdir(exist_ok=True)
@@ -99,8 +142,22 @@ class Store:
                 out.append(rec)
         return out
 
+    def quarantined(self) -> list[str]:
+        """Names of the records set aside in corrupt/ (their drops are missing until they are run again)."""
+        if not self.corrupt.is_dir():
+            return []
+        return sorted(p.name for p in self.corrupt.glob("*.json") if not self.path(p.stem).exists())
+
     def keys(self) -> set[str]:
         return {r["key"] for r in self.records()}
+
+    def finished_keys(self) -> set[str]:
+        """Keys of the drops that need no rerun: all but those recorded as "error".
+
+        An "error" record is an exception in our code (possibly a bug since fixed), not an outcome of the
+        integration; the integrator's own failure statuses (wall_crossing, step_size_collapse, ...) are final.
+        """
+        return {r["key"] for r in self.records() if r.get("reason") != RERUN_REASON}
 
     def frame(self) -> pd.DataFrame:
         recs = self.records()
@@ -115,6 +172,33 @@ class Store:
         self.frame().to_csv(tmp, index=False)
         os.replace(tmp, path)
         return path
+
+
+# field: the types a record may hold there (None where the field may be null); checked on every load
+SCHEMA = {
+    "key": (str,), "status": (int,), "reason": (str,), "broke": (bool,),
+    "n_particles": (int,), "seed": (int,), "h_over_d": (int, float), "t_max": (int, float),
+    "time": (int, float, None), "length": (int, float, None), "n_fragments": (int, None),
+    "retained": (int, None), "orientation_deg": (int, float, None), "nfev": (int, None),
+    "z_at_time": (int, float, None), "fragment_sizes": (list, None), "z_path": (list, None),
+}
+
+
+def check_schema(rec: dict) -> None:
+    """Raise ValueError naming the first field whose value has the wrong type (bool is not an int here)."""
+    for name, kinds in SCHEMA.items():
+        if name not in rec:
+            continue
+        v = rec[name]
+        if v is None:
+            ok = None in kinds
+        elif isinstance(v, bool):
+            ok = bool in kinds
+        else:
+            ok = any(k is not None and k is not bool and isinstance(v, k) for k in kinds)
+        if not ok:
+            raise ValueError(f"field {name!r} holds {v!r} ({type(v).__name__}), expected "
+                             f"{' or '.join('null' if k is None else k.__name__ for k in kinds)}")
 
 
 def _writer_pid(name: str) -> int | None:

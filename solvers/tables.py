@@ -8,6 +8,8 @@ of the combined error sqrt(ours^2 + paper^2).
 """
 from __future__ import annotations
 
+from .validation import InputError
+
 import math
 from pathlib import Path
 
@@ -248,7 +250,7 @@ def update_readme(readme: Path, block: str, begin: str = README_BEGIN, end: str 
     """Replace what lies between the begin and end markers of the README with block."""
     text = Path(readme).read_text()
     if begin not in text or end not in text:
-        raise ValueError(f"{readme} has no generated block ({begin} ... {end})")
+        raise InputError(f"{readme} has no generated block ({begin} ... {end})")
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
     Path(readme).write_text(head + begin + "\n" + block + "\n" + end + tail)
@@ -262,7 +264,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     out_dir.mkdir(parents=True, exist_ok=True)
     df = store.frame()
     if df.empty:
-        raise ValueError(f"the store at {store.root} holds no finished drops")
+        raise InputError(f"the store at {store.root} holds no finished drops")
     df = df.copy()  # Store.frame() is sorted far-to-near, then by seed
     df["h_over_d"] = df["h_over_d"].astype(float)
     refuse_mixed_settings(df, store.root)
@@ -278,8 +280,13 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens), *extra.items()):
         if not table.empty:
             table.to_csv(out_dir / f"{name}.csv", index=False)
+    missing = store.quarantined()
+    missing_note = (f"**{len(missing)} record(s) could not be read and were moved to `{store.corrupt}`; their "
+                    f"drops are missing from these tables: {', '.join(m[:-5] for m in missing)}. Run the same "
+                    "`tables` command again to recompute them.**" if missing else "")
     md = ["# Tables III and IV from the store", "",
-          f"Store: `{store.root}`; {len(df)} drops; settings of the first drop: {settings}.", "",
+          f"Store: `{store.root}`; {len(df)} drops; settings (every drop): {settings}.", "",
+          *([missing_note, ""] if missing else []),
           "## Table III: outcome counts (paper's values in the *_paper columns)", "", _markdown(t3), "",
           "## Table IV: (L - V0 T)/D and T/tau over broken drops", "",
           "T/tau is exp(mean ln T/tau); diff_sigma is (ours - paper) / combined error.", "",
@@ -308,14 +315,19 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     starts = [e - float(w) for e, w in zip(ends, df["wall_seconds"])]
     elapsed = (max(ends) - min(starts)) if ends else None
     nfev = int(pd.to_numeric(df["nfev"], errors="coerce").fillna(0).sum()) if "nfev" in df else None
+    npz = [p.stat().st_size for p in store.drops.glob("*.npz")]
     write_json(out_dir / "report.json", {"drops": len(df), "drop_wall_seconds_sum": wall,
                                          "elapsed_seconds_first_start_to_last_end": elapsed,
                                          "nfev_sum": nfev,
+                                         "drops_with_snapshots": len(npz),
+                                         "records_unreadable": len(missing),
+                                         "snapshot_kib_per_drop": (sum(npz) / len(npz) / 1024) if npz else None,
                                          "note": "elapsed: first drop start to last drop end; meaningful for "
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
-    summary = summary_markdown(t3, t4, ft, str(out_dir), extra) + "\n" + footer
+    summary = summary_markdown(t3, t4, ft, str(out_dir), extra) + "\n" + (missing_note + "\n\n" if missing else "") \
+        + footer
     (out_dir / "summary.md").write_text(summary)
     if readme is not None:
         update_readme(readme, summary)
@@ -327,7 +339,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     if not extra["orientation"].empty:
         orientation_figure(extra["orientation"], out_dir, command)
     migration_figure(df, out_dir, command)
-    return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens, **extra}
+    return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens, **extra, "missing": missing}
 
 
 EXTRA_SECTIONS = (
@@ -381,7 +393,7 @@ def refuse_mixed_settings(df: pd.DataFrame, root) -> None:
         if len(values) > 1:
             differing.append(f"{c} ({', '.join(sorted(map(str, values)))})")
     if differing:
-        raise ValueError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
+        raise InputError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
                          "give each setting its own --out")
 
 

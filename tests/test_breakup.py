@@ -56,7 +56,7 @@ def test_two_blobs_with_a_sparse_tail_break_into_two():
     n_tail = 60
     frames = []
     for k in range(40):
-        sep = 0.0 if k < 10 else 0.1 * (k - 10)  # apart from t = 20 on
+        sep = -0.15 if k < 10 else 0.1 * (k - 10)  # overlapping (one drop) until t = 20, then apart
         a = blob(rng, 320, np.array([0.0, -0.35 - sep, 5.0]))
         b = blob(rng, 320, np.array([0.0, 0.35 + sep, 5.0]))
         frames.append(np.vstack([a, b, tail(rng, n_tail)]))
@@ -95,7 +95,7 @@ def test_three_fragments():
     rng = np.random.default_rng(RNG_SEED)
     frames = []
     for k in range(30):
-        sep = 0.0 if k < 5 else 1.5
+        sep = -0.25 if k < 5 else 1.5  # overlapping (one drop) for 10 tau, then three apart
         centres = [np.array([0.0, (0.4 + sep) * np.cos(a), 5.0 + (0.4 + sep) * np.sin(a)])
                    for a in (0.0, 2 * np.pi / 3, 4 * np.pi / 3)]
         frames.append(np.vstack([blob(rng, 233, c, 0.25) for c in centres] + [tail(rng, 1)]))
@@ -136,7 +136,7 @@ def test_detector_bank_runs_variants_and_stops_after_margin():
     rng = np.random.default_rng(RNG_SEED)
     frames = []
     for k in range(100):
-        sep = 0.0 if k < 10 else 0.1 * (k - 10)
+        sep = -0.15 if k < 10 else 0.1 * (k - 10)  # one drop until t = 20, then apart
         frames.append(np.vstack([blob(rng, 350, np.array([0.0, -0.35 - sep, 5.0])),
                                  blob(rng, 350, np.array([0.0, 0.35 + sep, 5.0]))]))
     bank = DetectorBank(700, x0=0.0)
@@ -299,3 +299,61 @@ def test_max_gap_must_be_shorter_than_the_confirmation():
         DetectorParameters(max_gap=25.0)
     with pytest.raises(ValueError, match="max_gap"):
         DetectorParameters(max_gap=-1.0)
+
+
+def test_a_drop_split_from_the_first_snapshot_is_not_broken_at_zero():
+    """Split before the drop was ever whole (a small random cloud can be): never a break-up, never T = 0."""
+    rng = np.random.default_rng(RNG_SEED)
+    det = BreakupDetector(700, x0=0.0)
+    assert run(det, _split_frames(rng, 30, lambda k: True)) is None
+    assert not det.outcome.broke
+    det = BreakupDetector(700, x0=0.0)
+    run(det, _split_frames(rng, 40, lambda k: k < 3 or k >= 10))  # whole in frames 3-9, then split
+    assert det.outcome.broke and det.outcome.split_time == pytest.approx(20.0)
+
+
+@pytest.mark.parametrize("seed", [30, 83, 254])  # N = 30 clouds that the link length splits at t = 0
+def test_small_clouds_split_at_the_start_do_not_break_at_t_zero(seed):
+    import math
+
+    from solvers.ensemble import DropSpec, run_drop
+    from solvers.scene import Scene
+
+    pos = Scene(30, math.inf, seed).initial_positions()
+    assert len(fragments(pos, 2.5, 3)) >= 2  # the premise: split in the first snapshot
+    rec = run_drop(DropSpec(Scene(30, math.inf, seed, t_max=20.0)))
+    assert rec["status"] == 0 and not rec["broke"] and rec["time"] is None
+
+
+def test_min_valid_n_follows_from_the_noise_and_the_threshold():
+    from solvers.breakup import BEND, BEND_NOISE_SQRT_N, MIN_VALID_N, VALID_BODY_FRACTION
+
+    n_body = MIN_VALID_N * VALID_BODY_FRACTION
+    assert BEND_NOISE_SQRT_N / np.sqrt(n_body) <= BEND / 2 < BEND_NOISE_SQRT_N / np.sqrt(n_body - 1)
+
+
+def test_every_protocol_seed_starts_as_one_drop():
+    """N = 700, seeds 0-299: the initial cloud is one fragment, so the seen-whole rule never changes their outcome."""
+    import math
+
+    from solvers.scene import Scene
+
+    for seed in range(300):
+        pos = Scene(700, math.inf, seed).initial_positions()
+        assert len(fragments(pos, 2.5, 70)) == 1, seed
+        assert bending_amplitude(pos) < 0.5, seed  # and flat: the seen-flat rule never changes them either
+
+
+def test_a_bend_from_the_first_snapshot_is_noise_and_never_puts_t_at_zero():
+    """Issue 15.2: an amplitude above BEND from t = 0 (small N's noise) is not bending; T is then the split."""
+    rng = np.random.default_rng(RNG_SEED)
+    frames = []
+    for k in range(40):
+        c = np.array([-k * 1.0, 0.0, 5.0])
+        if k < 10:
+            frames.append(torus(rng, 700, bend=1.5, centre=c))
+        else:
+            frames.append(np.vstack([blob(rng, 350, c + [0, -1.5, 0]), blob(rng, 350, c + [0, 1.5, 0])]))
+    det = BreakupDetector(700, x0=0.0)
+    run(det, frames)
+    assert det.outcome.broke and det.outcome.time == pytest.approx(20.0) == det.outcome.split_time

@@ -126,6 +126,16 @@ def test_failed_drop_is_recorded_and_the_ensemble_goes_on(tmp_path, monkeypatch)
     assert counts["ran"] == 2 and counts["failed"] == 1
     rec = json.loads(store.path(specs[0].key).read_text())
     assert rec["status"] == -1 and rec["reason"] == "error" and "simulated failure" in rec["message"]
+    # issue 15.5: an "error" record (an exception, perhaps a bug since fixed) is run again on resume ...
+    monkeypatch.setattr(ens, "integrate", real)
+    again = run_ensemble(specs, store, InProcess(), progress=False)
+    assert again["ran"] == 1 and again["already"] == 1
+    assert json.loads(store.path(specs[0].key).read_text())["status"] >= 0
+    # ... while the integrator's own failure statuses stay final
+    rec = json.loads(store.path(specs[1].key).read_text())
+    rec.update(status=-1, reason="wall_crossing")
+    store.write(rec)
+    assert run_ensemble(specs, store, InProcess(), progress=False)["ran"] == 0
 
 
 def test_cli_smoke_path_end_to_end(tmp_path, capsys):
@@ -194,3 +204,13 @@ def test_a_drop_over_its_budget_is_a_recorded_failure():
     assert rec["status"] == -1 and rec["reason"] == "max_nfev", rec["message"]
     assert 300 < rec["nfev"] <= 300 + 2  # checked after each step: ode113 makes at most 2 per step
     assert "max_nfev = 300" in rec["message"] and not rec["broke"]
+
+
+def test_a_wall_free_store_gets_its_report_and_figures(tmp_path):
+    """Issue 15.1: with h/D = inf only, the figures have no h axis to log-scale; the report must still be written."""
+    out = tmp_path / "free"
+    rc = main(["tables", "--n-particles", "60", "--h-over-d", "inf", "--seeds", "2", "--t-max", "80",
+               "--out", str(out), "--workers", "1", "--no-progress"])
+    assert rc == 0
+    for name in ("table3.csv", "table4.csv", "tables.md", "summary.md", "length_time_vs_h.png", "drop_statistics.png"):
+        assert (out / name).exists(), name

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -112,11 +113,20 @@ def test_api_bad_scene(kw, match):
 
 
 @pytest.mark.skipif(not HAVE_PROC, reason="needs Linux /proc to find the workers")
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["ctrl-c", "sigterm"])
-def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_path, sig, code):
+@pytest.mark.parametrize("sig, code, entry", [(signal.SIGINT, 130, "module"), (signal.SIGTERM, 143, "module"),
+                                             (signal.SIGTERM, 143, "console-script")],
+                         ids=["ctrl-c", "sigterm", "sigterm-console-script"])
+def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_path, sig, code, entry):
     out = tmp_path / "run"
+    if entry == "module":
+        head = [sys.executable, "-m", "solvers"]
+    else:  # issue 15.10: the installed `suspension-drops` script handles SIGTERM too
+        script = Path(sys.executable).parent / "suspension-drops"
+        if not script.exists():
+            pytest.skip("the console script is not installed (pip install -e .)")
+        head = [str(script)]
     # drops long enough (~seconds each) that the run cannot finish before the signal arrives
-    argv = [sys.executable, "-m", "solvers", "tables", "--n-particles", "150", "--h-over-d", "inf,1",
+    argv = [*head, "tables", "--n-particles", "150", "--h-over-d", "inf,1",
             "--seeds", "6", "--t-max", "1500", "--workers", "1", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     drops = out / "drops"

@@ -116,3 +116,52 @@ def test_records_never_delete_a_live_writers_temporary_file(tmp_path):
     dead.write_text("{")
     store.records()
     assert live.exists() and not dead.exists()
+
+
+@pytest.mark.parametrize("field, value", [("status", "0"), ("broke", "false"), ("time", "12"), ("seed", 1.5),
+                                          ("status", True)])
+def test_a_record_with_a_wrong_type_is_quarantined_and_the_report_names_it(tmp_path, capsys, field, value):
+    """Issues 15.6-7: a bad record is set aside like a truncated one, and the tables say which drop is missing."""
+    import json
+
+    store = Store(tmp_path)
+    specs = make_specs(40, [math.inf], 3, "ode113", 1e-3, 1e-6, None, 20.0, snapshot_dt=4.0)
+    run_ensemble(specs, store, InProcess(), progress=False)
+    path = store.path(specs[1].key)
+    rec = json.loads(path.read_text())
+    rec[field] = value
+    path.write_text(json.dumps(rec))
+    assert main(["report", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert f"field {field!r}" in err and "1 record(s)" in err
+    assert specs[1].key in (tmp_path / "tables.md").read_text()
+    assert "run the same" in (tmp_path / "summary.md").read_text().lower()
+    run_ensemble(specs, store, InProcess(), progress=False)  # recomputed: no longer missing
+    assert store.quarantined() == []
+
+
+def test_two_concurrent_runs_on_one_store_share_the_drops(tmp_path):
+    """Issue 15.4: neither run crashes, every drop is run once, and the two runs split the work."""
+    import re
+    import subprocess
+    import sys
+
+    argv = [sys.executable, "-m", "solvers", "tables", "--n-particles", "40", "--h-over-d", "inf,2", "--seeds", "6",
+            "--t-max", "40", "--out", str(tmp_path), "--workers", "1", "--no-progress", "--snapshot-seeds", "0"]
+    procs = [subprocess.Popen(argv, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [o[1][-500:] for o in outs]
+    ran = [int(re.search(r"ran (\d+) drops", o[1]).group(1)) for o in outs]
+    assert sum(ran) == 12 and min(ran) >= 1  # each drop once, both runs worked
+    assert len(list((tmp_path / "drops").glob("*.json"))) == 12
+    assert not list((tmp_path / "drops").glob(".*"))  # no claim or temporary file left behind
+
+
+def test_a_dead_processes_claim_is_taken_over(tmp_path):
+    store = Store(tmp_path)
+    (store.drops / ".k.claim").write_text(str(2 ** 22 + 12345))  # no such process
+    assert store.claim("k")
+    (store.drops / ".j.claim").write_text(str(os.getppid()))  # a live process
+    assert not store.claim("j")
+    store.release("k")
+    assert not (store.drops / ".k.claim").exists()

@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..validation import positive_finite, positive_int
+from ..validation import InputError, InputTypeError, positive_finite, positive_int
 from .abm4 import run_abm4
 from .base import Result, Sampler, run_odesolver
 from .ode113 import ODE113
@@ -62,7 +62,7 @@ PAPER_RTOL, PAPER_ATOL = 1e-3, 1e-6
 
 def method(name: str) -> Method:
     if not isinstance(name, str) or name not in SOLVERS:
-        raise ValueError(f"method must be one of {', '.join(SOLVERS)}; got {name!r}")
+        raise InputError(f"method must be one of {', '.join(SOLVERS)}; got {name!r}")
     return SOLVERS[name]
 
 
@@ -73,23 +73,23 @@ def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=
     m = globals()["method"](method)
     y0 = np.asarray(y0, dtype=float)
     if y0.ndim != 1 or y0.size == 0 or not np.all(np.isfinite(y0)):
-        raise ValueError(f"y0 must be a finite non-empty 1-D array, got shape {y0.shape}")
+        raise InputError(f"y0 must be a finite non-empty 1-D array, got shape {y0.shape}")
     try:
         t0, t1 = (float(v) for v in t_span)
     except (TypeError, ValueError):
-        raise TypeError(f"t_span must be a pair of numbers (t0, t1), got {t_span!r}") from None
+        raise InputTypeError(f"t_span must be a pair of numbers (t0, t1), got {t_span!r}") from None
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ValueError(f"t_span must be finite with t1 > t0, got {t_span!r}")
+        raise InputError(f"t_span must be finite with t1 > t0, got {t_span!r}")
     max_steps = positive_int(max_steps, "max_steps")
     max_nfev = None if max_nfev is None else positive_int(max_nfev, "max_nfev")
     if t_eval is not None:
         t_eval = np.asarray(t_eval, dtype=float)
         if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t1)):
-            raise ValueError("t_eval must be a sorted 1-D array inside t_span")
+            raise InputError("t_eval must be a sorted 1-D array inside t_span")
     sampler = Sampler(t_eval, observer, keep=keep_samples)
     if m.adaptive:
         if dt is not None:
-            raise TypeError(f"{m.name} is adaptive: it takes rtol/atol, not dt")
+            raise InputTypeError(f"{m.name} is adaptive: it takes rtol/atol, not dt")
         rtol = PAPER_RTOL if rtol is None else positive_finite(rtol, "rtol")
         atol = PAPER_ATOL if atol is None else positive_finite(atol, "atol")
         max_step = np.inf if max_step is None else positive_finite(max_step, "max_step")
@@ -98,9 +98,9 @@ def integrate(rhs, y0, t_span, method: str = "ode113", *, t_eval=None, observer=
         return m.run(rhs, y0, t0, t1, sampler, rtol, atol, max_steps, options, max_step=max_step,
                      first_step=first_step, max_nfev=max_nfev)
     if dt is None:
-        raise ValueError(f"{m.name} is a fixed-step method and needs dt (the step size); none was given")
+        raise InputError(f"{m.name} is a fixed-step method and needs dt (the step size); none was given")
     if any(v is not None for v in (rtol, atol, max_step, first_step, max_nfev)):
-        raise TypeError(f"{m.name} is fixed-step: it takes dt, not rtol/atol/max_step/first_step/max_nfev "
+        raise InputTypeError(f"{m.name} is fixed-step: it takes dt, not rtol/atol/max_step/first_step/max_nfev "
                         "(its cost is fixed by dt)")
     dt = positive_finite(dt, "dt")
     return m.run(rhs, y0, t0, t1, sampler, dt, max_steps, {"dt": dt})

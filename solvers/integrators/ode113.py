@@ -14,16 +14,26 @@ start of the step.  (SciPy's VODE and LSODA use a weighted RMS norm instead,
 which lets single components err by up to sqrt(n) times more.)
 
 Written as a `scipy.integrate.OdeSolver`, so `solve_ivp(..., method=ODE113)`
-drives it too.  The g coefficients are recomputed from their recurrence
+drives it too.  Options are checked as SciPy checks its own (max_step and
+first_step positive, first_step inside the interval, extraneous options such
+as jac= warned about and ignored); rtol is floored at 100 eps as MATLAB does.
+One default differs from MATLAB: MaxStep there is 0.1 |tf - t0|, here inf
+(as in SciPy), which changes step counts on short problems; pass
+max_step=0.1 * abs(tf - t0) for MATLAB's.  Complex y is not supported, and
+the interpolant is anchored at a step's right end (MATLAB's ntrp113), so it
+is least accurate at the step's left end.  The g coefficients are recomputed from their recurrence
 whenever h or k change rather than updated incrementally: O(k^2) scalar work
 per step, nothing beside the two right-hand-side evaluations of size N.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.integrate import DenseOutput, OdeSolver
 
 MAX_ORDER = 12
+RTOL_FLOOR = 100 * np.finfo(float).eps  # MATLAB's floor on RelTol
 SAFETY_LOW, SAFETY_HIGH = 0.5, 0.9  # bounds of the step-reduction factor after an accepted step
 START_SAFETY = 0.25  # first step: h ~ 0.25 sqrt(rtol) / |y'/w|
 
@@ -54,16 +64,29 @@ class ODE113(OdeSolver):
 
     def __init__(self, fun, t0, y0, t_bound, rtol=1e-3, atol=1e-6, max_step=np.inf,
                  first_step=None, vectorized=False, **extraneous):
-        if extraneous:
-            raise TypeError(f"ODE113 got unexpected options: {sorted(extraneous)}")
+        if extraneous:  # as SciPy's explicit solvers do with jac= and the like: warn and ignore
+            warnings.warn(f"The following arguments have no effect for ODE113: {', '.join(sorted(extraneous))}.",
+                          stacklevel=3)
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
         n = self.n
         self.rtol = float(rtol)
+        if self.rtol < RTOL_FLOOR:  # MATLAB raises RelTol to 100 eps: below it the steps only chase rounding
+            warnings.warn(f"rtol = {self.rtol:g} is below 100 * eps; using {RTOL_FLOOR:g}", stacklevel=3)
+            self.rtol = RTOL_FLOOR
         self.atol = np.broadcast_to(np.asarray(atol, dtype=float), (n,)).copy()
         if not (self.rtol > 0 and np.all(self.atol > 0)):
             raise ValueError("rtol and atol must be positive")
         self.threshold = self.atol / self.rtol
         self.max_step = float(max_step)
+        if not self.max_step > 0:
+            raise ValueError(f"max_step must be positive, got {max_step!r}")
+        if first_step is not None:
+            first_step = float(first_step)
+            if not first_step > 0:
+                raise ValueError(f"first_step must be positive, got {first_step!r}")
+            if first_step > abs(t_bound - t0):
+                raise ValueError(f"first_step = {first_step!r} exceeds the interval |t_bound - t0| = "
+                                 f"{abs(t_bound - t0)!r}")
         self.nsteps = 0
         self.nfailed = 0
         # 1-based coefficient arrays (index 0 unused) keep the formulas readable
@@ -85,7 +108,7 @@ class ODE113(OdeSolver):
         self.phase1 = True
         if first_step is None:
             absh = min(self.max_step, abs(t_bound - t0))
-            rh = np.max(np.abs(self.yp) / np.maximum(np.abs(self.y), self.threshold)) / (
+            rh = np.max(np.abs(self.yp) / np.maximum(np.abs(self.y), self.threshold), initial=0.0) / (
                 START_SAFETY * np.sqrt(self.rtol))
             if absh * rh > 1.0:
                 absh = 1.0 / rh
@@ -137,6 +160,9 @@ class ODE113(OdeSolver):
         t, y, phi = self.t, self.y, self.phi
         tdir = self.direction
         hmin = self._hmin(t)
+        if self.max_step < hmin:  # no step is both allowed and resolvable at this t: fail, never loop
+            return False, (f"max_step = {self.max_step:.3g} is below the smallest step resolvable at t = {t:.6g} "
+                           f"(hmin = {hmin:.3g})")
         absh = min(self.max_step, max(hmin, self.absh))
         h = tdir * absh
         final = False
@@ -164,11 +190,11 @@ class ODE113(OdeSolver):
             t_new = self.t_bound if final else t + h
             yp = self.fun(t_new, p)
             phikp1 = yp - phi[1]
-            temp3 = np.max(np.abs(phikp1) * invwt)
+            temp3 = np.max(np.abs(phikp1) * invwt, initial=0.0)
             err = absh * (g[k] - g[k + 1]) * temp3
             erk = absh * sig[k + 1] * GSTAR[k] * temp3
-            erkm1 = absh * sig[k] * GSTAR[k - 1] * np.max(np.abs(phi[k] + phikp1) * invwt) if k >= 2 else 0.0
-            erkm2 = absh * sig[k - 1] * GSTAR[k - 2] * np.max(np.abs(phi[k - 1] + phikp1) * invwt) if k >= 3 else 0.0
+            erkm1 = absh * sig[k] * GSTAR[k - 1] * np.max(np.abs(phi[k] + phikp1) * invwt, initial=0.0) if k >= 2 else 0.0
+            erkm2 = absh * sig[k - 1] * GSTAR[k - 2] * np.max(np.abs(phi[k - 1] + phikp1) * invwt, initial=0.0) if k >= 3 else 0.0
             if not np.isfinite(err):
                 # MATLAB's test `err > rtol` would accept a NaN; we stop instead
                 self._restore(k, h)
@@ -220,7 +246,7 @@ class ODE113(OdeSolver):
             k -= 1
             erk = erkm1
         elif k + 1 <= self.ns:
-            erkp1 = absh * GSTAR[k + 1] * np.max(np.abs(phi[k + 2]) * invwt)
+            erkp1 = absh * GSTAR[k + 1] * np.max(np.abs(phi[k + 2]) * invwt, initial=0.0)
             if k == 1:
                 if erkp1 < 0.5 * erk:
                     k += 1

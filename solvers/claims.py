@@ -1,0 +1,277 @@
+"""The paper's claims about the dependence on h, tested on a large ensemble; and blocks of 30 drops.
+
+Each function takes the flat frame of a store (Store.frame(), h_over_d as
+float) and returns a small DataFrame.  A claim's verdict is decided by a
+stated test at the 5 % level: "holds" where the data support it, "fails"
+where they contradict it, "cannot tell" where the test has no power; the
+numbers stand beside the word so a reader can judge.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .comparison import broken
+
+BLOCK = 30  # drops per block: the paper's ensemble size
+ALPHA = 0.05
+
+
+def _h_key(h) -> str:
+    return "inf" if not math.isfinite(float(h)) else f"{float(h):g}"
+
+
+def _inv_h(h) -> float:
+    return 0.0 if not math.isfinite(float(h)) else 1.0 / float(h)
+
+
+def blocks(df: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
+    """Table IV's mean L and ln T per h/D for each complete block of `size` seeds (seeds size*b .. size*b+size-1)."""
+    from .tables import table4
+
+    rows = []
+    for b in range(int(df["seed"].max()) // size + 1):
+        sel = df[(df["seed"] >= b * size) & (df["seed"] < (b + 1) * size)]
+        counts = sel.groupby("h_over_d")["seed"].nunique()
+        complete = counts[counts == size].index
+        if not len(complete):
+            continue
+        t4 = table4(sel[sel["h_over_d"].isin(complete)])
+        t4.insert(0, "block", b)
+        rows.append(t4[["block", "h_over_d", "n_broke", "length", "length_err", "time", "time_err", "ln_time",
+                        "ln_time_err"]])
+    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
+
+
+def block_spread(block_rows: pd.DataFrame, full_t4: pd.DataFrame) -> pd.DataFrame:
+    """Per h/D: how far 30-drop blocks sit from the whole ensemble, against what their SEMs predict."""
+    rows = []
+    for h, g in block_rows.groupby("h_over_d", sort=False):
+        f = full_t4[full_t4["h_over_d"] == h]
+        if len(g) < 2 or f.empty:
+            continue
+        f = f.iloc[0]
+        rows.append({"h_over_d": h, "blocks": len(g), "length_all": f["length"],
+                     "length_block_sd": float(g["length"].std(ddof=1)),
+                     "length_block_sem_median": float(g["length_err"].median()),
+                     "length_block_range": float(g["length"].max() - g["length"].min()),
+                     "time_all": f["time"], "ln_time_block_sd": float(g["ln_time"].std(ddof=1)),
+                     "ln_time_block_sem_median": float(g["ln_time_err"].median()),
+                     "time_block_min": float(g["time"].min()), "time_block_max": float(g["time"].max())})
+    return pd.DataFrame(rows)
+
+
+def _wls(x, y, sigma, degree):
+    """Weighted polynomial least squares: coefficients (highest first), their errors (unscaled), chi2, dof."""
+    x, y, w = np.asarray(x, float), np.asarray(y, float), 1.0 / np.asarray(sigma, float)
+    A = np.vander(x, degree + 1) * w[:, None]
+    coef, *_ = np.linalg.lstsq(A, y * w, rcond=None)
+    cov = np.linalg.inv(A.T @ A)
+    chi2 = float(np.sum((A @ coef - y * w) ** 2))
+    return coef, np.sqrt(np.diag(cov)), chi2, len(x) - degree - 1
+
+
+def linearity(t4: pd.DataFrame, h_min: float = 1.0) -> pd.DataFrame:
+    """Claim: (L - V0 T)/D and T are approximately linear in D/h for h >~ D.
+
+    Rows with h/D >= h_min (inf at D/h = 0), weighted by their SEMs.  The linear model's chi2/dof
+    says whether a straight line is enough; the quadratic term's significance whether it is needed.
+    """
+    ok = t4[(t4["n_broke"] > 1)].copy()
+    ok["x"] = ok["h_over_d"].map(lambda s: 0.0 if s == "inf" else 1.0 / float(s))
+    ok = ok[ok["x"] <= 1.0 / h_min + 1e-12]
+    rows = []
+    for q, y, s in (("(L - V0 T)/D", ok["length"], ok["length_err"]), ("T/tau", ok["time"], ok["time_err"]),
+                    ("ln T/tau", ok["ln_time"], ok["ln_time_err"])):
+        if len(ok) < 4:
+            continue
+        c1, e1, chi1, dof1 = _wls(ok["x"], y, s, 1)
+        c2, e2, chi2, dof2 = _wls(ok["x"], y, s, 2)
+        p_lin = float(stats.chi2.sf(chi1, dof1))
+        p_quad = float(2 * stats.norm.sf(abs(c2[0] / e2[0])))
+        if p_lin < ALPHA:
+            verdict = "fails: curved" if p_quad < ALPHA else "fails: scatter about the line"
+        else:
+            verdict = "holds" if p_quad >= ALPHA else "holds roughly: a line fits, but the quadratic term is significant"
+        rows.append({"quantity": q, "rows": len(ok), "slope": c1[0], "slope_err": e1[0], "intercept": c1[1],
+                     "intercept_err": e1[1], "chi2_dof_linear": chi1 / dof1, "p_linear": p_lin,
+                     "quadratic": c2[0], "quadratic_err": e2[0], "p_quadratic": p_quad, "verdict": verdict})
+    return pd.DataFrame(rows)
+
+
+def lntime_vs_length(df: pd.DataFrame) -> pd.DataFrame:
+    """Claim: ln T against L is one line at every h.  Slope per h/D; chi2 of the slopes about their mean."""
+    b = broken(df)
+    rows = []
+    for h, g in sorted(b.groupby("h_over_d"), key=lambda kv: -kv[0]):
+        if len(g) < 4:
+            continue
+        r = stats.linregress(g["length"].astype(float), np.log(g["time"].astype(float)))
+        rows.append({"h_over_d": _h_key(h), "drops": len(g), "slope": r.slope, "slope_err": r.stderr,
+                     "intercept": r.intercept, "intercept_err": r.intercept_stderr, "r": r.rvalue})
+    out = pd.DataFrame(rows)
+    if len(out) >= 2:
+        w = 1.0 / out["slope_err"] ** 2
+        mean = float(np.sum(w * out["slope"]) / np.sum(w))
+        out["slope_pull"] = (out["slope"] - mean) / out["slope_err"]
+        chi2 = float(np.sum(out["slope_pull"] ** 2))
+        out.attrs["equal_slopes"] = {"mean_slope": mean, "chi2": chi2, "dof": len(out) - 1,
+                                     "p": float(stats.chi2.sf(chi2, len(out) - 1))}
+    return out
+
+
+def spread(df: pd.DataFrame) -> pd.DataFrame:
+    """Claim: the spread of T and L is wider farther from the wall.  SD per h/D with its standard error."""
+    b = broken(df)
+    rows = []
+    for h, g in sorted(b.groupby("h_over_d"), key=lambda kv: -kv[0]):
+        n = len(g)
+        if n < 3:
+            continue
+        sd_l, sd_t = float(g["length"].std(ddof=1)), float(np.log(g["time"].astype(float)).std(ddof=1))
+        k = 1.0 / math.sqrt(2 * (n - 1))  # SE of an SD, near-normal data
+        rows.append({"h_over_d": _h_key(h), "inv_h": _inv_h(h), "drops": n, "sd_length": sd_l,
+                     "sd_length_err": sd_l * k, "sd_ln_time": sd_t, "sd_ln_time_err": sd_t * k})
+    return pd.DataFrame(rows)
+
+
+def skewness(df: pd.DataFrame) -> pd.DataFrame:
+    """Claim: ln T is more symmetric than T.  Skewness of each per h/D, D'Agostino's normality test."""
+    b = broken(df)
+    rows = []
+    for h, g in sorted(b.groupby("h_over_d"), key=lambda kv: -kv[0]):
+        t = g["time"].to_numpy(float)
+        if len(t) < 8:
+            continue
+        lt = np.log(t)
+        rows.append({"h_over_d": _h_key(h), "drops": len(t), "skew_T": float(stats.skew(t)),
+                     "skew_lnT": float(stats.skew(lt)), "normal_p_T": float(stats.normaltest(t).pvalue),
+                     "normal_p_lnT": float(stats.normaltest(lt).pvalue)})
+    return pd.DataFrame(rows)
+
+
+def kaplan_meier(times, events):
+    """Survival S(t) just after each distinct event time: (t, S)."""
+    t = np.asarray(times, float)
+    e = np.asarray(events, bool)
+    order = np.argsort(t, kind="stable")
+    t, e = t[order], e[order]
+    out_t, out_s, s = [0.0], [1.0], 1.0
+    for u in np.unique(t[e]):
+        at_risk = np.sum(t >= u)
+        d = np.sum((t == u) & e)
+        s *= 1.0 - d / at_risk
+        out_t.append(float(u))
+        out_s.append(s)
+    return np.array(out_t), np.array(out_s)
+
+
+def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """Per drop (failed runs left out): time to break-up, or T_k if it never broke (censored)."""
+    ok = df[df["status"] >= 0]
+    broke = ok["broke"].astype(bool)
+    t = np.where(broke, ok["time"].astype(float), ok["t_max"].astype(float))
+    return pd.DataFrame({"h_over_d": ok["h_over_d"].to_numpy(float), "t": t, "event": broke.to_numpy()})
+
+
+def logrank_trend(sf: pd.DataFrame) -> dict:
+    """Log-rank test for a trend of the break-up hazard with the score D/h across the h/D groups."""
+    score = sf["h_over_d"].map(_inv_h).to_numpy(float)
+    t, e = sf["t"].to_numpy(float), sf["event"].to_numpy(bool)
+    u = v = 0.0
+    for tt in np.unique(t[e]):
+        risk = t >= tt
+        n = risk.sum()
+        d = np.sum((t == tt) & e)
+        s_risk = score[risk]
+        mean_s = s_risk.mean()
+        u += np.sum(score[(t == tt) & e]) - d * mean_s
+        if n > 1:
+            v += d * (n - d) / (n - 1) * np.mean((s_risk - mean_s) ** 2)
+    z = u / math.sqrt(v) if v > 0 else float("nan")
+    return {"z": z, "p": float(2 * stats.norm.sf(abs(z))) if math.isfinite(z) else float("nan")}
+
+
+def breakup_probability(df: pd.DataFrame) -> pd.DataFrame:
+    """Claim: break-up by T_k depends on h.  Fraction broken per h/D with a Wilson interval."""
+    ok = df[df["status"] >= 0]
+    rows = []
+    for h, g in sorted(ok.groupby("h_over_d"), key=lambda kv: -kv[0]):
+        k, n = int(g["broke"].astype(bool).sum()), len(g)
+        ci = stats.binomtest(k, n).proportion_ci(0.95, method="wilson")
+        rows.append({"h_over_d": _h_key(h), "drops": n, "broke": k, "fraction": k / n, "ci_low": ci.low,
+                     "ci_high": ci.high})
+    return pd.DataFrame(rows)
+
+
+def retained(df: pd.DataFrame) -> pd.DataFrame:
+    """Claim: drops near the wall lose more particles.  Retained fraction per h/D; and at fixed ln T.
+
+    The last row is the least-squares fit retained/N = a + b ln T + c D/h over all broken drops: c is
+    the wall's effect on retention at fixed break-up time.
+    """
+    b = broken(df)
+    frac = b["retained"].astype(float) / b["n_particles"].astype(float)
+    rows = []
+    for h, g in sorted(b.groupby("h_over_d"), key=lambda kv: -kv[0]):
+        f = frac[g.index]
+        rows.append({"h_over_d": _h_key(h), "drops": len(g), "retained_fraction": float(f.mean()),
+                     "retained_fraction_err": float(f.std(ddof=1) / math.sqrt(len(f))) if len(f) > 1 else np.nan})
+    if len(b) > 3:
+        X = np.column_stack([np.ones(len(b)), np.log(b["time"].astype(float)), b["h_over_d"].map(_inv_h)])
+        coef, res, *_ = np.linalg.lstsq(X, frac.to_numpy(float), rcond=None)
+        resid = frac.to_numpy(float) - X @ coef
+        s2 = float(resid @ resid) / (len(b) - 3)
+        err = np.sqrt(np.diag(s2 * np.linalg.inv(X.T @ X)))
+        rows.append({"h_over_d": "fit: a + b ln T + c D/h", "drops": len(b), "retained_fraction": coef[2],
+                     "retained_fraction_err": err[2], "ln_T_coefficient": coef[1], "ln_T_coefficient_err": err[1]})
+    return pd.DataFrame(rows)
+
+
+def claims_table(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
+    """One line per claim: the test, its number, the verdict."""
+    out = []
+    lin = linearity(t4)
+    for _, r in lin.iterrows():
+        out.append({"claim": f"{r['quantity']} linear in D/h for h >= D", "test": "chi2 of the weighted line",
+                    "value": f"chi2/dof {r['chi2_dof_linear']:.2f} (p {r['p_linear']:.2g}); quadratic "
+                             f"{r['quadratic']:.3g} +- {r['quadratic_err']:.2g} (p {r['p_quadratic']:.2g})",
+                    "verdict": r["verdict"]})
+    lt = lntime_vs_length(df)
+    eq = lt.attrs.get("equal_slopes")
+    if eq:
+        out.append({"claim": "ln T vs L: one slope at every h", "test": "chi2 of per-h slopes about their mean",
+                    "value": f"chi2 {eq['chi2']:.1f} / {eq['dof']} (p {eq['p']:.2g}); mean slope {eq['mean_slope']:.4f}",
+                    "verdict": "holds" if eq["p"] >= ALPHA else "fails"})
+    sp = spread(df)
+    if len(sp) >= 4:
+        for col, name in (("sd_length", "SD of L"), ("sd_ln_time", "SD of ln T")):
+            r = stats.spearmanr(sp["inv_h"], sp[col])
+            verdict = ("holds" if r.statistic < 0 else "fails") if r.pvalue < ALPHA else "cannot tell"
+            out.append({"claim": f"{name} wider farther from the wall", "test": "Spearman rho of SD with D/h",
+                        "value": f"rho {r.statistic:+.2f} (p {r.pvalue:.2g})", "verdict": verdict})
+    sk = skewness(df)
+    if len(sk):
+        more = int(np.sum(np.abs(sk["skew_lnT"]) < np.abs(sk["skew_T"])))
+        p = float(stats.binomtest(more, len(sk), 0.5).pvalue)
+        out.append({"claim": "ln T more symmetric than T", "test": "|skew ln T| < |skew T| per h (sign test)",
+                    "value": f"{more} of {len(sk)} rows (p {p:.2g}); T normal rejected in "
+                             f"{int(np.sum(sk['normal_p_T'] < ALPHA))}, ln T in {int(np.sum(sk['normal_p_lnT'] < ALPHA))}",
+                    "verdict": "holds" if more > len(sk) / 2 and p < ALPHA else ("fails" if more < len(sk) / 2 and p < ALPHA
+                                                                                 else "cannot tell")})
+    tr = logrank_trend(survival_frame(df))
+    out.append({"claim": "break-up hazard depends on D/h", "test": "log-rank trend test, score D/h",
+                "value": f"z {tr['z']:+.2f} (p {tr['p']:.2g})",
+                "verdict": "holds" if tr["p"] < ALPHA else "cannot tell"})
+    ret = retained(df)
+    fit = ret[ret["h_over_d"].astype(str).str.startswith("fit")]
+    if len(fit):
+        r = fit.iloc[0]
+        z = r["retained_fraction"] / r["retained_fraction_err"]
+        out.append({"claim": "more particles lost near the wall, at fixed ln T", "test": "OLS coefficient of D/h",
+                    "value": f"{r['retained_fraction']:+.3f} +- {r['retained_fraction_err']:.3f} per unit D/h",
+                    "verdict": ("holds" if z < 0 else "fails") if abs(z) > 1.96 else "cannot tell"})
+    return pd.DataFrame(out)

@@ -1,0 +1,101 @@
+"""The comparison and claim statistics on constructed frames whose answers are known."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from reference import paper
+from solvers import claims, comparison
+from solvers.tables import table4
+
+RNG_SEED = 20261213
+
+
+def frame_like_paper(rng, n=30, scale=1.0):
+    """Drops whose rows sit exactly on the paper's Table IV means (ln T follows L), n per h/D."""
+    ref = paper.table("IV")
+    rows = []
+    for _, r in ref.iterrows():
+        h = float(r["h_over_d"])
+        z = rng.standard_normal(n)
+        z = (z - z.mean()) / z.std(ddof=1)  # exact mean and SD
+        length = r["length"] + scale * 60.0 * z
+        lnt = math.log(r["time"]) + scale * 0.4 * z
+        lnt -= lnt.mean() - math.log(r["time"])
+        for k in range(n):
+            rows.append({"h_over_d": h, "seed": k, "status": 1, "broke": True, "n_particles": 700, "t_max": 3920.0,
+                         "length": length[k], "time": math.exp(lnt[k]), "n_fragments": 2, "retained": 400,
+                         "orientation_deg": float(rng.uniform(0, 90)), "z_at_time": h if math.isfinite(h) else np.nan})
+    return pd.DataFrame(rows)
+
+
+def test_rows_on_the_paper_agree_exactly_and_lean_nowhere():
+    df = frame_like_paper(np.random.default_rng(RNG_SEED))
+    t4 = table4(df)
+    assert np.allclose(t4["length_diff_sigma"], 0, atol=1e-9) and np.allclose(t4["time_diff_sigma"], 0, atol=1e-9)
+    lean = comparison.lean(t4)
+    assert lean["time_ratio"] == pytest.approx(1.0) and lean["length_shift"] == pytest.approx(0.0, abs=1e-9)
+    agree = comparison.agreement(df, t4)
+    assert set(agree["convention"]) == {"as printed", "consistent with our spread"}
+    assert (agree["within_1"] == agree["rows"]).all() and np.allclose(agree["chi2"], 0, atol=1e-12)
+
+
+def test_the_consistent_convention_uses_our_spread_over_the_papers_count():
+    df = frame_like_paper(np.random.default_rng(RNG_SEED))
+    df["length"] += 10.0  # every row 10 D above the paper
+    t4 = table4(df)
+    agree = comparison.agreement(df, t4).set_index(["convention", "quantity"])
+    ref = comparison._paper_rows().set_index("h_over_d")
+    row = t4.set_index("h_over_d").loc["inf"]
+    sd = 60.0  # by construction
+    expected = 10.0 / math.hypot(row["length_err"], sd / math.sqrt(ref.loc["inf", "n_broke_paper"]))
+    d_inf = expected  # the inf row's pull in the consistent convention
+    assert agree.loc[("consistent with our spread", "length"), "chi2"] > agree.loc[("as printed", "length"), "chi2"]
+    assert d_inf ** 2 < agree.loc[("consistent with our spread", "length"), "chi2"]
+    assert agree.loc[("as printed", "length"), "above_paper"] == 11
+
+
+def test_orientation_against_one_third_and_the_experiment_row():
+    rng = np.random.default_rng(RNG_SEED)
+    df = frame_like_paper(rng, n=300)
+    out = comparison.orientation(df)
+    sim = out[out["source"] == "simulation"]
+    assert np.allclose(sim["fraction"], 1 / 3, atol=0.1)  # uniform angles: the null
+    exp = out[out["source"] == "experiment"].iloc[0]
+    assert (exp["along_wall"], exp["drops"], exp["h_over_d"]) == (23, 25, "1.77")
+    assert exp["binomial_p_vs_one_third"] < 1e-6
+    df["orientation_deg"] = 5.0
+    assert (comparison.orientation(df).query("source == 'simulation'")["fraction"] == 1.0).all()
+
+
+def test_linearity_of_an_exact_line_holds_and_of_a_parabola_fails():
+    hs = ["inf", "10", "5", "2.5", "1.5", "1"]
+    x = np.array([0.0 if h == "inf" else 1 / float(h) for h in hs])
+    base = pd.DataFrame({"h_over_d": hs, "n_broke": 30, "length_err": 1.0, "time_err": 5.0, "ln_time_err": 0.01})
+    line = base.assign(length=200 - 80 * x, time=600 - 100 * x, ln_time=6.4 - 0.2 * x)
+    assert (claims.linearity(line)["verdict"] == "holds").all()
+    bent = base.assign(length=200 - 400 * x ** 2, time=600 - 2000 * x ** 2, ln_time=6.4 - 3 * x ** 2)
+    assert claims.linearity(bent)["verdict"].str.startswith("fails: curved").all()
+
+
+def test_kaplan_meier_and_logrank_trend():
+    t, s = claims.kaplan_meier([1, 2, 2, 3, 4], [True, True, False, True, False])
+    assert np.allclose(s, [1.0, 0.8, 0.6, 0.3])  # 4/5, then 3/4 of that, then 1/2 (one censored at 2)
+    rng = np.random.default_rng(RNG_SEED)
+    same = pd.DataFrame({"h_over_d": np.repeat([np.inf, 5.0, 1.0], 200), "t": rng.exponential(500, 600),
+                         "event": True})
+    assert claims.logrank_trend(same)["p"] > 0.01
+    faster = same.copy()
+    faster.loc[faster["h_over_d"] == 1.0, "t"] /= 3.0  # near the wall, three times the hazard
+    r = claims.logrank_trend(faster)
+    assert r["p"] < 1e-6 and r["z"] > 0
+
+
+def test_blocks_split_the_seeds_into_complete_blocks_of_thirty():
+    df = frame_like_paper(np.random.default_rng(RNG_SEED), n=75)
+    b = claims.blocks(df)
+    assert sorted(b["block"].unique()) == [0, 1]  # seeds 60-74 are no complete block
+    assert (b["n_broke"] == 30).all()
