@@ -18,6 +18,10 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 BEGIN, END = "<!-- speed:begin (written by python bench/readme_speed.py) -->", "<!-- speed:end -->"
 PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
+    "protocol_mixed": (
+        "the paper's protocol with h/D = 1.77 added (360 drops) plus the 11 detector variants, mixed precision, "
+        "on the machine named in its source (shared with the test suite for part of the run)",
+        "python -m solvers tables --preset paper --precision mixed --workers 2 --out results/protocol_mixed"),
     "timing/paper_protocol_mixed": (
         "the paper's protocol, mixed precision",
         "python -m solvers tables --preset paper --no-sensitivity --precision mixed --workers 2 "
@@ -71,15 +75,16 @@ def block() -> str:
         if rep and rep.get("elapsed_seconds_first_start_to_last_end"):
             runs.append((what, command, rep, path))
     if runs:
-        lines += ["Whole protocol, 330 drops (N = 700, ode113 at rtol 1e-3, 11 wall distances x 30 seeds, "
-                  "2 worker processes of 1 thread each):", "",
+        lines += ["Whole protocol, 330 drops unless said (N = 700, ode113 at rtol 1e-3, 11 wall distances x 30 seeds, "
+                  "2 worker processes of 1 thread each); the machine is the last item of each source:", "",
                   "| run | wall time, first drop start to last drop end | velocity evaluations | command | source |",
                   "|---|---|---|---|---|"]
         for what, command, rep, path in runs:
             sec = rep["elapsed_seconds_first_start_to_last_end"]
             nfev = f"{rep['nfev_sum']:,}" if rep.get("nfev_sum") else "n/a"
+            cpu = rep["provenance"]["machine"].get("cpu", "?")
             lines.append(f"| {what} | {int(sec // 60)} min {sec % 60:.0f} s | {nfev} | `{command}` | "
-                         f"{_source(rep, path)} |")
+                         f"{_source(rep, path)}; {cpu} |")
         lines.append("")
     prof_path = RESULTS / "profile.json"
     prof = _load(prof_path)

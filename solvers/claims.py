@@ -114,13 +114,23 @@ def lntime_vs_length(df: pd.DataFrame) -> pd.DataFrame:
                      "intercept": r.intercept, "intercept_err": r.intercept_stderr, "r": r.rvalue})
     out = pd.DataFrame(rows)
     if len(out) >= 2:
-        w = 1.0 / out["slope_err"] ** 2
-        mean = float(np.sum(w * out["slope"]) / np.sum(w))
-        out["slope_pull"] = (out["slope"] - mean) / out["slope_err"]
-        chi2 = float(np.sum(out["slope_pull"] ** 2))
-        out.attrs["equal_slopes"] = {"mean_slope": mean, "chi2": chi2, "dof": len(out) - 1,
-                                     "p": float(stats.chi2.sf(chi2, len(out) - 1))}
+        out.attrs["equal_slopes"] = _equal_slopes(out)
+        out["slope_pull"] = (out["slope"] - out.attrs["equal_slopes"]["mean_slope"]) / out["slope_err"]
+        far = out[out["h_over_d"].map(lambda s: s == "inf" or float(s) >= FAR_FROM_WALL)]
+        if len(far) >= 2:  # the paper: one line, with deviations only at h/D = 0.75 and 1
+            out.attrs["equal_slopes_far"] = _equal_slopes(far)
     return out
+
+
+FAR_FROM_WALL = 1.5  # h/D from which the paper calls the ln T - L relation universal (it names 0.75 and 1 apart)
+
+
+def _equal_slopes(rows: pd.DataFrame) -> dict:
+    w = 1.0 / rows["slope_err"] ** 2
+    mean = float(np.sum(w * rows["slope"]) / np.sum(w))
+    chi2 = float(np.sum(((rows["slope"] - mean) / rows["slope_err"]) ** 2))
+    return {"mean_slope": mean, "chi2": chi2, "dof": len(rows) - 1, "p": float(stats.chi2.sf(chi2, len(rows) - 1)),
+            "rows": len(rows)}
 
 
 def spread(df: pd.DataFrame) -> pd.DataFrame:
@@ -241,11 +251,14 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
                              f"{r['quadratic']:.3g} +- {r['quadratic_err']:.2g} (p {r['p_quadratic']:.2g})",
                     "verdict": r["verdict"]})
     lt = lntime_vs_length(df)
-    eq = lt.attrs.get("equal_slopes")
-    if eq:
-        out.append({"claim": "ln T vs L: one slope at every h", "test": "chi2 of per-h slopes about their mean",
-                    "value": f"chi2 {eq['chi2']:.1f} / {eq['dof']} (p {eq['p']:.2g}); mean slope {eq['mean_slope']:.4f}",
-                    "verdict": "holds" if eq["p"] >= ALPHA else "fails"})
+    for key, name in (("equal_slopes_far", f"ln T vs L: one slope for h/D >= {FAR_FROM_WALL:g}"),
+                      ("equal_slopes", "ln T vs L: one slope at every h/D")):
+        eq = lt.attrs.get(key)
+        if eq:
+            out.append({"claim": name, "test": "chi2 of per-h slopes about their weighted mean",
+                        "value": f"chi2 {eq['chi2']:.1f} / {eq['dof']} (p {eq['p']:.2g}); mean slope "
+                                 f"{eq['mean_slope']:.4f}",
+                        "verdict": "holds" if eq["p"] >= ALPHA else "fails"})
     sp = spread(df)
     if len(sp) >= 4:
         for col, name in (("sd_length", "SD of L"), ("sd_ln_time", "SD of ln T")):
@@ -263,11 +276,12 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
                     "verdict": "holds" if more > len(sk) / 2 and p < ALPHA else ("fails" if more < len(sk) / 2 and p < ALPHA
                                                                                  else "cannot tell")})
     tr = logrank_trend(survival_frame(df))
-    out.append({"claim": "break-up hazard depends on D/h", "test": "log-rank trend test, score D/h",
-                "value": f"z {tr['z']:+.2f} (p {tr['p']:.2g})",
-                "verdict": "holds" if tr["p"] < ALPHA else "cannot tell"})
+    if math.isfinite(tr["z"]):
+        out.append({"claim": "break-up hazard depends on D/h", "test": "log-rank trend test, score D/h",
+                    "value": f"z {tr['z']:+.2f} (p {tr['p']:.2g})",
+                    "verdict": "holds" if tr["p"] < ALPHA else "cannot tell"})
     ret = retained(df)
-    fit = ret[ret["h_over_d"].astype(str).str.startswith("fit")]
+    fit = ret[ret["h_over_d"].astype(str).str.startswith("fit")] if not ret.empty else ret
     if len(fit):
         r = fit.iloc[0]
         z = r["retained_fraction"] / r["retained_fraction_err"]

@@ -195,3 +195,20 @@ def paths(records_frame: pd.DataFrame, h: float, grid: np.ndarray) -> np.ndarray
         inside = grid <= a[-1, 0]
         out[i, inside] = np.interp(grid[inside], a[:, 0], a[:, 1])
     return out
+
+
+def breakup_counts(t3: pd.DataFrame) -> pd.DataFrame:
+    """Table III per h/D: broken by T_k, ours against the paper's, Fisher's exact test (failed drops left out)."""
+    rows = []
+    for _, r in t3[t3["total_paper"].notna()].iterrows():
+        ours_b = int(r["breakup_2"] + r["breakup_3"])
+        ours_n = ours_b + int(r["no_breakup"])
+        pap_b = int(r["breakup_2_paper"] + r["breakup_3_paper"])
+        pap_n = pap_b + int(r["no_breakup_paper"])
+        p = float(stats.fisher_exact([[ours_b, ours_n - ours_b], [pap_b, pap_n - pap_b]]).pvalue)
+        rows.append({"h_over_d": r["h_over_d"], "broke": ours_b, "drops": ours_n, "broke_paper": pap_b,
+                     "drops_paper": pap_n, "fisher_p": p})
+    out = pd.DataFrame(rows)
+    if not out.empty:  # how many rows would differ at 5 % by chance alone: 5 % of them
+        out.attrs["below_0.05"] = int((out["fisher_p"] < 0.05).sum())
+    return out

@@ -66,8 +66,9 @@ def migration_figure(df, out_dir, command):
         with np.errstate(all="ignore"):
             med = np.nanmedian(z[:, keep], axis=0)
             lo, hi = (np.nanpercentile(z[:, keep], q, axis=0) for q in (25, 75))
-        ax.plot(grid[keep], med, color=f"C{k % 10}", label=f"h/D = {h:g}")
-        ax.fill_between(grid[keep], lo, hi, color=f"C{k % 10}", alpha=0.15)
+        colour = plt.cm.viridis(k / max(1, len(hs) - 1))  # one colour per h, far (dark) to near (light)
+        ax.plot(grid[keep], med, color=colour, label=f"h/D = {h:g}")
+        ax.fill_between(grid[keep], lo, hi, color=colour, alpha=0.15)
         drawn += 1
     if not drawn:  # too few drops at every h to draw a median
         plt.close(fig)
@@ -81,4 +82,31 @@ def migration_figure(df, out_dir, command):
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout()
     fig.savefig(out_dir / "migration.png", dpi=120)
+    plt.close(fig)
+
+
+def survival_figure(df, out_dir, command):
+    """Kaplan-Meier: fraction of drops not yet destabilized against t, per h/D (censored at T_k)."""
+    from .claims import kaplan_meier, survival_frame
+
+    sf = survival_frame(df)
+    hs = sorted(set(sf["h_over_d"]), reverse=True)
+    if not hs:
+        return
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for k, h in enumerate(hs):
+        g = sf[sf["h_over_d"] == h]
+        t, s = kaplan_meier(g["t"], g["event"])
+        colour = plt.cm.viridis(k / max(1, len(hs) - 1))
+        ax.step(np.append(t, g["t"].max()), np.append(s, s[-1]), where="post", color=colour,
+                label=f"h/D = {'inf' if not math.isfinite(h) else f'{h:g}'} ({len(g)})")
+    ax.set_xscale("log")
+    ax.set_xlabel("t / tau")
+    ax.set_ylabel("fraction not yet destabilized (Kaplan-Meier)")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=7, ncol=2)
+    fig.text(0.01, 0.005, command, fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out_dir / "survival.png", dpi=120)
     plt.close(fig)

@@ -177,10 +177,10 @@ def _fit_line(r) -> str:
         return f"{v:.3g} +- {e:.2g}" if np.isfinite(e) else f"{v:.3g} (no error estimate: too few rows)"
 
     text = f"- Fit {r['fit']} ({r['convention']}): slope {pm(r['slope'], r['slope_err'])}"
-    if pd.notna(r.get("slope_paper")):
+    if pd.notna(r.get("slope_paper")) and pd.notna(r.get("slope_diff_sigma")):
         text += f" (paper {r['slope_paper']:g} +- {r['slope_err_paper']:g}, {r['slope_diff_sigma']:+.1f} sigma)"
     text += f", intercept {pm(r['intercept'], r['intercept_err'])}"
-    if pd.notna(r.get("intercept_paper")):
+    if pd.notna(r.get("intercept_paper")) and pd.notna(r.get("intercept_diff_sigma")):
         text += (f" (paper {r['intercept_paper']:g} +- {r['intercept_err_paper']:g}, "
                  f"{r['intercept_diff_sigma']:+.1f} sigma)")
     return text + "."
@@ -199,6 +199,18 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                  f"{int(tot['no_breakup'])} did not break by T_k, {int(tot['failed'])} failed (paper, "
                  f"{int(ptot['total_paper'])} drops: {int(ptot['breakup_2_paper'])}, "
                  f"{int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
+    cl = extra.get("claims")
+    if cl is not None and not cl.empty:
+        lines.append("- The paper's claims on the h-dependence (`claims.csv`): " + "; ".join(
+            f"{r['claim']}: {r['verdict']} ({r['value']})" for _, r in cl.iterrows()) + ".")
+    counts = extra.get("breakup_counts")
+    if counts is not None and not counts.empty:
+        low = counts[counts["fisher_p"] < 0.05]
+        lines.append(f"- Broken by T_k, per h/D against the paper (Fisher): {len(low)} of {len(counts)} rows below "
+                     "p = 0.05" + (": " + ", ".join(f"{r['h_over_d']} ({int(r['broke'])}/{int(r['drops'])} against "
+                                                   f"{int(r['broke_paper'])}/{int(r['drops_paper'])}, p = "
+                                                   f"{r['fisher_p']:.2g})" for _, r in low.iterrows()) if len(low) else "")
+                     + ".")
     agree = extra.get("agreement")
     if agree is not None and not agree.empty:
         for q, name in (("length", "(L - V0 T)/D"), ("time", "T/tau")):
@@ -221,11 +233,19 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
         lines.append(_fit_line(r))
     frag = extra.get("fragments")
     if frag is not None and not frag.empty:
-        r = frag.iloc[0]
+        r = frag[frag["detector"] == "main"].iloc[0] if "detector" in frag else frag.iloc[0]
         lines.append(f"- Three or more fragments: {int(r['three_or_more'])} of {int(r['broke'])} break-ups "
                      f"(paper {int(r['paper_three_or_more'])} of {int(r['paper_broke'])}; Fisher p = "
                      f"{r['fisher_p']:.2g}); third fragment below 1.5x the size threshold in "
                      f"{int(r['third_below_1.5x_threshold'])} of {int(r['third_sizes_known'])}.")
+        if "detector" in frag:
+            by = frag.set_index("detector")
+            moments = [(n, t) for n, t in (("confirm_10", "10 tau"), ("main", "20 tau"), ("confirm_40", "40 tau"))
+                       if n in by.index]
+            if len(moments) > 1:
+                lines.append("- Three or more fragments by when they are counted after the split: " + ", ".join(
+                    f"{t}: {int(by.loc[n, 'three_or_more'])}/{int(by.loc[n, 'broke'])} (Fisher p = "
+                    f"{by.loc[n, 'fisher_p']:.2g})" for n, t in moments) + ".")
     orient = extra.get("orientation")
     if orient is not None and not orient.empty:
         sim = orient[orient["source"] == "simulation"]
@@ -237,6 +257,10 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
         if len(near):
             text += f" against {int(near.iloc[0]['along_wall'])}/{int(near.iloc[0]['drops'])} simulated"
         lines.append(text + ".")
+    trends = extra.get("orientation_trends")
+    if trends is not None and not trends.empty:
+        lines.append("- Orientation against the wall distance (Spearman, wall drops): " + ", ".join(
+            f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})" for _, r in trends.iterrows()) + ".")
     mig = extra.get("migration")
     if mig is not None and not mig.empty:
         lines.append("- Body centroid's distance from the wall at T (mean, in D; start in brackets): "
@@ -271,7 +295,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     t3, t4 = table3(df), table4(df)
     ft = fits(df, t4)
     sens = sensitivity(df)
-    extra = comparison_tables(df, t4)
+    extra = comparison_tables(df, t4, t3)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
     settings["precision"] = precision if isinstance(precision, str) else "float64"
@@ -334,19 +358,37 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     _figures(df, t4, out_dir, command)
     if not sens.empty:
         _sensitivity_figure(sens, out_dir, command)
-    from .report_figures import migration_figure, orientation_figure
+    from .report_figures import migration_figure, orientation_figure, survival_figure
 
     if not extra["orientation"].empty:
         orientation_figure(extra["orientation"], out_dir, command)
     migration_figure(df, out_dir, command)
+    survival_figure(df, out_dir, command)
     return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens, **extra, "missing": missing}
 
 
 EXTRA_SECTIONS = (
+    ("claims", "The paper's claims about the dependence on h, tested",
+     "Each claim with its test and verdict at the 5 % level ('cannot tell': the test has no power here); "
+     "the tables below give the numbers behind each."),
+    ("linearity", "(L - V0 T)/D, T and ln T against D/h for h >= D: line and quadratic",
+     "Weighted by the rows' SEMs; h = inf at D/h = 0."),
+    ("lntime_vs_length", "ln T against L per h/D", "slope_pull: (slope - weighted mean slope) / its error."),
+    ("spread", "Spread of L and ln T per h/D", "SD over broken drops, with its standard error."),
+    ("skewness", "Skewness of T and ln T per h/D", "D'Agostino's normality test p-values beside."),
+    ("breakup_probability", "Fraction broken by T_k per h/D", "Wilson 95 % interval; failed drops left out."),
+    ("retained", "Particles retained at T per h/D, and at fixed ln T",
+     "Last row: least squares retained/N = a + b ln T + c D/h over all broken drops; the value is c."),
+    ("block_spread", "How far blocks of 30 drops sit from the whole ensemble",
+     "Per h/D over the complete blocks of 30 seeds (the paper's ensemble size): the SD of the block means "
+     "against the blocks' median SEM; each block's rows are in blocks.csv."),
     ("agreement", "Agreement with the paper in two error conventions",
      "'as printed': the paper's errors as they stand.  'consistent with our spread': the paper's error on L "
      "replaced by SD_ours(L)/sqrt(n_paper), the SEM its row would have with our spread (the printed L errors "
      "are about twice that, which cannot be an SEM given how closely ln T follows L).  T errors as printed in both."),
+    ("breakup_counts", "Table III per h/D: broken by T_k against the paper",
+     "Fisher's exact test on broken / not broken (failed drops left out); with 11 rows, about one in twenty "
+     "tests falls below 0.05 by chance."),
     ("lean", "The lean: ours against the paper pooled over its rows, per detector",
      "time_ratio = exp(weighted mean of ln T_ours - ln T_paper); length_shift in D; sigma from the combined "
      "errors as printed.  gap_0 is the rule without the gap; the other rows are the sensitivity variants."),
@@ -365,15 +407,34 @@ EXTRA_SECTIONS = (
 )
 
 
-def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame) -> dict[str, pd.DataFrame]:
+def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | None = None) -> dict[str, pd.DataFrame]:
     from . import comparison
+    from .breakup import VARIANTS, DetectorParameters
 
     frames = variant_frames(df)
     min_fragment = float(df["detector_min_fragment"].iloc[0])
+    from . import claims
+
+    full = claims.blocks(df)
+    lt = claims.lntime_vs_length(df)
     return {
+        "claims": claims.claims_table(df, t4),
+        "linearity": claims.linearity(t4),
+        "lntime_vs_length": lt,
+        "spread": claims.spread(df),
+        "skewness": claims.skewness(df),
+        "breakup_probability": claims.breakup_probability(df),
+        "retained": claims.retained(df),
+        "blocks": full,
+        "block_spread": claims.block_spread(full, t4) if not full.empty else pd.DataFrame(),
         "agreement": comparison.agreement(df, t4),
+        "breakup_counts": comparison.breakup_counts(t3 if t3 is not None else table3(df)),
         "lean": comparison.lean_by_detector(df, {n: table4(v) for n, v in frames.items()}),
-        "fragments": comparison.fragments(df, min_fragment),
+        "fragments": pd.concat(
+            [comparison.fragments(df, min_fragment).assign(detector="main")]
+            + [comparison.fragments(v, float(params.min_fragment)).assign(detector=n)
+               for n, v in frames.items() for params in [VARIANTS.get(n, DetectorParameters())]],
+            ignore_index=True),
         "orientation": comparison.orientation(df),
         "orientation_trends": comparison.orientation_trends(df),
         "migration": comparison.migration(df),

@@ -99,3 +99,28 @@ def test_blocks_split_the_seeds_into_complete_blocks_of_thirty():
     b = claims.blocks(df)
     assert sorted(b["block"].unique()) == [0, 1]  # seeds 60-74 are no complete block
     assert (b["n_broke"] == 30).all()
+
+
+def test_a_fit_without_an_error_estimate_says_so():
+    """Issue 15.12: three rows give no covariance; the summary must not print '+- nan'."""
+    from solvers.tables import _fit_line
+
+    line = _fit_line(pd.Series({"fit": "simulation_length_vs_inverse_h", "convention": "unweighted (the paper's)",
+                                "slope": -111.0, "slope_err": float("nan"), "intercept": 200.0,
+                                "intercept_err": float("nan"), "slope_paper": -78.0, "slope_err_paper": 9.0,
+                                "slope_diff_sigma": float("nan"), "intercept_paper": 190.0,
+                                "intercept_err_paper": 5.0, "intercept_diff_sigma": float("nan")}))
+    assert "nan" not in line and "no error estimate" in line
+
+
+def test_every_comparison_table_survives_a_store_where_nothing_broke():
+    from solvers.tables import comparison_tables, table3
+
+    df = pd.DataFrame({"h_over_d": [np.inf, 2.0], "seed": [0, 0], "status": [0, 0], "broke": [False, False],
+                       "t_max": [20.0, 20.0], "time": [None, None], "length": [None, None], "n_particles": [40, 40],
+                       "retained": [None, None], "n_fragments": [1, 1], "orientation_deg": [None, None],
+                       "z_at_time": [None, None], "detector_min_fragment": [0.1, 0.1]})
+    t4 = table4(df)
+    out = comparison_tables(df, t4, table3(df))
+    assert out["claims"].empty and out["blocks"].empty
+    assert (out["breakup_probability"]["broke"] == 0).all()
