@@ -215,14 +215,17 @@ def main(argv=None) -> int:
                            s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision,
                            max_nfev=args.max_nfev,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
+        executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
+        store = Store(out)
+        from .tables import refuse_new_settings
+
+        refuse_new_settings(store, specs)
         from .breakup import MIN_VALID_N
 
         if s["n_particles"] < MIN_VALID_N:
             print(f"note: the break-up detector is valid for N >= {MIN_VALID_N}; at N = {s['n_particles']} "
                   "the sampling noise of its bending amplitude reaches half its threshold, so T is noise-dominated",
                   file=sys.stderr)
-        executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
-        store = Store(out)
         print(f"{len(specs)} drops -> {out} ({s['method']}, N = {s['n_particles']}, h/D = {s['h_over_d']}, "
               f"{s['seeds']} seeds, T_k = {s['t_max']:g} tau)", file=sys.stderr)
         counts = run_ensemble(specs, store, executor, progress=not args.no_progress)

@@ -445,6 +445,25 @@ SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snap
                    "precision", "max_nfev")
 
 
+def setting_of(rec: dict) -> dict:
+    """The part of a record or spec's settings that must be equal across one store (all but h/D and seed)."""
+    return {k: rec.get(k) for k in sorted(rec) if k in SETTING_COLUMNS or k.startswith("detector_")}
+
+
+def refuse_new_settings(store, specs) -> None:
+    """Before a run: refuse specs whose setting differs from what the store already holds (one line)."""
+    if not specs:
+        return
+    new = setting_of(specs[0].settings())
+    for rec in store.records():
+        old = setting_of(rec)
+        diff = [f"{k} ({old.get(k)} in the store, {new.get(k)} asked)" for k in sorted(set(old) | set(new))
+                if old.get(k) != new.get(k)]
+        if diff:
+            raise InputError(f"the store at {store.root} holds drops with other settings: {'; '.join(diff)}; "
+                             "give this run its own --out")
+
+
 def refuse_mixed_settings(df: pd.DataFrame, root) -> None:
     """One store, one setting (h/D and seed aside): pooling drops run differently would mix their statistics."""
     cols = [c for c in df.columns if c in SETTING_COLUMNS or c.startswith("detector_")]

@@ -165,3 +165,15 @@ def test_a_dead_processes_claim_is_taken_over(tmp_path):
     assert not store.claim("j")
     store.release("k")
     assert not (store.drops / ".k.claim").exists()
+
+
+def test_a_run_with_other_settings_is_refused_before_any_work(tmp_path, capsys):
+    """Issue 15.3: --t-max 20 then --t-max 30 into one --out: refused in one line, nothing run or pooled."""
+    argv = ["tables", "--n-particles", "40", "--h-over-d", "inf", "--seeds", "1", "--out", str(tmp_path),
+            "--workers", "1", "--no-progress", "--snapshot-seeds", "0"]
+    assert main(argv + ["--t-max", "20"]) == 0
+    capsys.readouterr()
+    assert main(argv + ["--t-max", "30"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "t_max (20.0 in the store, 30.0 asked)" in err[0]
+    assert len(list((tmp_path / "drops").glob("*.json"))) == 1
