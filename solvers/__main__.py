@@ -101,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
                         "(default: float64)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
+    t.add_argument("--backend", choices=["cpu", "cuda"], default="cpu",
+                   help="where the velocity sums run: cpu (Numba, this machine's cores) or cuda (an NVIDIA GPU, "
+                        "needs the [cuda] extra) (default: cpu)")
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
@@ -213,7 +216,7 @@ def main(argv=None) -> int:
         _writable_dir(out, "--out")
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["rtol"], s["atol"],
                            s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision,
-                           max_nfev=args.max_nfev,
+                           max_nfev=args.max_nfev, backend=args.backend,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -41,6 +41,7 @@ class DropSpec:
     # store the positions at T - 100 tau, T, split and confirmation beside the record; not a setting of
     # the drop (the outcome is the same either way), so not in its key
     keep_snapshots: bool = field(default=False, compare=False)
+    backend: str = "cpu"  # where the velocity sums run: "cpu" or "cuda" (another rounding: another drop)
 
     def settings(self) -> dict:
         d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
@@ -53,6 +54,8 @@ class DropSpec:
             d["precision"] = self.precision
         if self.max_nfev is not None:  # likewise absent when there is no budget
             d["max_nfev"] = self.max_nfev
+        if self.backend != "cpu":  # and absent for the CPU
+            d["backend"] = self.backend
         return d
 
     @classmethod
@@ -62,7 +65,8 @@ class DropSpec:
                                  rec["detector_confirm_time"], _number(rec, "detector_max_gap", 0.0))
         scene = Scene(rec["n_particles"], float(rec["h_over_d"]), rec["seed"], rec["t_max"])
         spec = cls(scene, rec["method"], rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det,
-                   bool(rec.get("sensitivity", False)), rec.get("precision", "float64"), _budget(rec))
+                   bool(rec.get("sensitivity", False)), _number(rec, "precision", "float64"), _budget(rec),
+                   backend=_number(rec, "backend", "cpu"))
         if spec.key != rec["key"]:
             raise InputError(f"record {rec['key']} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -90,7 +94,7 @@ SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their posit
 
 def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, snapshot_dt=SNAPSHOT_DT,
                detector=None, first_seed=0, sensitivity=False, precision="float64",
-               max_nfev=None, snapshot_seeds=SNAPSHOT_SEEDS) -> list[DropSpec]:
+               max_nfev=None, snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu") -> list[DropSpec]:
     m = SOLVERS.get(method)
     if m is None:
         raise InputError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
@@ -114,11 +118,19 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
         raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
+    from .kernels import BACKENDS
+
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+    if backend == "cuda":
+        from .cuda_kernels import cuda_module
+
+        cuda_module()  # no GPU: say so now, in one line, not once per drop
     snapshot_seeds = int(snapshot_seeds)
     if snapshot_seeds < 0:
         raise InputError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
-                     bool(sensitivity), precision, max_nfev, keep_snapshots=seed < snapshot_seeds)
+                     bool(sensitivity), precision, max_nfev, keep_snapshots=seed < snapshot_seeds, backend=backend)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
             for seed in range(first_seed, first_seed + n_seeds) for h in h_values]
 
@@ -149,7 +161,7 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> dict:
         samples = samples[samples <= scene.t_max]
         kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol,
                                                            "max_nfev": spec.max_nfev}
-        res = integrate(scene.rhs(spec.precision), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
+        res = integrate(scene.rhs(spec.precision, spec.backend), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
                         keep_samples=False, **kw)
         record.update(status=res.status, reason=res.reason, message=res.message, t_final=res.t_final,
                       nfev=res.nfev, nsteps=res.nsteps, nfailed=res.nfailed, integrate_seconds=res.wall_time,

@@ -30,7 +30,7 @@ from numba.extending import overload
 from ._jit import kernel
 from .validation import InputError, positions_array
 
-__all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS"]
+__all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS", "BACKENDS"]
 
 BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
 
@@ -218,10 +218,30 @@ def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
 PRECISIONS = ("float64", "mixed")
 
 
-class VelocityKernel:
-    """The fast path: positions (N, 3) or flat -> velocities, with its own SoA buffers (no allocation per call)."""
+BACKENDS = ("cpu", "cuda")  # cuda: solvers/cuda_kernels.py, the same sums on an NVIDIA GPU
 
-    def __init__(self, n: int, wall: bool, precision: str = "float64", scale: float | None = None):
+
+class VelocityKernel:
+    """The fast path: positions (N, 3) or flat -> velocities, with its own SoA buffers (no allocation per call).
+
+    backend "cpu" (default) runs the Numba CPU kernels here; "cuda" gives a CudaVelocityKernel, the
+    same sums on a GPU behind the same call (an InputError where there is none).
+    """
+
+    backend = "cpu"
+
+    def __new__(cls, n: int, wall: bool, precision: str = "float64", scale: float | None = None,
+                backend: str = "cpu"):
+        if backend not in BACKENDS:
+            raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+        if backend == "cuda" and cls is VelocityKernel:
+            from .cuda_kernels import CudaVelocityKernel
+
+            return CudaVelocityKernel(n, wall, precision, scale)
+        return super().__new__(cls)
+
+    def __init__(self, n: int, wall: bool, precision: str = "float64", scale: float | None = None,
+                 backend: str = "cpu"):
         if precision not in PRECISIONS:
             raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
         self.n, self.wall, self.precision = int(n), bool(wall), precision
@@ -249,11 +269,14 @@ class VelocityKernel:
             np.copyto(lo, c, casting="same_kind")  # ... and rounded once more
             hi[3] = p[:, 2]
             x, xl, y, yl, z, zl, zabs = hi[0], lo[0], hi[1], lo[1], hi[2], lo[2], hi[3]
+        self._launch(x, xl, y, yl, z, zl, zabs, o)
+        return out
+
+    def _launch(self, x, xl, y, yl, z, zl, zabs, o):
         if self.wall:
             wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.scale, o)
         else:
             free_space_sum(x, xl, y, yl, z, zl, self.one, self.scale, self.part, o)
-        return out
 
 
 def _sum(pos: np.ndarray, wall: bool, scale: float, out: np.ndarray, precision: str = "float64") -> np.ndarray:

@@ -19,11 +19,12 @@ NEAR = 1e-3  # D: closer than this to the wall or to another particle is reporte
 class DropRHS:
     """N identical point forces along -x, free space or beside the wall z = 0, in D and tau."""
 
-    def __init__(self, n_particles: int, wall: bool, precision: str = "float64"):
+    def __init__(self, n_particles: int, wall: bool, precision: str = "float64", backend: str = "cpu"):
         self.n = int(n_particles)
         self.wall = bool(wall)
         self.precision = precision
-        self._kernel = kernels.VelocityKernel(self.n, self.wall, precision)
+        self.backend = backend
+        self._kernel = kernels.VelocityKernel(self.n, self.wall, precision, backend=backend)
 
     def into(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
         return self._kernel(y, out)

@@ -59,8 +59,8 @@ class Scene:
     def y0(self) -> np.ndarray:
         return self.initial_positions().ravel()
 
-    def rhs(self, precision: str = "float64") -> DropRHS:
-        return DropRHS(self.n_particles, self.wall, precision)
+    def rhs(self, precision: str = "float64", backend: str = "cpu") -> DropRHS:
+        return DropRHS(self.n_particles, self.wall, precision, backend)
 
     def label(self) -> str:
         h = "inf" if not self.wall else f"{self.h_over_d:g}"

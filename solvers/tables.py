@@ -186,6 +186,13 @@ def _fit_line(r) -> str:
     return text + "."
 
 
+def _listed(table, head: str, item, sep: str = ", ") -> list[str]:
+    """One summary line listing item(row) for each row of table; none for a missing or empty table."""
+    if table is None or table.empty:
+        return []
+    return ["- " + head + sep.join(item(r) for _, r in table.iterrows()) + "."]
+
+
 def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str,
                      extra: dict | None = None) -> str:
     """The README's comparison block: generated, never typed."""
@@ -199,10 +206,8 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                  f"{int(tot['no_breakup'])} did not break by T_k, {int(tot['failed'])} failed (paper, "
                  f"{int(ptot['total_paper'])} drops: {int(ptot['breakup_2_paper'])}, "
                  f"{int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
-    cl = extra.get("claims")
-    if cl is not None and not cl.empty:
-        lines.append("- The paper's claims on the h-dependence (`claims.csv`): " + "; ".join(
-            f"{r['claim']}: {r['verdict']} ({r['value']})" for _, r in cl.iterrows()) + ".")
+    lines += _listed(extra.get("claims"), "The paper's claims on the h-dependence (`claims.csv`): ",
+                     lambda r: f"{r['claim']}: {r['verdict']} ({r['value']})", "; ")
     counts = extra.get("breakup_counts")
     if counts is not None and not counts.empty:
         low = counts[counts["fisher_p"] < 0.05]
@@ -257,14 +262,10 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
         if len(near):
             text += f" against {int(near.iloc[0]['along_wall'])}/{int(near.iloc[0]['drops'])} simulated"
         lines.append(text + ".")
-    trends = extra.get("orientation_trends")
-    if trends is not None and not trends.empty:
-        lines.append("- Orientation against the wall distance (Spearman, wall drops): " + ", ".join(
-            f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})" for _, r in trends.iterrows()) + ".")
-    mig = extra.get("migration")
-    if mig is not None and not mig.empty:
-        lines.append("- Body centroid's distance from the wall at T (mean, in D; start in brackets): "
-                     + ", ".join(f"{r['h_at_T']:.2f} ({r['h_over_d']})" for _, r in mig.iterrows()) + ".")
+    lines += _listed(extra.get("orientation_trends"), "Orientation against the wall distance (Spearman, wall drops): ",
+                     lambda r: f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})")
+    lines += _listed(extra.get("migration"), "Body centroid's distance from the wall at T (mean, in D; start in "
+                     "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
     lines += ["", _markdown(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
                                 "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]], ".3g")]
     return "\n".join(lines)
@@ -442,7 +443,7 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
-                   "precision", "max_nfev")
+                   "precision", "max_nfev", "backend")
 
 
 def setting_of(rec: dict) -> dict:

@@ -1,0 +1,43 @@
+"""Run under NUMBA_ENABLE_CUDASIM=1 by test_cuda_simulator.py: CUDA kernels against the CPU kernels and the
+dense reference; prints one JSON line of worst errors in units of each test's tolerance."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from strategies import conditioning_tolerance  # noqa: E402
+
+from reference import tensors  # noqa: E402
+from solvers import Scene, integrate, kernels  # noqa: E402
+
+RNG_SEED = 20261213
+EPS_RATIO = np.finfo(np.float32).eps / np.finfo(float).eps
+out = {"cases": 0, "worst_float64_vs_dense": 0.0, "worst_mixed_vs_float64": 0.0, "worst_float64_vs_cpu": 0.0}
+rng = np.random.default_rng(RNG_SEED)
+for n in (1, 2, 7, 40, 130):  # 130 > TILE: more than one shared-memory tile
+    for spread in (0.05, 0.5):
+        p = rng.normal(scale=spread, size=(n, 3)) + [0.0, 0.0, 1.0 + 3 * spread]
+        for wall in (False, True):
+            tol = conditioning_tolerance(p, wall)[:, None]
+            dense = tensors.drop_velocities(p, wall)
+            cpu = kernels.VelocityKernel(n, wall)(p, np.empty_like(p))
+            g64 = kernels.VelocityKernel(n, wall, "float64", backend="cuda")(p, np.empty_like(p))
+            g32 = kernels.VelocityKernel(n, wall, "mixed", backend="cuda")(p, np.empty_like(p))
+            out["worst_float64_vs_dense"] = max(out["worst_float64_vs_dense"], float(np.max(np.abs(g64 - dense) / tol)))
+            out["worst_float64_vs_cpu"] = max(out["worst_float64_vs_cpu"], float(np.max(np.abs(g64 - cpu) / (2 * tol))))
+            out["worst_mixed_vs_float64"] = max(out["worst_mixed_vs_float64"],
+                                                float(np.max(np.abs(g32 - dense) / (4 * EPS_RATIO * tol))))
+            out["cases"] += 1
+# a drop end to end on the CUDA backend, with the same integrator: the same trajectory to rounding
+scene = Scene(16, 1.5, seed=2, t_max=4.0)
+a = integrate(scene.rhs("float64", "cuda"), scene.y0(), (0.0, 4.0), "ode113")
+b = integrate(scene.rhs("float64"), scene.y0(), (0.0, 4.0), "ode113")
+out["drop_status"] = [a.status, b.status]
+out["drop_max_difference"] = float(np.max(np.abs(a.y_final - b.y_final)))
+out["drop_nfev"] = [a.nfev, b.nfev]
+print(json.dumps(out))
