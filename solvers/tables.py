@@ -193,11 +193,28 @@ def _listed(table, head: str, item, sep: str = ", ") -> list[str]:
     return ["- " + head + sep.join(item(r) for _, r in table.iterrows()) + "."]
 
 
+def seed_coverage(df: pd.DataFrame) -> str:
+    """Which seeds the store holds at every h/D: a store still filling must say so beside its tables."""
+    per_h = df.groupby("h_over_d")["seed"].apply(lambda s: set(int(v) for v in s))
+    common = set.intersection(*per_h) if len(per_h) else set()
+    whole = 0
+    while whole in common:
+        whole += 1
+    sizes = per_h.map(len)
+    text = (f"Seeds: {int(sizes.min())} to {int(sizes.max())} per h/D over {len(per_h)} distances; seeds 0-{whole - 1} "
+            f"at every h/D" if whole else "Seeds: no seed is present at every h/D")
+    if sizes.min() != sizes.max() or max((max(v) for v in per_h), default=-1) >= whole:
+        text += " (the store is still filling: rows rest on different seeds)"
+    return text + "."
+
+
 def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str,
-                     extra: dict | None = None) -> str:
+                     extra: dict | None = None, coverage: str | None = None) -> str:
     """The README's comparison block: generated, never typed."""
     extra = extra or {}
     lines = [f"Generated from `{source}` (see its `tables.md` for every column, machine and versions).", ""]
+    if coverage:
+        lines += [coverage, ""]
     in_paper = t3["total_paper"].notna()
     tot = t3.loc[in_paper, ["breakup_2", "breakup_3", "no_breakup", "failed", "total"]].sum()
     ptot = t3.loc[in_paper, ["breakup_2_paper", "breakup_3_paper", "no_breakup_paper", "total_paper"]].sum()
@@ -305,12 +322,14 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens), *extra.items()):
         if not table.empty:
             table.to_csv(out_dir / f"{name}.csv", index=False)
+    coverage = seed_coverage(df)
     missing = store.quarantined()
     missing_note = (f"**{len(missing)} record(s) could not be read and were moved to `{store.corrupt}`; their "
                     f"drops are missing from these tables: {', '.join(m[:-5] for m in missing)}. Run the same "
                     "`tables` command again to recompute them.**" if missing else "")
     md = ["# Tables III and IV from the store", "",
           f"Store: `{store.root}`; {len(df)} drops; settings (every drop): {settings}.", "",
+          coverage, "",
           *([missing_note, ""] if missing else []),
           "## Table III: outcome counts (paper's values in the *_paper columns)", "", _markdown(t3), "",
           "## Table IV: (L - V0 T)/D and T/tau over broken drops", "",
@@ -351,7 +370,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
-    summary = summary_markdown(t3, t4, ft, str(out_dir), extra) + "\n" + (missing_note + "\n\n" if missing else "") \
+    summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
     (out_dir / "summary.md").write_text(summary)
     if readme is not None:

@@ -124,3 +124,13 @@ def test_every_comparison_table_survives_a_store_where_nothing_broke():
     out = comparison_tables(df, t4, table3(df))
     assert out["claims"].empty and out["blocks"].empty
     assert (out["breakup_probability"]["broke"] == 0).all()
+
+
+def test_seed_coverage_says_when_a_store_is_still_filling():
+    from solvers.tables import seed_coverage
+
+    full = pd.DataFrame({"h_over_d": [np.inf] * 3 + [1.0] * 3, "seed": [0, 1, 2] * 2})
+    assert seed_coverage(full) == "Seeds: 3 to 3 per h/D over 2 distances; seeds 0-2 at every h/D."
+    filling = full.iloc[:5]
+    text = seed_coverage(filling)
+    assert "seeds 0-1 at every h/D" in text and "still filling" in text

@@ -1,0 +1,102 @@
+"""Statistical work-precision: one setting's ensemble (a "cell") against a reference cell, per h/D.
+
+A cell is a store (or part of one) run with one method, tolerance or step and
+precision.  Beside the reference, per h/D, it reports what issue 12 asks: the
+Table III counts and fraction broken by T_k, the fraction of >= 3-fragment
+break-ups, mean L and mean ln T with SEMs, their shifts from the reference in
+% with a 95 % interval, the log-rank test on the censored break-up times, the
+k-sample Anderson-Darling test on L, the cost per drop (median and 90th
+percentile nfev, CPU seconds), and the minimum detectable shift at these
+sample sizes (2 sigma of the difference, from the measured spreads).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .comparison import broken
+
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+
+
+def _lifetimes(g: pd.DataFrame):
+    """Break-up times as censored data: drops that did not break (or failed) are censored where they stopped."""
+    ok = (g["status"] >= 0) & g["broke"].astype(bool)
+    return stats.CensoredData(uncensored=g.loc[ok, "time"].to_numpy(float),
+                              right=g.loc[~ok, "t_final"].to_numpy(float))
+
+
+def _mean_sem(a: np.ndarray) -> tuple[float, float]:
+    if len(a) < 2:
+        return (float(a.mean()) if len(a) else float("nan")), float("nan")
+    return float(a.mean()), float(a.std(ddof=1) / math.sqrt(len(a)))
+
+
+def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
+    """One h/D of one cell against the same h/D of the reference."""
+    b, rb = broken(cell), broken(ref)
+    ok = cell[cell["status"] >= 0]
+    L, rL = b["length"].to_numpy(float), rb["length"].to_numpy(float)
+    lt, rlt = np.log(b["time"].to_numpy(float)), np.log(rb["time"].to_numpy(float))
+    mL, sL = _mean_sem(L)
+    rmL, rsL = _mean_sem(rL)
+    mt, st = _mean_sem(lt)
+    rmt, rst = _mean_sem(rlt)
+    # shifts in %: L as a ratio of means (delta method), T as exp of the difference of mean ln T
+    dL = mL / rmL - 1.0
+    sdL = abs(mL / rmL) * math.hypot(sL / mL, rsL / rmL) if mL and rmL else float("nan")
+    dlt, sdlt = mt - rmt, math.hypot(st, rst)
+    nfev = pd.to_numeric(cell.get("nfev"), errors="coerce").dropna().to_numpy(float)
+    cpu = pd.to_numeric(cell.get("wall_seconds"), errors="coerce").dropna().to_numpy(float)
+    row = {
+        "drops": len(cell), "failed": int((cell["status"] < 0).sum()),
+        "breakup_2": int((b["n_fragments"] == 2).sum()), "breakup_3": int((b["n_fragments"] >= 3).sum()),
+        "no_breakup": int((~ok["broke"].astype(bool)).sum()),
+        "fraction_broken": len(b) / len(ok) if len(ok) else float("nan"),
+        "fraction_three_or_more": int((b["n_fragments"] >= 3).sum()) / len(b) if len(b) else float("nan"),
+        "length": mL, "length_err": sL, "ln_time": mt, "ln_time_err": st,
+        "length_shift_pct": 100 * dL, "length_shift_ci_pct": 100 * Z95 * sdL,
+        "time_shift_pct": 100 * (math.exp(dlt) - 1.0),
+        "time_shift_ci_low_pct": 100 * (math.exp(dlt - Z95 * sdlt) - 1.0),
+        "time_shift_ci_high_pct": 100 * (math.exp(dlt + Z95 * sdlt) - 1.0),
+        # 2 sigma of the difference, from the measured spreads: the smallest shift these sizes can see
+        "min_detectable_length_pct": 100 * 2 * math.hypot(sL / rmL, rsL / rmL) if rmL else float("nan"),
+        "min_detectable_time_pct": 100 * (math.exp(2 * sdlt) - 1.0),
+        "nfev_median": float(np.median(nfev)) if len(nfev) else float("nan"),
+        "nfev_p90": float(np.percentile(nfev, 90)) if len(nfev) else float("nan"),
+        "cpu_seconds_median": float(np.median(cpu)) if len(cpu) else float("nan"),
+    }
+    try:
+        row["logrank_p"] = float(stats.logrank(_lifetimes(cell), _lifetimes(ref)).pvalue)
+    except ValueError:
+        row["logrank_p"] = float("nan")
+    if len(L) >= 2 and len(rL) >= 2:
+        # permutation p (seeded): SciPy's table p would be clipped to [0.001, 0.25]
+        row["anderson_darling_L_p"] = float(stats.anderson_ksamp([L, rL], variant="midrank",
+                                                                 method=stats.PermutationMethod(
+            n_resamples=999, random_state=np.random.default_rng(12))).pvalue)
+        row["ks_L_p"] = float(stats.ks_2samp(L, rL).pvalue)
+    return row
+
+
+def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFrame:
+    """Every cell against the reference cell, per h/D present in both (the reference compared with itself too)."""
+    ref = cells[reference]
+    rows = []
+    for name, cell in cells.items():
+        for h in sorted(set(cell["h_over_d"].astype(float)) & set(ref["h_over_d"].astype(float)), reverse=True):
+            r = cell_row(cell[cell["h_over_d"].astype(float) == h], ref[ref["h_over_d"].astype(float) == h])
+            rows.append({"cell": name, "h_over_d": "inf" if not math.isfinite(h) else f"{h:g}", **r})
+    return pd.DataFrame(rows)
+
+
+def indistinguishable(row: pd.Series, alpha: float = 0.05) -> bool:
+    """A cell's h/D row is indistinguishable from the reference at this power: both shifts' 95 % intervals
+    contain zero and neither whole-distribution test rejects at alpha."""
+    ci_L = abs(row["length_shift_pct"]) <= row["length_shift_ci_pct"]
+    ci_T = row["time_shift_ci_low_pct"] <= 0.0 <= row["time_shift_ci_high_pct"]
+    tests = [row.get("logrank_p"), row.get("anderson_darling_L_p")]
+    return bool(ci_L and ci_T and all(p is None or not (p < alpha) for p in tests if p == p))

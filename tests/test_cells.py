@@ -1,0 +1,43 @@
+"""Cells of the statistical work-precision study against a reference, on constructed ensembles (issue 12)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from solvers.cells import compare_cells, indistinguishable
+
+RNG_SEED = 20261213
+
+
+def ensemble(rng, n, h=math.inf, t_scale=1.0, l_shift=0.0):
+    lnt = rng.normal(6.3, 0.4, n) + math.log(t_scale)
+    length = 190.0 + 60.0 * (lnt - lnt.mean()) / 0.4 + l_shift + rng.normal(0, 5, n)
+    broke = lnt < 7.5  # the slow ones do not break by T_k
+    return pd.DataFrame({"h_over_d": h, "seed": np.arange(n), "status": 0, "broke": broke,
+                         "time": np.where(broke, np.exp(lnt), np.nan), "t_final": np.where(broke, np.exp(lnt) + 20, 3920.0),
+                         "length": np.where(broke, length, np.nan), "n_fragments": np.where(broke, 2, 1),
+                         "nfev": rng.integers(3000, 6000, n), "wall_seconds": rng.uniform(10, 20, n)})
+
+
+def test_a_cell_against_itself_shifts_nothing_and_sees_its_own_power():
+    rng = np.random.default_rng(RNG_SEED)
+    ref = ensemble(rng, 300)
+    out = compare_cells({"ref": ref}, "ref").iloc[0]
+    assert out["length_shift_pct"] == pytest.approx(0.0) and out["time_shift_pct"] == pytest.approx(0.0)
+    assert indistinguishable(out)
+    # 300 drops each: about 6.5 % in L and 11 % in T with these spreads (the issue's figures)
+    assert 3.0 < out["min_detectable_length_pct"] < 10.0 and 5.0 < out["min_detectable_time_pct"] < 15.0
+
+
+def test_a_real_twenty_percent_shift_in_t_is_seen_and_a_replica_is_not():
+    rng = np.random.default_rng(RNG_SEED)
+    cells = {"ref": ensemble(rng, 300), "replica": ensemble(rng, 300), "slow": ensemble(rng, 300, t_scale=1.2)}
+    out = compare_cells(cells, "ref").set_index("cell")
+    assert indistinguishable(out.loc["replica"])
+    slow = out.loc["slow"]
+    assert slow["time_shift_ci_low_pct"] > 5.0 and not indistinguishable(slow)
+    assert slow["logrank_p"] < 0.01
+    assert out.loc["replica", "nfev_p90"] >= out.loc["replica", "nfev_median"]
