@@ -113,6 +113,19 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Rewrite the tables, fits and figures of a store without running any drop.")
     r.add_argument("--out", type=Path, required=True, help="the results store directory")
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
+    st = sub.add_parser("study", help="run or extend the statistical work-precision study, then its report",
+                        description="Every cell of the study (solvers/study.py) at h/D = inf and 1, resumable, "
+                                    "then cells.md, verdicts.csv and the chart in --root.")
+    st.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per cell and h/D (default: 300)")
+    st.add_argument("--cells", help="comma list of cell names (default: all; see solvers/study.py)")
+    st.add_argument("--root", type=Path, default=Path("results") / "statistics",
+                    help="where the cells' stores and the report go (default: results/statistics)")
+    st.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    st.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
+    st.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    st.add_argument("--n-particles", type=int, default=700, help="particles per drop (default: 700)")
+    st.add_argument("--t-max", type=float, default=3920.0, help="T_k in tau (default: 3920)")
+    st.add_argument("--no-progress", action="store_true", help="no progress bar")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
     pic.add_argument("--count", type=int, default=4, help="how many drops, spread over h/D (default: 4)")
@@ -187,6 +200,28 @@ def main(argv=None) -> int:
             report = write_report(Store(args.out), args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
             _say_missing(report, args.out)
+            return 0
+        if args.command == "study":
+            from . import study
+
+            names = args.cells.split(",") if args.cells else [c.name for c in study.CELLS]
+            unknown = [n for n in names if n not in study.BY_NAME]
+            if unknown:
+                raise UsageError(f"--cells: unknown {', '.join(unknown)}; known: {', '.join(study.BY_NAME)}")
+            if args.seeds < 1:
+                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
+            cells = [study.BY_NAME[n] for n in names]
+            _writable_dir(args.root, "--root")
+            if not args.report_only:
+                from .ensemble import DaskExecutor, LocalExecutor
+
+                executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
+                counts = study.run(cells, args.seeds, executor, args.root, progress=not args.no_progress,
+                                   n_particles=args.n_particles, t_max=args.t_max)
+                for name, c in counts.items():
+                    print(f"{name}: ran {c['ran']} drops ({c['already']} already in the store)", file=sys.stderr)
+            study.report(args.seeds, args.root, command, cells)
+            print(f"study report written to {args.root}")
             return 0
         if args.command == "pictures":
             from .pictures import draw, pick

@@ -1,0 +1,196 @@
+"""The statistical work-precision study (issue 12): which method, tolerance and precision reproduce the statistics.
+
+One registry of cells.  Each cell is one setting, run at h/D = inf and 1 over
+seeds 0..S-1 into its own resumable store under results/statistics/, except
+where another store already holds the same drops (the ode113 rtol 1e-3 mixed
+cell is the 300-seed ensemble's rows: computed once).  `run` runs or extends
+every cell; `report` compares each with the reference (cells.compare_cells),
+draws the statistical work-precision chart and writes the verdict table.
+
+    python -m solvers study [--seeds 300] [--cells NAME,...] [--workers 2 | --scheduler ADDR]
+    python -m solvers study --report-only
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .cells import compare_cells, indistinguishable
+
+STUDY_H = (math.inf, 1.0)
+STUDY_SEEDS = 300
+ROOT = Path("results") / "statistics"
+PAPER_CELL = "ode113_rtol1e-3_float64"  # the paper's setting (MATLAB ode113 at RelTol 1e-3, double precision)
+
+
+@dataclass(frozen=True)
+class Cell:
+    name: str
+    method: str
+    precision: str
+    rtol: float | None = None
+    atol: float | None = None
+    dt: float | None = None
+    store: str | None = None  # another store holding these drops (relative to the repository root)
+    sensitivity: bool = False  # as that store was run: the key includes it, the main outcome does not depend on it
+
+    @property
+    def level(self) -> float:
+        """The cell's accuracy knob: rtol, or dt for a fixed-step method."""
+        return self.rtol if self.rtol is not None else self.dt
+
+    def path(self, root: Path = ROOT) -> Path:
+        return Path(self.store) if self.store else Path(root) / self.name
+
+
+CELLS = (
+    Cell("ode113_rtol1e-5_float64", "ode113", "float64", 1e-5, 1e-8),  # the reference
+    Cell("ode113_rtol1e-4_mixed", "ode113", "mixed", 1e-4, 1e-7),
+    Cell("ode113_rtol1e-3_mixed", "ode113", "mixed", 1e-3, 1e-6, store="results/ensemble_300", sensitivity=True),
+    Cell("ode113_rtol1e-2_mixed", "ode113", "mixed", 1e-2, 1e-5),
+    Cell(PAPER_CELL, "ode113", "float64", 1e-3, 1e-6),  # isolates precision
+    Cell("vode-adams_rtol1e-3_mixed", "vode-adams", "mixed", 1e-3, 1e-6),
+    Cell("vode-adams_rtol1e-2_mixed", "vode-adams", "mixed", 1e-2, 1e-5),
+    Cell("abm4_dt0.1_mixed", "abm4", "mixed", dt=0.1),
+    Cell("abm4_dt0.2_mixed", "abm4", "mixed", dt=0.2),
+)
+REFERENCE = CELLS[0].name
+BY_NAME = {c.name: c for c in CELLS}
+
+
+def specs(cell: Cell, seeds: int, n_particles: int = 700, t_max: float = 3920.0, h_values=STUDY_H):
+    from .ensemble import make_specs
+
+    return make_specs(n_particles, list(h_values), seeds, cell.method, cell.rtol, cell.atol, cell.dt, t_max,
+                      sensitivity=cell.sensitivity, precision=cell.precision, snapshot_seeds=0)
+
+
+def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
+    """Run or extend each cell's store; returns {cell: counts}.  Resumable: finished drops are kept."""
+    from .ensemble import run_ensemble
+    from .store import Store
+    from .tables import refuse_new_settings
+
+    out = {}
+    for cell in cells:
+        store = Store(cell.path(root))
+        todo = specs(cell, seeds, **spec_kw)
+        refuse_new_settings(store, todo)
+        out[cell.name] = run_ensemble(todo, store, executor, progress=progress)
+    return out
+
+
+def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:
+    """Each cell's drops at the study's h/D and seeds (a shared store contributes only those rows)."""
+    from .store import Store
+
+    out = {}
+    for cell in cells:
+        path = cell.path(root)
+        if not (path / "drops").is_dir():
+            continue
+        df = Store(path).frame()
+        if df.empty:
+            continue
+        df["h_over_d"] = df["h_over_d"].astype(float)
+        df = df[df["h_over_d"].isin(list(h_values)) & (df["seed"] < seeds)]
+        if not df.empty:
+            out[cell.name] = df
+    return out
+
+
+def verdicts(table: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
+    """Per method: the cheapest cell indistinguishable from the reference at every h/D, and its cost
+    against the paper's setting (median nfev summed over the h/D)."""
+    cost = table.groupby("cell")["nfev_median"].sum()
+    same = table.groupby("cell").apply(lambda g: all(indistinguishable(r) for _, r in g.iterrows()),
+                                       include_groups=False)
+    rows = []
+    for method in sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME}):
+        names = [c for c in cost.index if c in BY_NAME and BY_NAME[c].method == method and c != reference]
+        ok = [c for c in names if same.get(c, False)]
+        best = min(ok, key=lambda c: cost[c]) if ok else None
+        rows.append({"method": method, "cells": len(names), "cheapest_indistinguishable": best or "none",
+                     "cost_vs_paper_setting": (cost[best] / cost[PAPER_CELL]) if best and PAPER_CELL in cost
+                     else float("nan")})
+    return pd.DataFrame(rows)
+
+
+def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS) -> dict:
+    """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root."""
+    from .provenance import markdown_footer
+    from .tables import _markdown
+    from .validation import InputError
+
+    data = frames(cells, seeds, root)
+    if REFERENCE not in data:
+        raise InputError(f"the reference cell {REFERENCE} has no drops under {root}: run python -m solvers study")
+    ref = data[REFERENCE]
+    for name, df in list(data.items()):  # only drops of the reference's N and T_k are comparable
+        data[name] = df[(df["n_particles"] == ref["n_particles"].iloc[0]) & (df["t_max"] == ref["t_max"].iloc[0])]
+        if data[name].empty:
+            del data[name]
+    table = compare_cells(data, REFERENCE)
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    table.to_csv(root / "cells.csv", index=False)
+    ver = verdicts(table)
+    ver.to_csv(root / "verdicts.csv", index=False)
+    cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
+            "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
+            "logrank_p", "anderson_darling_L_p", "fraction_broken", "fraction_three_or_more", "nfev_median",
+            "nfev_p90", "cpu_seconds_median"]
+    lines = ["# Statistical work-precision: every cell against the reference", "",
+             f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1. Shifts in % with 95 % intervals; "
+             "the minimum detectable shift is 2 sigma of the difference from the measured spreads.", "",
+             _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
+             "Cheapest setting per method indistinguishable from the reference at every h/D (both shift intervals "
+             "contain 0; log-rank and Anderson-Darling p >= 0.05), cost as median nfev against the paper's "
+             "setting.", "", _markdown(ver), markdown_footer(command)]
+    (root / "cells.md").write_text("\n".join(lines))
+    _chart(table, root / "statistical_work_precision.png", command)
+    return {"cells": table, "verdicts": ver}
+
+
+def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hs = list(dict.fromkeys(table["h_over_d"]))
+    fig, axes = plt.subplots(2, len(hs), figsize=(6 * len(hs), 8), squeeze=False)
+    methods = sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME})
+    for j, h in enumerate(hs):
+        t = table[(table["h_over_d"] == h) & (table["cell"] != REFERENCE)]
+        for i, (q, lo, hi, band, label) in enumerate((
+                ("time_shift_pct", "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_time_pct",
+                 "shift of T (exp mean ln T) [%]"),
+                ("length_shift_pct", None, None, "min_detectable_length_pct", "shift of mean (L - V0 T)/D [%]"))):
+            ax = axes[i, j]
+            for k, m in enumerate(methods):
+                for prec, style in (("mixed", "o-"), ("float64", "s--")):
+                    g = t[[BY_NAME[c].method == m and BY_NAME[c].precision == prec for c in t["cell"]]]
+                    if g.empty:
+                        continue
+                    g = g.sort_values("nfev_median")
+                    err = ([g[q] - g[lo], g[hi] - g[q]] if lo else g["length_shift_ci_pct"])
+                    ax.errorbar(g["nfev_median"], g[q], err, fmt=style, color=f"C{k}", capsize=3,
+                                label=f"{m} ({prec})")
+            ref_band = float(table[(table["h_over_d"] == h)][band].median())
+            ax.axhspan(-ref_band, ref_band, color="0.9", label="minimum detectable shift")
+            ax.axhline(0, color="k", lw=0.8)
+            ax.set_xscale("log")
+            ax.set_xlabel("cost per drop: median velocity evaluations")
+            ax.set_ylabel(label)
+            ax.set_title(f"h/D = {h}", fontsize=9)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=7)
+    fig.text(0.01, 0.005, command, fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
