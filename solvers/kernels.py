@@ -237,7 +237,7 @@ class VelocityKernel:
         if backend == "cuda" and cls is VelocityKernel:
             from .cuda_kernels import CudaVelocityKernel
 
-            return CudaVelocityKernel(n, wall, precision, scale)
+            return super().__new__(CudaVelocityKernel)  # Python then runs its __init__, once
         return super().__new__(cls)
 
     def __init__(self, n: int, wall: bool, precision: str = "float64", scale: float | None = None,

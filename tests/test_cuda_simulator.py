@@ -81,3 +81,15 @@ def test_the_gpu_check_script_runs_under_the_simulator(tmp_path):
     assert len(rep["timing"]) == 4 and all(r["gpu_pairs_per_s"] > 0 for r in rep["timing"])
     assert rep["drop"]["status"] in (0, 1) and rep["integrator_step_s_at_700"] > 0
     assert "git_commit" in rep["provenance"] and (tmp_path / "device_check.md").exists()
+
+
+def test_the_cuda_kernel_is_built_once_per_request():
+    """VelocityKernel(backend='cuda') hands back a CudaVelocityKernel whose __init__ runs once (not twice)."""
+    code = ("import numpy as np; from solvers import kernels, cuda_kernels as ck; n = []; i = ck.CudaVelocityKernel.__init__\n"
+            "def c(self, *a, **k):\n    n.append(1); i(self, *a, **k)\n"
+            "ck.CudaVelocityKernel.__init__ = c; k = kernels.VelocityKernel(8, False, backend='cuda')\n"
+            "print(type(k).__name__, len(n))")
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", PYTHONPATH=str(HERE.parent))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["CudaVelocityKernel", "1"]
