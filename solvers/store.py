@@ -148,9 +148,6 @@ class Store:
             return []
         return sorted(p.name for p in self.corrupt.glob("*.json") if not self.path(p.stem).exists())
 
-    def keys(self) -> set[str]:
-        return {r["key"] for r in self.records()}
-
     def finished_keys(self) -> set[str]:
         """Keys of the drops that need no rerun: all but those recorded as "error".
 
