@@ -35,12 +35,10 @@ H = [math.inf, 1.0]
 
 
 def _lifetimes(df, h):
-    """Break-up times of the drops at h as censored data: drops that did not break are censored where they stopped."""
-    from scipy.stats import CensoredData
+    """Break-up times of the drops at h as censored data (solvers.cells.lifetimes: one definition)."""
+    from solvers.cells import lifetimes
 
-    g = df[df["h_over_d"].astype(float) == h]
-    broke = (g["status"] >= 0) & g["broke"].astype(bool)
-    return CensoredData(uncensored=g.loc[broke, "time"].to_numpy(float), right=g.loc[~broke, "t_final"].to_numpy(float))
+    return lifetimes(df[df["h_over_d"].astype(float) == h])
 
 
 def _logrank_p(a, b, h) -> float:

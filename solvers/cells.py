@@ -22,7 +22,7 @@ from .comparison import broken
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 
 
-def _lifetimes(g: pd.DataFrame):
+def lifetimes(g: pd.DataFrame):
     """Break-up times as censored data: drops that did not break (or failed) are censored where they stopped."""
     ok = (g["status"] >= 0) & g["broke"].astype(bool)
     return stats.CensoredData(uncensored=g.loc[ok, "time"].to_numpy(float),
@@ -70,7 +70,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "cpu_seconds_median": float(np.median(cpu)) if len(cpu) else float("nan"),
     }
     try:
-        row["logrank_p"] = float(stats.logrank(_lifetimes(cell), _lifetimes(ref)).pvalue)
+        row["logrank_p"] = float(stats.logrank(lifetimes(cell), lifetimes(ref)).pvalue)
     except ValueError:
         row["logrank_p"] = float("nan")
     if len(L) >= 2 and len(rL) >= 2:

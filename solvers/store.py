@@ -39,7 +39,7 @@ class Store:
         cannot both make it; a claim whose owner is dead is taken over.  It lets concurrent runs on one
         store share the drops instead of each computing all of them.
         """
-        if self.path(key).exists() and key in self._finished_one(key):
+        if self._finished(key):
             return False
         path = self.drops / f".{key}.claim"
         for _ in range(2):
@@ -69,9 +69,10 @@ class Store:
         except (OSError, ValueError):
             pass
 
-    def _finished_one(self, key: str) -> set[str]:
+    def _finished(self, key: str) -> bool:
+        """Whether this drop has a readable record that needs no rerun (see finished_keys)."""
         rec = self._read(self.path(key)) if self.path(key).exists() else None
-        return {key} if rec is not None and rec.get("reason") != RERUN_REASON else set()
+        return rec is not None and rec.get("reason") != RERUN_REASON
 
     def snapshot_path(self, key: str) -> Path:
         return self.drops / f"{key}.npz"
