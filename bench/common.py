@@ -4,7 +4,7 @@ from __future__ import annotations
 import functools
 import math
 
-from solvers import SOLVERS, Scene, integrate
+from solvers import METHODS, FixedStep, Scene, Tolerance, integrate
 
 SCENES = {"free": math.inf, "h1": 1.0}
 REF_TOL = 1e-12
@@ -24,11 +24,14 @@ def reference(name: str, horizons: tuple, n: int = 700, seed: int = 0):
     return res.y.T.copy(), res
 
 
-def options(method: str, level: float) -> dict:
-    """rtol = level, atol = 1e-3 level for adaptive methods; dt = level for fixed-step ones."""
-    if SOLVERS[method].adaptive:
-        return {"rtol": level, "atol": level * 1e-3}
-    return {"dt": level}
+def control_at(method: str, level: float):
+    """The benchmarks' accuracy level as a control: rtol = level, atol = 1e-3 level; or dt = level."""
+    return Tolerance(level, level * 1e-3) if METHODS[method].adaptive else FixedStep(level)
+
+
+def paper_control(method: str, dt: float):
+    """The paper's tolerance for an adaptive method; the fixed step dt for a fixed-step one."""
+    return Tolerance() if METHODS[method].adaptive else FixedStep(dt)
 
 
 # Set by conftest from the command line: why this run is a partial selection (-k, -m, a node id, --lf...),

@@ -26,13 +26,6 @@ from pathlib import Path
 import numpy as np
 
 
-def ball(n: int, seed: int = 0, centre_z: float = 1.0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    u = rng.normal(size=(n, 3))
-    u /= np.linalg.norm(u, axis=1)[:, None]
-    return 0.5 * u * rng.random(n)[:, None] ** (1 / 3) + np.array([0.0, 0.0, centre_z])
-
-
 def best_of(fn, budget_s: float = 2.0, rounds_max: int = 50) -> float:
     fn()  # warm-up (compilation, caches)
     times = []
@@ -74,6 +67,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     from solvers import kernels
+    from solvers.scene import ball_points
     from solvers.provenance import provenance
 
     report = {"provenance": provenance("python bench/device_check.py " + " ".join(argv or sys.argv[1:])),
@@ -83,7 +77,7 @@ def main(argv=None) -> int:
         (args.out / "device_check.json").write_text(json.dumps(report, indent=1, default=str))
 
     for n in [int(v) for v in args.check_sizes.split(",") if v]:
-        p_ = ball(n)
+        p_ = ball_points(n, 0, (0.0, 0.0, 1.0))
         for wall in (False, True):
             ref = kernels.VelocityKernel(n, wall)(p_, np.empty_like(p_))
             for prec in kernels.PRECISIONS:
@@ -92,7 +86,7 @@ def main(argv=None) -> int:
                                         "max_diff_over_max_velocity": float(np.abs(g - ref).max() / np.abs(ref).max())})
         dump()
     for n in [int(v) for v in args.sizes.split(",") if v]:
-        p_ = ball(n)
+        p_ = ball_points(n, 0, (0.0, 0.0, 1.0))
         out = np.empty_like(p_)
         for wall in (False, True):
             for prec in kernels.PRECISIONS:

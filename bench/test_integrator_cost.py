@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from common import publish, scene
-from solvers import SOLVERS, integrate
+from common import paper_control, publish, scene
+from solvers import METHODS, integrate
 
 HORIZON = 20.0
 ABM4_DT = 0.1
@@ -17,16 +17,16 @@ ROWS: list = []
 
 
 @pytest.mark.parametrize("where", ["free", "h1"])
-@pytest.mark.parametrize("method", list(SOLVERS))
+@pytest.mark.parametrize("method", list(METHODS))
 def test_cost_at_paper_tolerance(benchmark, method, where):
     sc = scene(where)
     rhs, y0 = sc.rhs(), sc.y0()
     rhs(0.0, y0)  # JIT warm
-    opts = {"rtol": 1e-3, "atol": 1e-6} if SOLVERS[method].adaptive else {"dt": ABM4_DT}
+    control = paper_control(method, ABM4_DT)
     holder = {}
 
     def run():
-        holder["res"] = integrate(rhs, y0, (0.0, HORIZON), method, **opts)
+        holder["res"] = integrate(rhs, y0, (0.0, HORIZON), method, control)
 
     benchmark.group = f"integrator cost {where}"
     benchmark.pedantic(run, rounds=1, iterations=1)

@@ -15,6 +15,7 @@ from common import publish
 
 from reference import peers
 from solvers import kernels
+from solvers.scene import ball_points
 
 DEFAULT_N = (100, 400, 700, 1400, 2800, 7100)  # 7100: the experiments' particle count
 FULL_N = (100, 200, 400, 700, 1000, 1400, 2000, 2800, 4000, 5600, 7100)
@@ -24,10 +25,7 @@ _TIMINGS: dict = {}
 
 
 def ball(n, seed=0):
-    rng = np.random.default_rng(seed)
-    u = rng.normal(size=(n, 3))
-    u /= np.linalg.norm(u, axis=1)[:, None]
-    return 0.5 * u * rng.random(n)[:, None] ** (1.0 / 3.0) + np.array([0.0, 0.0, 1.0])
+    return ball_points(n, seed, (0.0, 0.0, 1.0))
 
 
 def pytest_generate_tests(metafunc):

@@ -18,8 +18,8 @@ import math
 import numpy as np
 import pytest
 
-from common import publish, reference, scene
-from solvers import SOLVERS, DropRHS, Scene, integrate
+from common import paper_control, publish, reference, scene
+from solvers import METHODS, DropRHS, Scene, integrate
 from solvers.integrators.abm4 import AB4, AM4
 
 HORIZON = 50.0
@@ -90,7 +90,7 @@ def test_abm4_stability_limit(where):
 
 
 @pytest.mark.parametrize("where", ["free", "h1"])
-@pytest.mark.parametrize("method", [m for m, s in SOLVERS.items() if s.adaptive])
+@pytest.mark.parametrize("method", [m for m, s in METHODS.items() if s.adaptive])
 def test_loose_tolerances(method, where):
     sc = scene(where)
     for rtol in LOOSE:
@@ -105,9 +105,8 @@ def test_loose_tolerances(method, where):
 @pytest.mark.parametrize("h", NEAR_WALL)
 def test_drop_touching_close_to_the_wall(h):
     sc = Scene(700, h, seed=0)
-    for method in SOLVERS:
-        res = integrate(sc.rhs(), sc.y0(), (0.0, HORIZON), method, max_steps=MAX_STEPS,
-                        **({"rtol": 1e-3, "atol": 1e-6} if SOLVERS[method].adaptive else {"dt": 0.1}))
+    for method in METHODS:
+        res = integrate(sc.rhs(), sc.y0(), (0.0, HORIZON), method, paper_control(method, 0.1), max_steps=MAX_STEPS)
         record("near_wall", f"h/D={h:g}", method, h, res, z_min_0=float(sc.initial_positions()[:, 2].min()))
         assert res.status in (0, -1)
 
@@ -118,9 +117,9 @@ def test_two_particles_brought_close(gap):
     p = sc.initial_positions()
     p[1] = p[0] + np.array([0.0, gap, 0.0])  # side by side, normal to gravity
     rhs = DropRHS(700, False)
-    for method in SOLVERS:
-        res = integrate(rhs, p.ravel(), (0.0, PAIR_HORIZON), method, max_steps=PAIR_MAX_STEPS,
-                        **({"rtol": 1e-3, "atol": 1e-6} if SOLVERS[method].adaptive else {"dt": 0.1}))
+    for method in METHODS:
+        res = integrate(rhs, p.ravel(), (0.0, PAIR_HORIZON), method, paper_control(method, 0.1),
+                        max_steps=PAIR_MAX_STEPS)
         record("close_pair" if gap > 0 else "coincident_pair", "free", method, gap, res)
         if gap == 0.0:
             assert res.status == -1 and res.reason == "nonfinite"

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from solvers import Tolerance
 from solvers.ensemble import LocalExecutor, make_specs, run_ensemble
 from solvers.provenance import markdown_footer
 from solvers.store import Store
@@ -150,8 +151,8 @@ def test_statistics_against_baseline(results_dir, full):
     for name, (method, rtol, atol, precision, *budget) in VARIANTS.items():
         root = results_dir / "statistics" / name
         if full:
-            specs = make_specs(700, H, 30, method, rtol, atol, None, 3920.0, precision=precision,
-                               max_nfev=budget[0] if budget else None)
+            control = Tolerance(rtol, atol, max_nfev=budget[0] if budget else None)
+            specs = make_specs(700, H, 30, method, control, 3920.0, precision=precision)
             run_ensemble(specs, Store(root), LocalExecutor())
         if not (root / "drops").is_dir():
             continue

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common import publish, options, reference, scene
-from solvers import SOLVERS, integrate
+from common import control_at, publish, reference, scene
+from solvers import METHODS, integrate
 
 HORIZONS = (10.0, 50.0)
 RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
@@ -27,7 +27,7 @@ def pytest_generate_tests(metafunc):
     if "level" in metafunc.fixturenames:
         full = metafunc.config.getoption("--full")
         cases = []
-        for m, spec in SOLVERS.items():
+        for m, spec in METHODS.items():
             levels = (FULL_RTOLS if full else RTOLS) if spec.adaptive else DTS
             cases += [(m, lv) for lv in levels]
         metafunc.parametrize("method,level", cases, ids=[f"{m}-{lv:g}" for m, lv in cases])
@@ -42,12 +42,12 @@ def test_work_precision(benchmark, method, level, where):
 
     def run():
         holder["res"] = integrate(rhs, y0, (0.0, max(HORIZONS)), method, t_eval=list(HORIZONS),
-                                  max_steps=MAX_STEPS, **options(method, level))
+                                  max_steps=MAX_STEPS, control=control_at(method, level))
 
     benchmark.group = f"work-precision {where}"
     benchmark.pedantic(run, rounds=1, iterations=1)
     res = holder["res"]
-    row = {"method": method, "scene": where, "level": level, "adaptive": SOLVERS[method].adaptive,
+    row = {"method": method, "scene": where, "level": level, "adaptive": METHODS[method].adaptive,
            "status": res.status, "reason": res.reason, "message": res.message, "nfev": res.nfev,
            "seconds": benchmark.stats.stats.min}
     for k, h in enumerate(HORIZONS):
@@ -88,7 +88,7 @@ def _paper_accuracy_cost(rows):
                   and r["level"] == 1e-3 and r["error_10"] is not None]
         if not target:
             continue
-        for m in SOLVERS:
+        for m in METHODS:
             ok = [r for r in rows if r["scene"] == where and r["method"] == m and r["error_10"] is not None
                   and r["error_10"] <= target[0]]
             best = min(ok, key=lambda r: r["seconds"]) if ok else None
@@ -110,7 +110,7 @@ def _charts(rows, results_dir, cmd):
         for i, where in enumerate(("free", "h1")):
             for j, h in enumerate((10, 50)):
                 ax = axes[i, j]
-                for m in SOLVERS:
+                for m in METHODS:
                     pts = sorted((r[xkey], r[f"error_{h}"]) for r in rows
                                  if r["scene"] == where and r["method"] == m and r[f"error_{h}"] is not None)
                     fails = [r for r in rows if r["scene"] == where and r["method"] == m and r["status"] < 0]

@@ -1,1 +1,1 @@
-"""What the fast code is checked against: closed forms, a dense tensor reference, the paper's tables."""
+"""What the fast code is checked against: closed forms, a dense tensor reference, independent peers (not installed)."""

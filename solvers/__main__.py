@@ -14,20 +14,19 @@ import sys
 import traceback
 from pathlib import Path
 
+from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
 
 # the name the user typed: the console script or the module
 PROG = "suspension-drops" if os.path.basename(sys.argv[0] or "") == "suspension-drops" else "python -m solvers"
 
-PAPER_H = "inf,70,30,10,6.5,5,3.5,2.5,1.5,1,0.75"
-# the experiments' h = 2 mm (paper, Sec. II): an extra row, not in the paper's Table IV
-EXPERIMENT_H = "1.77"
+# a preset names no tolerance: its method's default control is the paper's (protocol.py)
 PRESETS = {
-    "paper": {"n_particles": 700, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30, "method": "ode113", "rtol": 1e-3,
-              "atol": 1e-6, "dt": None, "t_max": 3920.0, "sensitivity": True},
+    "paper": {"n_particles": PAPER_N, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30, "method": "ode113",
+              "t_max": PAPER_T_MAX, "sensitivity": True},
     # the README's main job: the same code path, small enough for a few minutes on 2 cores
-    "smoke": {"n_particles": 700, "h_over_d": "inf,5,1", "seeds": 4, "method": "ode113", "rtol": 1e-3,
-              "atol": 1e-6, "dt": None, "t_max": 1500.0, "sensitivity": False},
+    "smoke": {"n_particles": PAPER_N, "h_over_d": "inf,5,1", "seeds": 4, "method": "ode113", "t_max": 1500.0,
+              "sensitivity": False},
 }
 
 
@@ -66,7 +65,7 @@ def _h_list(text: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     from .ensemble import SNAPSHOT_SEEDS
-    from .integrators import SOLVERS
+    from .integrators import METHODS
 
     smoke = PRESETS["smoke"]
     p = Parser(prog=PROG, description=__doc__.splitlines()[0])
@@ -84,12 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma list of distances from the wall in D, inf for no wall (paper: %s)" % PAPER_H)
     t.add_argument("--seeds", type=int, metavar="S", help="number of configurations, seeds 0..S-1")
     t.add_argument("--method", metavar="NAME",
-                   help="integrator: %s (default: %s)" % (", ".join(SOLVERS), smoke["method"]))
-    t.add_argument("--rtol", type=float, help="relative tolerance, adaptive methods (default: %g)" % smoke["rtol"])
-    t.add_argument("--atol", type=float, help="absolute tolerance, adaptive methods (default: %g)" % smoke["atol"])
+                   help="integrator: %s (default: %s)" % (", ".join(METHODS), smoke["method"]))
+    t.add_argument("--rtol", type=float, help="relative tolerance, adaptive methods (default: %g)" % PAPER_RTOL)
+    t.add_argument("--atol", type=float, help="absolute tolerance, adaptive methods (default: %g)" % PAPER_ATOL)
     t.add_argument("--dt", type=float, help="step size in tau, fixed-step methods (abm4); required there")
     t.add_argument("--t-max", type=float, help="T_k in tau: a drop unbroken by then counts as no break-up "
-                                               "(default: smoke %g, paper 3920)" % smoke["t_max"])
+                                               "(default: smoke %g, paper %g)" % (smoke["t_max"], PAPER_T_MAX))
     t.add_argument("--out", type=Path, help="results store and report directory (default: runs/<preset>)")
     t.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     t.add_argument("--scheduler", metavar="ADDRESS",
@@ -123,8 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     st.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
     st.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
-    st.add_argument("--n-particles", type=int, default=700, help="particles per drop (default: 700)")
-    st.add_argument("--t-max", type=float, default=3920.0, help="T_k in tau (default: 3920)")
+    st.add_argument("--n-particles", type=int, default=PAPER_N, help="particles per drop (default: %d)" % PAPER_N)
+    st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
@@ -146,28 +145,26 @@ def _writable_dir(path: Path, option: str) -> None:
         raise UsageError(f"{option}: {probe} is not writable; choose another directory")
 
 
+def _flag(option: str) -> str:
+    return "--" + option.replace("_", "-")
+
+
 def _settings(args) -> dict:
     s = dict(PRESETS[args.preset])
-    for name in ("n_particles", "h_over_d", "seeds", "method", "rtol", "atol", "dt", "t_max", "sensitivity"):
+    for name in ("n_particles", "h_over_d", "seeds", "method", "t_max", "sensitivity"):
         v = getattr(args, name)
         if v is not None:
             s[name] = v
-    from .integrators import SOLVERS
+    from .integrators import METHODS
 
-    if s["method"] not in SOLVERS:
-        raise UsageError(f"--method must be one of {', '.join(SOLVERS)}; got {s['method']!r}")
-    if not SOLVERS[s["method"]].adaptive:
-        if args.rtol is not None or args.atol is not None:
-            raise UsageError(f"--method {s['method']} is fixed-step: give --dt, not --rtol/--atol")
-        s["rtol"] = s["atol"] = None
-        if s["dt"] is None:
-            raise UsageError(f"--method {s['method']} is fixed-step and needs --dt")
-    elif args.dt is not None:
-        raise UsageError(f"--method {s['method']} is adaptive: give --rtol/--atol, not --dt")
-    for name in ("rtol", "atol", "dt", "t_max"):
-        v = s[name]
-        if v is not None and not (math.isfinite(v) and v > 0):
-            raise UsageError(f"--{name.replace('_', '-')} must be a positive finite number, got {v!r}")
+    if s["method"] not in METHODS:
+        raise UsageError(f"--method must be one of {', '.join(METHODS)}; got {s['method']!r}")
+    # the one rule (Method.control_from), spelt as flags; its InputError is the user's to fix (exit 2)
+    s["control"] = METHODS[s["method"]].control_from(_flag, rtol=args.rtol, atol=args.atol, dt=args.dt,
+                                                     max_nfev=args.max_nfev)
+    v = s["t_max"]
+    if not (math.isfinite(v) and v > 0):
+        raise UsageError(f"--t-max must be a positive finite number, got {v!r}")
     for name in ("n_particles", "seeds"):
         if s[name] < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {s[name]!r}")
@@ -249,9 +246,8 @@ def main(argv=None) -> int:
 
         out = args.out or Path("runs") / args.preset
         _writable_dir(out, "--out")
-        specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["rtol"], s["atol"],
-                           s["dt"], s["t_max"], sensitivity=s["sensitivity"], precision=args.precision,
-                           max_nfev=args.max_nfev, backend=args.backend,
+        specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
+                           sensitivity=s["sensitivity"], precision=args.precision, backend=args.backend,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -61,13 +61,13 @@ normal to it).
 """
 from __future__ import annotations
 
-from .validation import InputError
-
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+
 from ._jit import kernel
+from .validation import InputError
 
 LINK = 2.5  # link length in units of the snapshot's median nearest-neighbour distance
 MIN_FRAGMENT = 0.1  # smallest fragment, as a fraction of N
@@ -103,6 +103,10 @@ class DetectorParameters:
         g = self.max_gap
         if not (isinstance(g, (int, float)) and math.isfinite(g) and 0 <= g < self.confirm_time):
             raise InputError(f"max_gap must be a finite number in [0, confirm_time), got {g!r}")
+
+    def min_size(self, n_particles: int) -> int:
+        """The fewest particles a fragment may have in a drop of n_particles (at least 2)."""
+        return max(2, int(math.ceil(self.min_fragment * n_particles)))
 
 
 @kernel()
@@ -346,7 +350,7 @@ class BreakupDetector:
         self.n = int(n_particles)
         self.x0 = float(x0)
         self.params = params or DetectorParameters()
-        self.min_size = max(2, int(math.ceil(self.params.min_fragment * self.n)))
+        self.min_size = self.params.min_size(self.n)
         self.history: list[Snapshot] = []
         self.split_start: int | None = None  # index into history of the split now running
         self.split_onset: int | None = None  # its T candidate: onset_index(split_start), fixed when it starts
@@ -455,21 +459,26 @@ class BreakupDetector:
 
 VARIANT_MARGIN = 60.0  # tau the run goes on after the main detector's confirmation, for the variants
 
-# One parameter moved at a time, by about x1.4 (bend), x1.2 (link) or x2 (the others), each way;
-# gap_0 is the rule without the gap (reconnections and bending dips of one snapshot count).
+# One parameter moved at a time from the main detector's, by about x1.4 (bend), x1.2 (link) or x2 (the
+# others), each way; gap_0 is the rule without the gap (reconnections and bending dips of one snapshot count).
 VARIANTS = {
-    "gap_0": DetectorParameters(max_gap=0.0),
-    "gap_2": DetectorParameters(max_gap=2.0),
-    "gap_8": DetectorParameters(max_gap=8.0),
-    "link_2.0": DetectorParameters(link=2.0),
-    "link_3.0": DetectorParameters(link=3.0),
-    "min_fragment_0.05": DetectorParameters(min_fragment=0.05),
-    "min_fragment_0.2": DetectorParameters(min_fragment=0.2),
-    "bend_0.35": DetectorParameters(bend=0.35),
-    "bend_0.7": DetectorParameters(bend=0.7),
-    "confirm_10": DetectorParameters(confirm_time=10.0),
-    "confirm_40": DetectorParameters(confirm_time=40.0),
+    "gap_0": {"max_gap": 0.0},
+    "gap_2": {"max_gap": 2.0},
+    "gap_8": {"max_gap": 8.0},
+    "link_2.0": {"link": 2.0},
+    "link_3.0": {"link": 3.0},
+    "min_fragment_0.05": {"min_fragment": 0.05},
+    "min_fragment_0.2": {"min_fragment": 0.2},
+    "bend_0.35": {"bend": 0.35},
+    "bend_0.7": {"bend": 0.7},
+    "confirm_10": {"confirm_time": 10.0},
+    "confirm_40": {"confirm_time": 40.0},
 }
+
+
+def variant_parameters(name: str, base: DetectorParameters | None = None) -> DetectorParameters:
+    """The variant `name`: the main detector's parameters `base` with its one parameter moved."""
+    return replace(base or DetectorParameters(), **VARIANTS[name])
 
 
 class DetectorBank:
@@ -485,7 +494,8 @@ class DetectorBank:
     def __init__(self, n_particles: int, x0: float, params: DetectorParameters | None = None,
                  variants: dict | None = None, keep_snapshots: bool = False):
         self.main = BreakupDetector(n_particles, x0, params, keep_snapshots=keep_snapshots)
-        self.variants = {name: BreakupDetector(n_particles, x0, p) for name, p in (variants or VARIANTS).items()}
+        self.variants = {name: BreakupDetector(n_particles, x0, replace(self.main.params, **change))
+                         for name, change in (variants or VARIANTS).items()}
 
     @property
     def outcome(self):

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from reference import paper
+from . import paper
 
 ALONG_WALL_DEG = 30.0  # a line of centres within this angle of the wall plane counts as "along the wall"
 # The angle is atan2(|dz|, |dy|) of the horizontal projection of the centre line.  For a centre line

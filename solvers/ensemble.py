@@ -20,7 +20,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .breakup import SNAPSHOT_DT, BreakupDetector, DetectorBank, DetectorParameters
-from .integrators import SOLVERS, integrate
+from .integrators import Control, Tolerance, get_method, integrate
+from .protocol import PAPER_T_MAX
 from .scene import Scene
 from .store import RERUN_REASON
 from .validation import InputError, positive_finite, positive_int
@@ -30,30 +31,31 @@ from .validation import InputError, positive_finite, positive_int
 class DropSpec:
     scene: Scene
     method: str = "ode113"
-    rtol: float | None = 1e-3
-    atol: float | None = 1e-6
-    dt: float | None = None
+    control: Control = field(default_factory=Tolerance)  # the paper's rtol/atol unless told otherwise
     snapshot_dt: float = SNAPSHOT_DT
     detector: DetectorParameters = field(default_factory=DetectorParameters)
     sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
     precision: str = "float64"  # kernel arithmetic: "float64" or "mixed"
-    max_nfev: int | None = None  # evaluation budget per drop (adaptive methods); beyond it the drop fails
     # store the positions at T - 100 tau, T, split and confirmation beside the record; not a setting of
     # the drop (the outcome is the same either way), so not in its key
     keep_snapshots: bool = field(default=False, compare=False)
     backend: str = "cpu"  # where the velocity sums run: "cpu" or "cuda" (another rounding: another drop)
 
+    def __post_init__(self):
+        get_method(self.method).check(self.control)
+
     def settings(self) -> dict:
+        c = self.control.settings()
         d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
-             "t_max": self.scene.t_max, "method": self.method, "rtol": self.rtol, "atol": self.atol,
-             "dt": self.dt, "snapshot_dt": self.snapshot_dt, "sensitivity": self.sensitivity}
+             "t_max": self.scene.t_max, "method": self.method, "rtol": c["rtol"], "atol": c["atol"],
+             "dt": c["dt"], "snapshot_dt": self.snapshot_dt, "sensitivity": self.sensitivity}
         d.update({f"detector_{k}": v for k, v in asdict(self.detector).items()})
         if self.detector.max_gap == 0:  # the rule before the gap: absent, so earlier stores keep their keys
             del d["detector_max_gap"]
         if self.precision != "float64":  # absent for float64, so earlier stores keep their keys
             d["precision"] = self.precision
-        if self.max_nfev is not None:  # likewise absent when there is no budget
-            d["max_nfev"] = self.max_nfev
+        if "max_nfev" in c:  # likewise absent when there is no budget
+            d["max_nfev"] = c["max_nfev"]
         if self.backend != "cpu":  # and absent for the CPU
             d["backend"] = self.backend
         return d
@@ -64,9 +66,11 @@ class DropSpec:
         det = DetectorParameters(rec["detector_link"], rec["detector_min_fragment"], rec["detector_bend"],
                                  rec["detector_confirm_time"], _number(rec, "detector_max_gap", 0.0))
         scene = Scene(rec["n_particles"], float(rec["h_over_d"]), rec["seed"], rec["t_max"])
-        spec = cls(scene, rec["method"], rec["rtol"], rec["atol"], rec["dt"], rec["snapshot_dt"], det,
-                   bool(rec.get("sensitivity", False)), _number(rec, "precision", "float64"), _budget(rec),
-                   backend=_number(rec, "backend", "cpu"))
+        control = get_method(rec["method"]).control_from(rtol=_number(rec, "rtol", None),
+                                                         atol=_number(rec, "atol", None),
+                                                         dt=_number(rec, "dt", None), max_nfev=_budget(rec))
+        spec = cls(scene, rec["method"], control, rec["snapshot_dt"], det, bool(rec.get("sensitivity", False)),
+                   _number(rec, "precision", "float64"), backend=_number(rec, "backend", "cpu"))
         if spec.key != rec["key"]:
             raise InputError(f"record {rec['key']} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -92,25 +96,13 @@ def _number(rec: dict, name: str, absent):
 SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their positions around the event
 
 
-def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, snapshot_dt=SNAPSHOT_DT,
-               detector=None, first_seed=0, sensitivity=False, precision="float64",
-               max_nfev=None, snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu") -> list[DropSpec]:
-    m = SOLVERS.get(method)
-    if m is None:
-        raise InputError(f"method must be one of {', '.join(SOLVERS)}; got {method!r}")
-    if m.adaptive:
-        if dt is not None:
-            raise InputError(f"{method} is adaptive: give rtol/atol, not dt")
-        rtol = 1e-3 if rtol is None else positive_finite(rtol, "rtol")
-        atol = 1e-6 if atol is None else positive_finite(atol, "atol")
-    else:
-        if dt is None:
-            raise InputError(f"{method} is fixed-step and needs dt")
-        dt = positive_finite(dt, "dt")
-        rtol = atol = None
-        if max_nfev is not None:
-            raise InputError(f"{method} is fixed-step: its cost is set by dt, so max_nfev does not apply")
-    max_nfev = None if max_nfev is None else positive_int(max_nfev, "max_nfev")
+def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control | None = None,
+               t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
+               precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu") -> list[DropSpec]:
+    """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
+    tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
+    m = get_method(method)
+    control = m.control_from() if control is None else m.check(control)
     n_seeds = positive_int(n_seeds, "seeds")
     from .kernels import PRECISIONS
 
@@ -129,8 +121,8 @@ def make_specs(n_particles, h_values, n_seeds, method, rtol, atol, dt, t_max, sn
     snapshot_seeds = int(snapshot_seeds)
     if snapshot_seeds < 0:
         raise InputError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
-    return [DropSpec(Scene(n_particles, h, seed, t_max), method, rtol, atol, dt, snapshot_dt, detector,
-                     bool(sensitivity), precision, max_nfev, keep_snapshots=seed < snapshot_seeds, backend=backend)
+    return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
+                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
             for seed in range(first_seed, first_seed + n_seeds) for h in h_values]
 
@@ -159,10 +151,8 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> dict:
                         keep_snapshots=spec.keep_snapshots)
         samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
         samples = samples[samples <= scene.t_max]
-        kw = {"dt": spec.dt} if spec.dt is not None else {"rtol": spec.rtol, "atol": spec.atol,
-                                                           "max_nfev": spec.max_nfev}
-        res = integrate(scene.rhs(spec.precision, spec.backend), y0, (0.0, scene.t_max), spec.method, t_eval=samples, observer=detector,
-                        keep_samples=False, **kw)
+        res = integrate(scene.rhs(spec.precision, spec.backend), y0, (0.0, scene.t_max), spec.method,
+                        spec.control, t_eval=samples, observer=detector, keep_samples=False)
         record.update(status=res.status, reason=res.reason, message=res.message, t_final=res.t_final,
                       nfev=res.nfev, nsteps=res.nsteps, nfailed=res.nfailed, integrate_seconds=res.wall_time,
                       failure_time=res.failure_time, failure_particle=res.failure_particle,

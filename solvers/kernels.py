@@ -1,6 +1,6 @@
 """Direct O(N^2) velocity sums for N identical point forces along -x.
 
-Scene (DESIGN.md): wall z = 0, fluid z > 0, gravity along -x, frame moving
+Scene (README, "The model"): wall z = 0, fluid z > 0, gravity along -x, frame moving
 with the Stokes velocity V0 of one isolated particle, so the free-space self
 term vanishes.  For a field particle a and a source b the x-column of the
 Green tensor, times 8*pi*eta, is

@@ -9,14 +9,13 @@ left edge where there is one).
 """
 from __future__ import annotations
 
-from .validation import InputError
-
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .breakup import fragments
+from .breakup import DetectorParameters, fragments
+from .validation import InputError
 
 
 class NoSnapshots(InputError):
@@ -64,7 +63,7 @@ def draw(store, records: list[dict], out: Path, command: str, name: str = "break
     fig, axes = plt.subplots(2 * len(rows), 4, figsize=(13, 5.2 * len(rows)), squeeze=False)
     labels = ["T - 100", "T (bending onset)", "split", "confirmed"]
     for i, (rec, shots) in enumerate(rows):
-        min_size = max(2, int(math.ceil(rec["detector_min_fragment"] * rec["n_particles"])))
+        min_size = DetectorParameters(min_fragment=rec["detector_min_fragment"]).min_size(rec["n_particles"])
         for j, (t, pos) in enumerate(shots):
             frags = fragments(pos, rec["detector_link"], min_size)
             body = np.concatenate(frags) if frags else np.arange(len(pos))

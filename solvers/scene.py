@@ -11,22 +11,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .protocol import PAPER_T_MAX
 from .rhs import DropRHS
 from .validation import h_over_d as _check_h, nonnegative_int, positive_finite, positive_int
 
-PAPER_T_MAX = 3920.0  # T_k in tau
 # Height given to the centre of a drop with no wall.  Irrelevant to the
 # dynamics (no image terms), it keeps snapshots and pictures comparable.
 FREE_SPACE_CENTRE_Z = 0.0
 
 
-def ball_points(n: int, seed: int) -> np.ndarray:
-    """N points independent and uniform in the ball of diameter 1 centred at 0 (seeded, PCG64)."""
+def ball_points(n: int, seed: int, centre=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """N points independent and uniform in the ball of diameter 1 about `centre` (seeded, PCG64).
+
+    The one sampler of the suite: scenes, tests and benchmarks all draw their clouds here.
+    """
     rng = np.random.Generator(np.random.PCG64(seed))
     direction = rng.standard_normal((n, 3))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
     radius = 0.5 * rng.random(n) ** (1.0 / 3.0)
-    return direction * radius[:, None]
+    points = direction * radius[:, None]
+    return points if not np.any(centre) else points + np.asarray(centre, dtype=float)
 
 
 @dataclass(frozen=True)

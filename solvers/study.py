@@ -20,6 +20,8 @@ import numpy as np
 import pandas as pd
 
 from .cells import compare_cells, indistinguishable
+from .integrators.control import Control, FixedStep, Tolerance
+from .protocol import PAPER_N, PAPER_T_MAX
 
 STUDY_H = (math.inf, 1.0)
 STUDY_SEEDS = 300
@@ -32,40 +34,38 @@ class Cell:
     name: str
     method: str
     precision: str
-    rtol: float | None = None
-    atol: float | None = None
-    dt: float | None = None
+    control: Control
     store: str | None = None  # another store holding these drops (relative to the repository root)
     sensitivity: bool = False  # as that store was run: the key includes it, the main outcome does not depend on it
 
     @property
     def level(self) -> float:
         """The cell's accuracy knob: rtol, or dt for a fixed-step method."""
-        return self.rtol if self.rtol is not None else self.dt
+        return self.control.dt if isinstance(self.control, FixedStep) else self.control.rtol
 
     def path(self, root: Path = ROOT) -> Path:
         return Path(self.store) if self.store else Path(root) / self.name
 
 
 CELLS = (
-    Cell("ode113_rtol1e-5_float64", "ode113", "float64", 1e-5, 1e-8),  # the reference
-    Cell("ode113_rtol1e-4_mixed", "ode113", "mixed", 1e-4, 1e-7),
-    Cell("ode113_rtol1e-3_mixed", "ode113", "mixed", 1e-3, 1e-6, store="results/ensemble_300", sensitivity=True),
-    Cell("ode113_rtol1e-2_mixed", "ode113", "mixed", 1e-2, 1e-5),
-    Cell(PAPER_CELL, "ode113", "float64", 1e-3, 1e-6),  # isolates precision
-    Cell("vode-adams_rtol1e-3_mixed", "vode-adams", "mixed", 1e-3, 1e-6),
-    Cell("vode-adams_rtol1e-2_mixed", "vode-adams", "mixed", 1e-2, 1e-5),
-    Cell("abm4_dt0.1_mixed", "abm4", "mixed", dt=0.1),
-    Cell("abm4_dt0.2_mixed", "abm4", "mixed", dt=0.2),
+    Cell("ode113_rtol1e-5_float64", "ode113", "float64", Tolerance(1e-5, 1e-8)),  # the reference
+    Cell("ode113_rtol1e-4_mixed", "ode113", "mixed", Tolerance(1e-4, 1e-7)),
+    Cell("ode113_rtol1e-3_mixed", "ode113", "mixed", Tolerance(), store="results/ensemble_300", sensitivity=True),
+    Cell("ode113_rtol1e-2_mixed", "ode113", "mixed", Tolerance(1e-2, 1e-5)),
+    Cell(PAPER_CELL, "ode113", "float64", Tolerance()),  # isolates precision
+    Cell("vode-adams_rtol1e-3_mixed", "vode-adams", "mixed", Tolerance()),
+    Cell("vode-adams_rtol1e-2_mixed", "vode-adams", "mixed", Tolerance(1e-2, 1e-5)),
+    Cell("abm4_dt0.1_mixed", "abm4", "mixed", FixedStep(0.1)),
+    Cell("abm4_dt0.2_mixed", "abm4", "mixed", FixedStep(0.2)),
 )
 REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}
 
 
-def specs(cell: Cell, seeds: int, n_particles: int = 700, t_max: float = 3920.0, h_values=STUDY_H):
+def specs(cell: Cell, seeds: int, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX, h_values=STUDY_H):
     from .ensemble import make_specs
 
-    return make_specs(n_particles, list(h_values), seeds, cell.method, cell.rtol, cell.atol, cell.dt, t_max,
+    return make_specs(n_particles, list(h_values), seeds, cell.method, cell.control, t_max,
                       sensitivity=cell.sensitivity, precision=cell.precision, snapshot_seeds=0)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reference import paper
+from . import paper
 
 
 def _h_key(h) -> str:
@@ -429,7 +429,7 @@ EXTRA_SECTIONS = (
 
 def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | None = None) -> dict[str, pd.DataFrame]:
     from . import comparison
-    from .breakup import VARIANTS, DetectorParameters
+    from .breakup import VARIANTS
 
     frames = variant_frames(df)
     min_fragment = float(df["detector_min_fragment"].iloc[0])
@@ -452,8 +452,8 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
         "lean": comparison.lean_by_detector(df, {n: table4(v) for n, v in frames.items()}),
         "fragments": pd.concat(
             [comparison.fragments(df, min_fragment).assign(detector="main")]
-            + [comparison.fragments(v, float(params.min_fragment)).assign(detector=n)
-               for n, v in frames.items() for params in [VARIANTS.get(n, DetectorParameters())]],
+            + [comparison.fragments(v, float(params.get("min_fragment", min_fragment))).assign(detector=n)
+               for n, v in frames.items() for params in [VARIANTS.get(n, {})]],
             ignore_index=True),
         "orientation": comparison.orientation(df),
         "orientation_trends": comparison.orientation_trends(df),

@@ -100,11 +100,14 @@ def test_the_console_script_names_itself():
 
 
 def test_the_readme_library_example_runs():
-    """The README's solve_ivp example, executed as printed."""
+    """The README's library examples (solve_ivp, integrate with a control), executed as printed."""
     import re
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    (code,) = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    solve_ivp_example, integrate_example = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
     scope: dict = {}
-    exec(compile(code, "README.md", "exec"), scope)
+    exec(compile(solve_ivp_example, "README.md", "exec"), scope)
     assert scope["sol"].status == 0 and scope["positions"].shape == (700, 3)
+    scope = {}
+    exec(compile(integrate_example, "README.md", "exec"), scope)
+    assert scope["res"].status == 0 and scope["res"].method == "abm4" and scope["res"].options == {"dt": 0.1}

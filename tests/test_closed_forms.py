@@ -6,6 +6,7 @@ import pytest
 
 from reference import closed_forms, tensors
 from solvers import kernels
+from solvers.scene import ball_points
 
 
 @pytest.mark.parametrize("h", [0.3, 1.0, 7.5, 120.0])
@@ -36,17 +37,10 @@ def test_free_space_no_image_terms_at_all():
     assert np.all(np.isfinite(v))
 
 
-def random_ball(rng, n, centre=(0.0, 0.0, 0.0)):
-    u = rng.normal(size=(n, 3))
-    u /= np.linalg.norm(u, axis=1)[:, None]
-    return 0.5 * u * rng.random(n)[:, None] ** (1.0 / 3.0) + np.asarray(centre)
-
-
 def test_mean_drop_velocity_matches_exact_ensemble_mean():
     """Mean over drops of the mean particle velocity: -(N-1)/N * upsilon along x."""
-    rng = np.random.default_rng(20261212)
     n, drops = 100, 400
-    means = np.array([kernels.velocities(random_ball(rng, n), False)[:, 0].mean() for _ in range(drops)])
+    means = np.array([kernels.velocities(ball_points(n, 20261212 + k), False)[:, 0].mean() for k in range(drops)])
     expected = -closed_forms.mean_point_drop_velocity_dimensionless(n)
     sem = means.std(ddof=1) / np.sqrt(drops)
     assert abs(means.mean() - expected) < 4.0 * sem

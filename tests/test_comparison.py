@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reference import paper
+from solvers import paper
 from solvers import claims, comparison
 from solvers.tables import table4
 

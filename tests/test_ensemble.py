@@ -15,6 +15,7 @@ import pytest
 
 from processes import HAVE_PROC, descendants, wait_gone
 from solvers.__main__ import main
+from solvers import FixedStep, Tolerance
 from solvers.ensemble import DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble
 from solvers.scene import Scene, ball_points
 from solvers.store import Store
@@ -26,7 +27,7 @@ SNAPSHOT_FIELDS = {"_snapshots", "snapshots_file", "snapshot_times"}
 
 
 def small_specs(n_seeds=2, h=(math.inf, 1.0), t_max=60.0):
-    return make_specs(60, list(h), n_seeds, "ode113", 1e-3, 1e-6, None, t_max, snapshot_dt=4.0)
+    return make_specs(60, list(h), n_seeds, "ode113", Tolerance(1e-3, 1e-6), t_max, snapshot_dt=4.0)
 
 
 def comparable(rec):
@@ -183,23 +184,23 @@ def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_pa
 
 
 def test_spec_rebuilds_from_its_record():
-    for spec in make_specs(30, [math.inf, 2.0], 2, "ode113", 1e-4, 1e-7, None, 50.0, sensitivity=True,
-                           precision="mixed") + make_specs(30, [1.0], 1, "abm4", None, None, 0.1, 20.0) + \
-            make_specs(30, [1.0], 1, "lsoda", 1e-3, 1e-6, None, 20.0, max_nfev=5000):
+    for spec in make_specs(30, [math.inf, 2.0], 2, "ode113", Tolerance(1e-4, 1e-7), 50.0, sensitivity=True,
+                           precision="mixed") + make_specs(30, [1.0], 1, "abm4", FixedStep(0.1), 20.0) + \
+            make_specs(30, [1.0], 1, "lsoda", Tolerance(1e-3, 1e-6, max_nfev=5000), 20.0):
         rec = {"key": spec.key, **spec.settings()}
         assert DropSpec.from_record(rec) == spec
 
 
 def test_no_budget_leaves_the_key_as_before():
     # stores written before max_nfev existed must still be found: the key only changes when a budget is set
-    plain = make_specs(30, [1.0], 1, "ode113", 1e-3, 1e-6, None, 20.0)[0]
-    budget = make_specs(30, [1.0], 1, "ode113", 1e-3, 1e-6, None, 20.0, max_nfev=1000)[0]
+    plain = make_specs(30, [1.0], 1, "ode113", Tolerance(1e-3, 1e-6), 20.0)[0]
+    budget = make_specs(30, [1.0], 1, "ode113", Tolerance(1e-3, 1e-6, max_nfev=1000), 20.0)[0]
     assert "max_nfev" not in plain.settings() and budget.settings()["max_nfev"] == 1000
     assert plain.key != budget.key
 
 
 def test_a_drop_over_its_budget_is_a_recorded_failure():
-    spec = make_specs(200, [1.0], 1, "ode113", 1e-3, 1e-6, None, 500.0, max_nfev=300)[0]
+    spec = make_specs(200, [1.0], 1, "ode113", Tolerance(1e-3, 1e-6, max_nfev=300), 500.0)[0]
     rec = run_drop(spec)
     assert rec["status"] == -1 and rec["reason"] == "max_nfev", rec["message"]
     assert 300 < rec["nfev"] <= 300 + 2  # checked after each step: ode113 makes at most 2 per step

@@ -5,16 +5,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from solvers import ODE113, SOLVERS, DropRHS, Scene, integrate
+from solvers import ODE113, METHODS, DropRHS, Scene, integrate
 from solvers.integrators.ode113 import GSTAR
 
-ADAPTIVE = [name for name, m in SOLVERS.items() if m.adaptive]
-FIXED = [name for name, m in SOLVERS.items() if not m.adaptive]
+ADAPTIVE = [name for name, m in METHODS.items() if m.adaptive]
+FIXED = [name for name, m in METHODS.items() if not m.adaptive]
 
 
 def opts(name, tol):
     """Options for `name` at a tolerance-like accuracy level `tol`."""
-    if SOLVERS[name].adaptive:
+    if METHODS[name].adaptive:
         return {"rtol": tol, "atol": tol * 1e-3}
     return {"dt": 4.0 * tol ** 0.25 * 0.05}
 
@@ -129,21 +129,21 @@ def drop_reference():
     return scene, ref
 
 
-@pytest.mark.parametrize("name", list(SOLVERS))
+@pytest.mark.parametrize("name", list(METHODS))
 def test_every_method_agrees_with_dop853_on_a_drop(drop_reference, name):
     scene, ref = drop_reference
     tol = 1e-6
     res = integrate(scene.rhs(), scene.y0(), (0.0, 2.0), name, **({"rtol": tol, "atol": tol * 1e-3}
-                    if SOLVERS[name].adaptive else {"dt": 0.01}))
+                    if METHODS[name].adaptive else {"dt": 0.01}))
     assert res.status == 0, res.message
     err = np.abs(res.y_final - ref.y_final).max()
     scale = np.abs(ref.y_final).max()
-    if not SOLVERS[name].adaptive:
+    if not METHODS[name].adaptive:
         assert err < 1e-6  # dt = 0.01 tau, fourth order
         return
     # global error after 2 tau in units of the local tolerance; RMS-norm codes may
     # let one component of 3N err sqrt(3N) times more than a max-norm code
-    allowance = 10.0 * (1.0 if SOLVERS[name].norm == "max" else np.sqrt(scene.y0().size))
+    allowance = 10.0 * (1.0 if METHODS[name].norm == "max" else np.sqrt(scene.y0().size))
     assert err <= allowance * tol * scale
 
 
@@ -165,7 +165,7 @@ EXACT = _exact_cases()
 
 
 @pytest.mark.parametrize("case", sorted(EXACT))
-@pytest.mark.parametrize("name", list(SOLVERS))
+@pytest.mark.parametrize("name", list(METHODS))
 def test_methods_keep_exact_uniform_motion(case, name):
     positions, wall = EXACT[case]
     rhs = DropRHS(len(positions), wall)
@@ -190,7 +190,7 @@ class Sinking(DropRHS):
         return out
 
 
-@pytest.mark.parametrize("name", list(SOLVERS))
+@pytest.mark.parametrize("name", list(METHODS))
 def test_wall_crossing_is_reported_with_particle(name):
     p = np.array([[0.0, 0.0, 2.0], [0.3, 0.0, 0.5], [0.0, 0.4, 1.5]])
     res = integrate(Sinking(3, True), p.ravel(), (0.0, 3.0), name, t_eval=np.linspace(0, 3, 61),
@@ -204,7 +204,7 @@ def test_wall_crossing_is_reported_with_particle(name):
     assert 0.4 <= res.failure_time <= 0.6
 
 
-@pytest.mark.parametrize("name", list(SOLVERS))
+@pytest.mark.parametrize("name", list(METHODS))
 def test_nan_is_reported(name):
     def fun(t, y):
         return np.full_like(y, np.nan) if t > 0.5 else -y
@@ -217,7 +217,7 @@ def test_nan_is_reported(name):
     assert np.all(np.isfinite(res.y)) and res.t.size >= 6
 
 
-@pytest.mark.parametrize("name", list(SOLVERS))
+@pytest.mark.parametrize("name", list(METHODS))
 def test_coincident_particles_at_the_start_fail_at_once(name):
     p = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.5, 0.0, 1.0]])  # particles 0 and 1 coincide
     res = integrate(DropRHS(3, True), p.ravel(), (0.0, 1.0), name, **opts(name, 1e-4))
@@ -278,7 +278,7 @@ def test_bad_tolerances(bad):
         integrate(decay, [1.0, 2.0], (0.0, 1.0), "ode113", **bad)
 
 
-@pytest.mark.parametrize("name", [m for m in SOLVERS if SOLVERS[m].adaptive])
+@pytest.mark.parametrize("name", [m for m in METHODS if METHODS[m].adaptive])
 def test_evaluation_budget_stops_every_adaptive_method_with_its_reason(name):
     sc = Scene(60, 1.0, seed=1)
     # VODE is driven from sample to sample, so its budget is checked at the samples (and every VODE_CHUNK

@@ -4,14 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reference import paper, peers
+from reference import peers
+from solvers import paper
 from solvers import kernels
-from test_closed_forms import random_ball
+from solvers.scene import ball_points
 
 
 @pytest.mark.parametrize("wall", [False, True])
 def test_numpy_peer_equals_kernel(wall):
-    p = random_ball(np.random.default_rng(7), 300, (0.0, 0.0, 1.0))
+    p = ball_points(300, 7, (0.0, 0.0, 1.0))
     ours = kernels.velocities(p, wall)
     assert np.abs(peers.numpy_velocities(p, wall) - ours).max() <= 1e-13 * np.abs(ours).max()
 
@@ -19,7 +20,7 @@ def test_numpy_peer_equals_kernel(wall):
 @pytest.mark.parametrize("wall", [False, True])
 def test_pystokes_agrees_at_small_radius(wall):
     pytest.importorskip("pystokes")
-    p = random_ball(np.random.default_rng(8), 700, (0.0, 0.0, 1.0))
+    p = ball_points(700, 8, (0.0, 0.0, 1.0))
     ours = kernels.velocities(p, wall)
     theirs = peers.PystokesDrop(700, wall, radius=1e-4)(p)
     # finite-size (Rotne-Prager) terms ~ b^2/r^2: 1e-4 relative overall, more at the closest pairs

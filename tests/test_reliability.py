@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from processes import HAVE_PROC, descendants, wait_gone
-from solvers import SOLVERS, Scene, integrate
+from solvers import METHODS, Scene, Tolerance, integrate
 from solvers.__main__ import main
 from solvers.ensemble import make_specs, run_drop
 
@@ -65,9 +65,9 @@ def test_cli_bad_h_over_d(capsys, value):
 
 
 @settings(max_examples=15, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(value=junk.filter(lambda s: s not in SOLVERS))
+@given(value=junk.filter(lambda s: s not in METHODS))
 def test_cli_unknown_method_lists_valid_ones(capsys, value):
-    cli_fails(capsys, with_option("--method", value), ", ".join(SOLVERS))
+    cli_fails(capsys, with_option("--method", value), ", ".join(METHODS))
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -75,8 +75,10 @@ def test_cli_unknown_method_lists_valid_ones(capsys, value):
     (["--seeds", "-3"], "--seeds must be a positive integer"),
     (["--workers", "0"], "--workers must be a positive integer"),
     (["--method", "abm4"], "needs --dt"),
-    (["--method", "abm4", "--dt", "0.1", "--rtol", "1e-3"], "give --dt, not --rtol"),
-    (["--dt", "0.1"], "adaptive: give --rtol/--atol, not --dt"),
+    (["--method", "abm4", "--dt", "0.1", "--rtol", "1e-3"], "takes --dt, not --rtol"),
+    (["--method", "abm4", "--dt", "0.1", "--max-nfev", "100"], "takes --dt, not --max-nfev"),
+    (["--dt", "0.1"], "adaptive: it takes --rtol/--atol, not --dt"),
+    (["--rtol", "-1"], "--rtol must be a positive finite number"),
     (["--preset", "huge"], "invalid choice"),
     (["--precision", "half"], "invalid choice"),
 ])
@@ -150,8 +152,8 @@ def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_p
 
 
 def _drop_in_subprocess(threads: int) -> dict:
-    code = ("import json,sys; from solvers.ensemble import make_specs, run_drop; "
-            "s = make_specs(80, [1.5], 1, 'ode113', 1e-3, 1e-6, None, 60.0, snapshot_dt=4.0)[0]; "
+    code = ("import json,sys; from solvers.ensemble import make_specs, run_drop; from solvers import Tolerance; "
+            "s = make_specs(80, [1.5], 1, 'ode113', Tolerance(1e-3, 1e-6), 60.0, snapshot_dt=4.0)[0]; "
             "r = run_drop(s); print(json.dumps({k: r[k] for k in ('t_final', 'nfev', 'nsteps', 'broke', 'time')}));"
             "from solvers import Scene, integrate; sc = s.scene; "
             "res = integrate(sc.rhs(), sc.y0(), (0.0, 20.0), 'ode113'); print(json.dumps(res.y_final.tolist()))")
@@ -172,7 +174,7 @@ def test_dask_worker_killed_mid_drop_is_retried_not_lost_or_doubled(tmp_path):
     from solvers.ensemble import DaskExecutor, run_ensemble
     from solvers.store import Store
 
-    specs = make_specs(100, [math.inf, 1.0], 3, "ode113", 1e-3, 1e-6, None, 300.0, snapshot_dt=4.0)
+    specs = make_specs(100, [math.inf, 1.0], 3, "ode113", Tolerance(1e-3, 1e-6), 300.0, snapshot_dt=4.0)
     ref = {s.key: run_drop(s) for s in specs}
     killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from solvers.__main__ import main
+from solvers import Tolerance
 from solvers.ensemble import DropSpec, make_specs, run_drop, run_ensemble
 from solvers.store import Store
 from solvers.tables import write_report
@@ -55,9 +56,9 @@ def test_pictures_draw_the_stored_event_and_refuse_a_drop_without(tmp_path, caps
 
 
 def test_snapshots_kept_below_the_seed_limit_and_outside_the_key():
-    specs = make_specs(60, [1.0], 3, "ode113", 1e-3, 1e-6, None, 20.0, snapshot_seeds=2)
+    specs = make_specs(60, [1.0], 3, "ode113", Tolerance(1e-3, 1e-6), 20.0, snapshot_seeds=2)
     assert [s.keep_snapshots for s in specs] == [True, True, False]
-    plain = make_specs(60, [1.0], 3, "ode113", 1e-3, 1e-6, None, 20.0, snapshot_seeds=0)
+    plain = make_specs(60, [1.0], 3, "ode113", Tolerance(1e-3, 1e-6), 20.0, snapshot_seeds=0)
     assert [s.key for s in specs] == [s.key for s in plain]
 
 
@@ -79,7 +80,7 @@ def test_a_real_drop_stores_its_event(tmp_path):
 
 
 def test_an_old_record_without_the_gap_rebuilds_under_the_old_rule():
-    spec = make_specs(60, [1.0], 1, "ode113", 1e-3, 1e-6, None, 20.0)[0]
+    spec = make_specs(60, [1.0], 1, "ode113", Tolerance(1e-3, 1e-6), 20.0)[0]
     rec = {"key": spec.key, **spec.settings()}
     assert DropSpec.from_record(rec).detector.max_gap == spec.detector.max_gap
     old = dict(rec)
@@ -101,7 +102,7 @@ class InProcess:
 def test_report_refuses_a_store_with_mixed_settings(tmp_path):
     store = Store(tmp_path)
     for t_max in (20.0, 30.0):
-        run_ensemble(make_specs(40, [math.inf], 1, "ode113", 1e-3, 1e-6, None, t_max, snapshot_dt=4.0), store,
+        run_ensemble(make_specs(40, [math.inf], 1, "ode113", Tolerance(1e-3, 1e-6), t_max, snapshot_dt=4.0), store,
                      InProcess(), progress=False)
     with pytest.raises(ValueError, match=r"different settings: t_max \(20.0, 30.0\)"):
         write_report(store, tmp_path, "test")
@@ -125,7 +126,7 @@ def test_a_record_with_a_wrong_type_is_quarantined_and_the_report_names_it(tmp_p
     import json
 
     store = Store(tmp_path)
-    specs = make_specs(40, [math.inf], 3, "ode113", 1e-3, 1e-6, None, 20.0, snapshot_dt=4.0)
+    specs = make_specs(40, [math.inf], 3, "ode113", Tolerance(1e-3, 1e-6), 20.0, snapshot_dt=4.0)
     run_ensemble(specs, store, InProcess(), progress=False)
     path = store.path(specs[1].key)
     rec = json.loads(path.read_text())

@@ -1,4 +1,4 @@
-"""The one interface every integrator meets: a Result, and the loop that samples and checks.
+"""What every integrator shares: a Result, the counted right-hand side, the sampler, the failure reasons.
 
 Statuses follow solve_ivp: 0 reached t_end, 1 stopped by the observer, -1 failed.
 `reason` names what happened in one word; `message` says it for a person,
@@ -7,7 +7,6 @@ with the time and, where there is one, the particle.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +46,23 @@ class Result:
     @property
     def success(self) -> bool:
         return self.status >= 0
+
+
+@dataclass
+class StepFailure:
+    """Why a solver's step failed, where a method knows more than its message (see driver.drive).
+
+    diagnose: ask the model what it can tell about the state (CountingRHS.explain);
+    step_counted: the failed step counts among the steps taken.
+    """
+
+    reason: str
+    message: str
+    t: float
+    y: np.ndarray
+    particle: int | None = None
+    diagnose: bool = True
+    step_counted: bool = False
 
 
 class CountingRHS:
@@ -97,19 +113,6 @@ class CountingRHS:
         return (reason, "; ".join(texts), particle) if texts else None
 
 
-def failure(method, sampler, t, y, rhs, nsteps, nfailed, started, options, reason, message):
-    """End a run with status -1, adding what the model can tell about the cause."""
-    particle = None
-    why = rhs.explain(y)
-    if why is not None:
-        new_reason, text, particle = why
-        reason = new_reason or reason
-        message = f"{message}; {text}"
-    return finish(method, sampler, t, y, rhs, nsteps, nfailed, started, options, -1, reason, message,
-                  failure_time=float(t) if why is None or rhs.nonfinite is None else rhs.nonfinite[0],
-                  particle=particle)
-
-
 def state_problem(rhs: CountingRHS, y: np.ndarray, t: float):
     """(reason, message, particle) if y cannot be continued from, else None."""
     if not np.all(np.isfinite(y)):
@@ -139,6 +142,11 @@ class Sampler:
         j = np.searchsorted(self.times, t, side="right")
         return self.times[self.i : j]
 
+    def first_after(self, t: float) -> float | None:
+        """The first pending sample time after t, or None."""
+        ahead = self.times[self.i:][self.times[self.i:] > t]
+        return float(ahead[0]) if ahead.size else None
+
     def record(self, ts: float, ys: np.ndarray) -> bool:
         """Store one sample; True if the observer asks to stop."""
         self.i += 1
@@ -156,80 +164,3 @@ class Sampler:
         if not self.t:
             return np.empty(0), np.empty((n, 0))
         return np.array(self.t), np.stack(self.y, axis=1)
-
-
-def finish(method, sampler, t, y, rhs, nsteps, nfailed, started, options, status=0, reason=FINISHED,
-           message=None, failure_time=None, particle=None) -> Result:
-    ts, ys = sampler.arrays(len(y))
-    if message is None:
-        message = {FINISHED: f"reached t = {t:.6g}", OBSERVER: f"stopped by the observer at t = {t:.6g}"}[reason]
-    return Result(method=method, t=ts, y=ys, t_final=float(t), y_final=np.array(y, copy=True),
-                  nfev=rhs.calls, nsteps=nsteps, nfailed=nfailed, status=status, reason=reason,
-                  message=message, wall_time=time.perf_counter() - started, failure_time=failure_time,
-                  failure_particle=particle, options=dict(options))
-
-
-def over_budget(name: str, counted: CountingRHS, max_nfev, t: float, nsteps: int) -> str | None:
-    """The max_nfev failure message once the evaluations exceed the budget, else None."""
-    if max_nfev is None or counted.calls <= max_nfev:
-        return None
-    return (f"{name}: {counted.calls} right-hand-side evaluations exceed max_nfev = {max_nfev} at t = {t:.6g} "
-            f"({counted.calls / max(nsteps, 1):.1f} per step)")
-
-
-def run_odesolver(name, cls, rhs, y0, t0, t1, sampler, max_steps, options, max_nfev=None,
-                  **solver_options) -> Result:
-    """Drive any scipy OdeSolver step by step: sample by dense output, check every accepted step.
-
-    max_nfev: a budget of right-hand-side evaluations, checked after each step (so one step's
-    evaluations, e.g. a finite-difference Jacobian, may overshoot it).
-    """
-    started = time.perf_counter()
-    counted = CountingRHS(rhs)
-    y0 = np.array(y0, dtype=float)
-    if sampler.pending_until(t0).size and sampler.record(t0, y0):
-        return finish(name, sampler, t0, y0, counted, 0, 0, started, options, 1, OBSERVER)
-    solver = cls(counted, t0, y0, t1, **solver_options)
-    if counted.nonfinite is not None:  # SciPy's first-step choice would loop forever on it
-        return failure(name, sampler, t0, y0, counted, 0, 0, started, options, NONFINITE,
-                       f"{name}: the right-hand side is not finite at the initial state (t = {t0:.6g})")
-    nsteps = 0
-    stuck = 0
-    while solver.status == "running":
-        t_before = solver.t
-        message = solver.step()
-        nfailed = getattr(solver, "nfailed", 0)
-        if solver.status == "failed":
-            reason = STEP_COLLAPSE if "step size" in str(message).lower() else SOLVER_FAILURE
-            if "non-finite" in str(message):
-                reason = NONFINITE
-            return failure(name, sampler, solver.t, solver.y, counted, nsteps, nfailed, started, options,
-                           reason, f"{name}: {message} (at t = {solver.t:.6g})")
-        nsteps += 1
-        t, y = solver.t, solver.y
-        stuck = stuck + 1 if t == t_before else 0
-        if stuck >= STALL_STEPS:
-            return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, STALLED,
-                           f"{name}: stalled at t = {t:.6g}: {stuck} steps without advancing "
-                           f"(max |y| = {float(np.max(np.abs(y))):.3g})")
-        bad = state_problem(counted, y, t)
-        if bad is not None:
-            reason, msg, particle = bad
-            return finish(name, sampler, t, y, counted, nsteps, nfailed, started, options, -1, reason,
-                          f"{name}: {msg}", failure_time=float(t), particle=particle)
-        due = sampler.pending_until(t)
-        if due.size:
-            dense = solver.dense_output() if np.any(due != t) else None
-            for ts in due:
-                if sampler.record(ts, y if ts == t else dense(ts)):
-                    return finish(name, sampler, ts, sampler.y[-1], counted, nsteps, nfailed, started,
-                                  options, 1, OBSERVER)
-        spent = over_budget(name, counted, max_nfev, t, nsteps) if solver.status == "running" else None
-        if spent is not None:
-            return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_NFEV, spent)
-        if nsteps >= max_steps and solver.status == "running":
-            return failure(name, sampler, t, y, counted, nsteps, nfailed, started, options, MAX_STEPS,
-                           f"{name}: {nsteps} steps reached max_steps at t = {t:.6g} without reaching "
-                           f"t_end = {t1:.6g}")
-    return finish(name, sampler, solver.t, solver.y, counted, nsteps, getattr(solver, "nfailed", 0),
-                  started, options)
