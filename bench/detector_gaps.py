@@ -55,9 +55,9 @@ def _one(args):
     h, seed = args
     spec = DropSpec(Scene(700, h, seed), sensitivity=True, precision="mixed")
     rec = run_drop(spec, keep_history=True)
-    hist = rec.get("_history") or []
+    hist = rec.history or []
     early = [s.bend * math.sqrt(s.body_size) for s in hist if s.t <= 40.0]
-    return {"h": h, "seed": seed, "broke": bool(rec.get("broke")), "status": rec.get("status"),
+    return {"h": h, "seed": seed, "broke": rec.broke, "status": rec.status,
             "reconnections": _stretches([s.n_fragments >= 2 for s in hist]),
             "dips": _stretches([s.bend >= BEND for s in hist]),
             "noise_sqrtN": early}

@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     spec = DropSpec(Scene(args.drop_n, math.inf, seed=0, t_max=args.drop_tmax), precision="mixed", backend="cuda")
     t0 = time.perf_counter()
     rec = run_drop(spec)
-    report["drop"] = {k: rec.get(k) for k in ("key", "status", "reason", "message", "broke", "time", "length",
+    report["drop"] = {k: rec.to_json().get(k) for k in ("key", "status", "reason", "message", "broke", "time", "length",
                                                "retained", "n_fragments", "nfev", "nsteps", "t_final")}
     report["drop"]["wall_seconds"] = time.perf_counter() - t0
     dump()

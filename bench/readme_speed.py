@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
     args = ap.parse_args(argv)
-    from solvers.tables import update_readme
+    from solvers.report.markdown import update_readme
 
     update_readme(args.readme, block(), BEGIN, END)
     print(f"speed block written to {args.readme}")

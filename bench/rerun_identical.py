@@ -21,6 +21,7 @@ Writes results/refactor_identity.md and .json; exit status 1 if anything differs
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import shlex
@@ -51,22 +52,22 @@ def _cheapest(records: list[dict], k: int) -> list[dict]:
 
 
 def rerun_store(root: Path, per_store: int) -> list[dict]:
-    from solvers.ensemble import DropSpec, run_drop
-    from solvers.store import Store
+    from solvers.ensemble import DropRecord, DropSpec, Store, run_drop
 
     old = Store(root)
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         new = Store(scratch)
-        for rec in _cheapest(old.records(), per_store):
-            spec = DropSpec.from_record(rec)
-            if isinstance(rec.get("snapshots_file"), str):
-                spec = type(spec)(**{**spec.__dict__, "keep_snapshots": True})
+        for rec in _cheapest(old.stored(), per_store):
+            typed = DropRecord.from_json(rec)
+            spec = DropSpec.from_record(typed)
+            if typed.snapshots_file is not None:
+                spec = dataclasses.replace(spec, keep_snapshots=True)
             new.write(run_drop(spec))
             again = json.loads(new.path(rec["key"]).read_text())
             fields = sorted((set(rec) | set(again)) - set(VOLATILE))
             differ = [f for f in fields if rec.get(f, "<absent>") != again.get(f, "<absent>")]
-            before, after = old.snapshots(rec), new.snapshots(again)
+            before, after = old.snapshots(typed), new.snapshots(DropRecord.from_json(again))
             if (before is None) != (after is None):
                 differ.append("snapshots (present in one only)")
             elif before is not None:

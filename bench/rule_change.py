@@ -32,7 +32,7 @@ def _h(h) -> str:
 
 def main(argv=None) -> int:
     from solvers.provenance import markdown_footer, write_json
-    from solvers.store import Store
+    from solvers.ensemble.store import Store
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--new", type=Path, required=True)
@@ -42,13 +42,13 @@ def main(argv=None) -> int:
     new = Store(args.new).records()
     rows, per_drop = [], []
     for r in new:
-        v = (r.get("variants") or {}).get("gap_0")
-        if v is None or r.get("status", -1) < 0:
+        v = (r.variants or {}).get("gap_0")
+        if v is None or r.failed:
             continue
-        per_drop.append({"h_over_d": float(r["h_over_d"]), "seed": r["seed"], "broke": bool(r.get("broke")),
-                         "broke_old": bool(v.get("broke")), "time": r.get("time"), "time_old": v.get("time"),
-                         "length": r.get("length"), "length_old": v.get("length"),
-                         "split": r.get("split_time"), "split_old": v.get("split_time")})
+        o = r.outcome
+        per_drop.append({"h_over_d": r.h_over_d, "seed": r.seed, "broke": r.broke, "broke_old": bool(v.broke),
+                         "time": o.time, "time_old": v.time, "length": o.length, "length_old": v.length,
+                         "split": o.split_time, "split_old": v.split_time})
     df = pd.DataFrame(per_drop)
     if df.empty:
         print("no drops with the gap_0 variant", file=sys.stderr)
@@ -69,15 +69,15 @@ def main(argv=None) -> int:
     table = pd.DataFrame(rows)
     identity = None
     if args.old is not None:
-        old = {(float(r["h_over_d"]), r["seed"]): r for r in Store(args.old).records()}
+        old = {(r.h_over_d, r.seed): r for r in Store(args.old).records()}
         same = differ = missing = 0
         for r in new:
-            v = (r.get("variants") or {}).get("gap_0")
-            o = old.get((float(r["h_over_d"]), r["seed"]))
+            v = (r.variants or {}).get("gap_0")
+            o = old.get((r.h_over_d, r.seed))
             if v is None or o is None:
                 missing += 1
                 continue
-            if all(v.get(f) == o.get(f) for f in FIELDS):
+            if all(getattr(v, f) == getattr(o.outcome, f) for f in FIELDS):
                 same += 1
             else:
                 differ += 1

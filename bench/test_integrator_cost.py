@@ -31,7 +31,7 @@ def test_cost_at_paper_tolerance(benchmark, method, where):
     benchmark.group = f"integrator cost {where}"
     benchmark.pedantic(run, rounds=1, iterations=1)
     res = holder["res"]
-    ROWS.append({"method": method, "scene": where, **opts, "status": res.status, "reason": res.reason,
+    ROWS.append({"method": method, "scene": where, **control.options(), "status": res.status, "reason": res.reason,
                  "nfev": res.nfev, "nsteps": res.nsteps, "nfailed": res.nfailed,
                  "nfev_per_tau": res.nfev / HORIZON, "seconds_per_tau": benchmark.stats.stats.min / HORIZON})
 

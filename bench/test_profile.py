@@ -17,7 +17,7 @@ from common import publish
 from solvers.ensemble import DropSpec, run_drop
 from solvers.kernels import PRECISIONS
 from solvers.scene import Scene
-from solvers.store import Store
+from solvers.ensemble.store import Store
 
 CASES = {"free": math.inf, "h2.5": 2.5}
 ROWS: list = []
@@ -45,11 +45,11 @@ def test_profile_one_drop(where, sensitivity, precision, tmp_path):
     line = _detector_line(sensitivity)
     detector = _cum(st, lambda k: k[0].endswith("breakup.py") and k[1] == line)
     io = _cum(st, lambda k: k[2] == "write" and k[0].endswith("store.py"))
-    rows = {"scene": where, "precision": precision, "variants": sensitivity, "broke": rec["broke"], "t_final": rec["t_final"],
-            "nfev": rec["nfev"], "total_s": total, "kernel_s": kernel, "detector_s": detector, "io_s": io,
+    rows = {"scene": where, "precision": precision, "variants": sensitivity, "broke": rec.broke, "t_final": rec.run["t_final"],
+            "nfev": rec.run["nfev"], "total_s": total, "kernel_s": kernel, "detector_s": detector, "io_s": io,
             "integrator_and_rest_s": total - kernel - detector - io}
     ROWS.append(rows)
-    assert rec["status"] >= 0
+    assert rec.status >= 0
 
 
 def _detector_line(sensitivity):

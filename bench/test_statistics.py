@@ -11,14 +11,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from solvers import Tolerance
 from solvers.ensemble import LocalExecutor, make_specs, run_ensemble
 from solvers.provenance import markdown_footer
-from solvers.store import Store
-from solvers.tables import table4
+from solvers.ensemble.store import Store
+from solvers.report.statistics import against_pool, compare_settings, lifetimes
 
 VARIANTS = {  # store name: (method, rtol, atol, precision[, evaluation budget per drop])
     # the baseline's settings again, run by a later kernel build (centred coordinates, blocked sums): it
@@ -33,94 +32,6 @@ VARIANTS = {  # store name: (method, rtol, atol, precision[, evaluation budget p
     "lsoda_rtol1e-3_max_nfev5e4": ("lsoda", 1e-3, 1e-6, "float64", 50_000),
 }
 H = [math.inf, 1.0]
-
-
-def _lifetimes(df, h):
-    """Break-up times of the drops at h as censored data (solvers.cells.lifetimes: one definition)."""
-    from solvers.cells import lifetimes
-
-    return lifetimes(df[df["h_over_d"].astype(float) == h])
-
-
-def _logrank_p(a, b, h) -> float:
-    """Log-rank test of equal break-up time distributions (non-broken drops censored), two-sided p."""
-    from scipy.stats import logrank
-
-    return float(logrank(_lifetimes(a, h), _lifetimes(b, h)).pvalue)
-
-
-def _compare(frames: dict, baseline: str, hs) -> pd.DataFrame:
-    tables = []
-    for label, df in frames.items():
-        df = df[df["h_over_d"].astype(float).isin(hs) & (df["n_particles"] == 700) & (df["seed"] < 30)].copy()
-        t4 = table4(df)
-        t4.insert(0, "settings", label)
-        hv = [math.inf if h == "inf" else float(h) for h in t4["h_over_d"]]
-        t4["n_drops"] = [int((df["h_over_d"].astype(float) == h).sum()) for h in hv]
-        t4["n_failed"] = [int(((df["h_over_d"].astype(float) == h) & (df["status"] < 0)).sum()) for h in hv]
-        t4["logrank_p"] = [_logrank_p(df, frames[baseline], h) if label != baseline else float("nan") for h in hv]
-        # the cost of the statistic: velocity evaluations per drop (robust to machine load, unlike seconds)
-        nfev = [pd.to_numeric(df.loc[df["h_over_d"].astype(float) == h, "nfev"], errors="coerce") for h in hv]
-        t4["nfev_median"] = [float(v.median()) for v in nfev]
-        t4["nfev_max"] = [float(v.max()) for v in nfev]
-        tables.append(t4)
-    out = pd.concat(tables, ignore_index=True)
-    b = out[out["settings"] == baseline].set_index("h_over_d")
-    for q in ("length", "time"):
-        out[f"{q}_shift_sigma"] = [
-            (r[q] - b.loc[r["h_over_d"], q]) / math.hypot(r[f"{q}_err"], b.loc[r["h_over_d"], f"{q}_err"])
-            for _, r in out.iterrows()]
-    return out
-
-
-def _is_replica(label: str) -> bool:
-    """Runs of the baseline's method and tolerance (any precision or kernel build): chaotic replicas of one ensemble."""
-    return label.startswith("ode113 rtol 1e-3") or label.startswith("ode113 rtol 0.001")
-
-
-def _against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Replica spread (chi^2 of the replicas' rows about their weighted mean) and each other run against the pool.
-
-    If the quoted errors (SEM over ~25 broken drops) describe how much a row moves between chaotic replicas,
-    chi^2 / dof is about 1.  Each other run is then compared with the replicas' weighted mean, and its break-up
-    times with all replica drops pooled (log-rank).
-    """
-    from scipy.stats import chi2
-
-    candidates = [lab for lab in dict.fromkeys(out["settings"]) if _is_replica(lab)]
-    spread, versus = [], []
-    for h in dict.fromkeys(out["h_over_d"]):
-        hv = math.inf if h == "inf" else float(h)
-        # two runs by the same code and settings are one sample, not two: keep the first of any that ended
-        # drop for drop identically (the mixed statistics store and the mixed protocol share their drops)
-        reps, seen = [], set()
-        for lab in candidates:
-            g = frames[lab][frames[lab]["h_over_d"].astype(float) == hv]
-            outcome = tuple(sorted(zip(g["seed"], g["broke"].astype(bool), g["time"].fillna(-1.0))))
-            if outcome not in seen:
-                seen.add(outcome)
-                reps.append(lab)
-        r = out[(out["h_over_d"] == h) & out["settings"].isin(reps)]
-        row = {"h_over_d": h, "replicas": len(r), "replica_runs": "; ".join(reps)}
-        pool = {}
-        for q in ("length", "time"):
-            w = 1.0 / r[f"{q}_err"].to_numpy() ** 2
-            x = r[q].to_numpy()
-            mean = float((w * x).sum() / w.sum())
-            stat = float((w * (x - mean) ** 2).sum())
-            row.update({f"{q}_pool": mean, f"{q}_pool_err": float(w.sum() ** -0.5), f"{q}_chi2": stat,
-                        f"{q}_chi2_p": float(chi2.sf(stat, len(r) - 1)) if len(r) > 1 else float("nan")})
-            pool[q] = (mean, float(w.sum() ** -0.5))
-        spread.append(row)
-        pooled = pd.concat([frames[lab][frames[lab]["h_over_d"].astype(float) == hv] for lab in reps])
-        for _, o in out[(out["h_over_d"] == h) & ~out["settings"].isin(candidates)].iterrows():
-            v = {"settings": o["settings"], "h_over_d": h, "n_drops": o["n_drops"], "n_failed": o["n_failed"]}
-            for q in ("length", "time"):
-                m, e = pool[q]
-                v[f"{q}_shift_sigma"] = (o[q] - m) / math.hypot(o[f"{q}_err"], e)
-            v["logrank_p"] = _logrank_p(frames[o["settings"]], pooled, hv)
-            versus.append(v)
-    return pd.DataFrame(spread), pd.DataFrame(versus)
 
 
 COLS = ["settings", "h_over_d", "n_drops", "n_failed", "n_broke", "length", "length_err", "length_shift_sigma", "time",
@@ -165,7 +76,7 @@ def test_statistics_against_baseline(results_dir, full):
         frames["ode113 rtol 1e-3 mixed (full protocol)"] = mixed
     if len(frames) < 2:
         pytest.skip("no comparison stores yet (results/statistics/*)")
-    out = _compare(frames, baseline, H)
+    out = compare_settings(frames, baseline, H)
     dest = results_dir / "statistics"
     dest.mkdir(exist_ok=True)
     out.to_csv(dest / "comparison.csv", index=False)
@@ -177,7 +88,7 @@ def test_statistics_against_baseline(results_dir, full):
              "uses the drops that did not break.  n_failed: drops that ended with a failure status (for LSODA mostly its evaluation budget; they count in the log-rank test as censored where they stopped, not in L and T).  nfev_median/max: velocity evaluations per drop, the cost (the baseline and the full-protocol mixed run go on 60 tau past break-up for the detector variants, so theirs are higher).  The drops are the same 30 configurations, but chaos makes each "
              "run's drops independent samples after a few hundred tau (the float64 replica differs from the "
              "baseline only by rounding).", "", *_md_table(out)]
-    spread, versus = _against_pool(out, frames)
+    spread, versus = against_pool(out, frames)
     spread.to_csv(dest / "replica_spread.csv", index=False)
     versus.to_csv(dest / "against_replicas.csv", index=False)
     lines += ["", "## How far do chaotic replicas of the baseline move?", "",
@@ -204,7 +115,7 @@ def test_statistics_against_baseline(results_dir, full):
     if mixed is not None:
         full_h = sorted({float(h) for h in base["h_over_d"]}, reverse=True)
         both = {baseline: base, "ode113 rtol 1e-3 mixed (full protocol)": mixed}
-        allh = _compare(both, baseline, full_h)
+        allh = compare_settings(both, baseline, full_h)
         allh.to_csv(dest / "comparison_mixed_protocol.csv", index=False)
         rows = allh[allh["settings"] != baseline]
         lines += ["", "## Mixed precision over the whole protocol (11 wall distances, 30 drops each)", "",
@@ -240,7 +151,7 @@ def _chart(out, frames, path, cmd):
         ax.legend(fontsize=7)
     for ax, h in zip(axes[1], H):
         for lab in labels:
-            sf = ecdf(_lifetimes(frames[lab], h)).sf
+            sf = ecdf(lifetimes(frames[lab][frames[lab]["h_over_d"].astype(float) == h])).sf
             ax.step(np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities], where="post", label=lab)
         ax.set_xscale("log")
         ax.set_xlim(100, 4000)

@@ -185,8 +185,8 @@ def main(argv=None) -> int:
     command = PROG + " " + " ".join(shlex.quote(a) for a in argv)
     try:
         args = build_parser().parse_args(argv)
-        from .store import Store
-        from .tables import write_report
+        from .ensemble.store import Store
+        from .report import write_report
 
         if args.command == "report":
             if not args.out.is_dir():
@@ -221,7 +221,7 @@ def main(argv=None) -> int:
             print(f"study report written to {args.root}")
             return 0
         if args.command == "pictures":
-            from .pictures import draw, pick
+            from .report.pictures import draw, pick
 
             if not args.out.is_dir():
                 raise UsageError(f"--out: {args.out} is not a results store directory")
@@ -230,7 +230,7 @@ def main(argv=None) -> int:
             store = Store(args.out)
             records = store.records()
             if args.key:
-                by_key = {r["key"]: r for r in records}
+                by_key = {r.key: r for r in records}
                 missing = [k for k in args.key if k not in by_key]
                 if missing:
                     raise UsageError(f"--key: {', '.join(missing)} not in {args.out}")
@@ -251,7 +251,7 @@ def main(argv=None) -> int:
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
-        from .tables import refuse_new_settings
+        from .ensemble.store import refuse_new_settings
 
         refuse_new_settings(store, specs)
         from .breakup import MIN_VALID_N

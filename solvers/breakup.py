@@ -521,4 +521,4 @@ class DetectorBank:
         return all_done or t >= self.main.outcome.confirm_time + VARIANT_MARGIN
 
     def variant_outcomes(self) -> dict:
-        return {name: d.outcome.as_dict() for name, d in self.variants.items()}
+        return {name: d.outcome for name, d in self.variants.items()}

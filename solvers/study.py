@@ -16,10 +16,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from .cells import compare_cells, indistinguishable
+from .report.cells import compare_cells, indistinguishable
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
@@ -72,8 +71,8 @@ def specs(cell: Cell, seeds: int, n_particles: int = PAPER_N, t_max: float = PAP
 def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
     """Run or extend each cell's store; returns {cell: counts}.  Resumable: finished drops are kept."""
     from .ensemble import run_ensemble
-    from .store import Store
-    from .tables import refuse_new_settings
+    from .ensemble.store import Store
+    from .ensemble.store import refuse_new_settings
 
     out = {}
     for cell in cells:
@@ -86,7 +85,7 @@ def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, *
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:
     """Each cell's drops at the study's h/D and seeds (a shared store contributes only those rows)."""
-    from .store import Store
+    from .ensemble.store import Store
 
     out = {}
     for cell in cells:
@@ -123,7 +122,7 @@ def verdicts(table: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
 def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS) -> dict:
     """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root."""
     from .provenance import markdown_footer
-    from .tables import _markdown
+    from .report.markdown import markdown_table as _markdown
     from .validation import InputError
 
     data = frames(cells, seeds, root)

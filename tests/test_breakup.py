@@ -143,7 +143,7 @@ def test_detector_bank_runs_variants_and_stops_after_margin():
     stop = run(bank, frames)
     assert bank.outcome.broke
     out = bank.variant_outcomes()
-    assert out["confirm_10"]["confirm_time"] < bank.outcome.confirm_time < out["confirm_40"]["confirm_time"]
+    assert out["confirm_10"].confirm_time < bank.outcome.confirm_time < out["confirm_40"].confirm_time
     assert stop <= bank.outcome.confirm_time + 60.0
 
 
@@ -322,7 +322,7 @@ def test_small_clouds_split_at_the_start_do_not_break_at_t_zero(seed):
     pos = Scene(30, math.inf, seed).initial_positions()
     assert len(fragments(pos, 2.5, 3)) >= 2  # the premise: split in the first snapshot
     rec = run_drop(DropSpec(Scene(30, math.inf, seed, t_max=20.0)))
-    assert rec["status"] == 0 and not rec["broke"] and rec["time"] is None
+    assert rec.status == 0 and not rec.broke and rec.outcome.time is None
 
 
 def test_min_valid_n_follows_from_the_noise_and_the_threshold():

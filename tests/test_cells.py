@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from solvers.cells import compare_cells, indistinguishable
+from solvers.report.cells import compare_cells, indistinguishable
 
 RNG_SEED = 20261213
 

@@ -47,7 +47,7 @@ def test_scheduler_without_the_dask_extra_names_the_extra(tmp_path, capsys, monk
 
 
 def test_an_internal_failure_exits_1_and_says_it_is_not_the_input(tmp_path, capsys, monkeypatch):
-    import solvers.tables as tables
+    import solvers.report as tables
 
     def broken(*a, **k):
         raise KeyError("a defect")

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from solvers import paper
-from solvers import claims, comparison
-from solvers.tables import table4
+from solvers.report import paper
+from solvers.report import claims, comparison, statistics
+from solvers.report import table4
 
 RNG_SEED = 20261213
 
@@ -82,15 +82,15 @@ def test_linearity_of_an_exact_line_holds_and_of_a_parabola_fails():
 
 
 def test_kaplan_meier_and_logrank_trend():
-    t, s = claims.kaplan_meier([1, 2, 2, 3, 4], [True, True, False, True, False])
+    t, s = statistics.kaplan_meier([1, 2, 2, 3, 4], [True, True, False, True, False])
     assert np.allclose(s, [1.0, 0.8, 0.6, 0.3])  # 4/5, then 3/4 of that, then 1/2 (one censored at 2)
     rng = np.random.default_rng(RNG_SEED)
     same = pd.DataFrame({"h_over_d": np.repeat([np.inf, 5.0, 1.0], 200), "t": rng.exponential(500, 600),
                          "event": True})
-    assert claims.logrank_trend(same)["p"] > 0.01
+    assert statistics.logrank_trend(same)["p"] > 0.01
     faster = same.copy()
     faster.loc[faster["h_over_d"] == 1.0, "t"] /= 3.0  # near the wall, three times the hazard
-    r = claims.logrank_trend(faster)
+    r = statistics.logrank_trend(faster)
     assert r["p"] < 1e-6 and r["z"] > 0
 
 
@@ -103,7 +103,7 @@ def test_blocks_split_the_seeds_into_complete_blocks_of_thirty():
 
 def test_a_fit_without_an_error_estimate_says_so():
     """Issue 15.12: three rows give no covariance; the summary must not print '+- nan'."""
-    from solvers.tables import _fit_line
+    from solvers.report.markdown import _fit_line
 
     line = _fit_line(pd.Series({"fit": "simulation_length_vs_inverse_h", "convention": "unweighted (the paper's)",
                                 "slope": -111.0, "slope_err": float("nan"), "intercept": 200.0,
@@ -114,7 +114,7 @@ def test_a_fit_without_an_error_estimate_says_so():
 
 
 def test_every_comparison_table_survives_a_store_where_nothing_broke():
-    from solvers.tables import comparison_tables, table3
+    from solvers.report import comparison_tables, table3
 
     df = pd.DataFrame({"h_over_d": [np.inf, 2.0], "seed": [0, 0], "status": [0, 0], "broke": [False, False],
                        "t_max": [20.0, 20.0], "time": [None, None], "length": [None, None], "n_particles": [40, 40],
@@ -127,7 +127,7 @@ def test_every_comparison_table_survives_a_store_where_nothing_broke():
 
 
 def test_seed_coverage_says_when_a_store_is_still_filling():
-    from solvers.tables import seed_coverage
+    from solvers.report.markdown import seed_coverage
 
     full = pd.DataFrame({"h_over_d": [np.inf] * 3 + [1.0] * 3, "seed": [0, 1, 2] * 2})
     assert seed_coverage(full) == "Seeds: 3 to 3 per h/D over 2 distances; seeds 0-2 at every h/D."

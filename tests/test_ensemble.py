@@ -16,9 +16,9 @@ import pytest
 from processes import HAVE_PROC, descendants, wait_gone
 from solvers.__main__ import main
 from solvers import FixedStep, Tolerance
-from solvers.ensemble import DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble
+from solvers.ensemble import DropRecord, DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble
 from solvers.scene import Scene, ball_points
-from solvers.store import Store
+from solvers.ensemble.store import Store
 
 # fields that depend on the machine's speed, not on the computation
 TIMING = {"wall_seconds", "integrate_seconds", "code", "finished_unix"}
@@ -31,7 +31,7 @@ def small_specs(n_seeds=2, h=(math.inf, 1.0), t_max=60.0):
 
 
 def comparable(rec):
-    return {k: v for k, v in rec.items() if k not in TIMING | SNAPSHOT_FIELDS}
+    return {k: v for k, v in rec.to_json().items() if k not in TIMING | SNAPSHOT_FIELDS}
 
 
 class InProcess:
@@ -66,13 +66,13 @@ def test_resume_neither_recomputes_nor_duplicates(tmp_path):
     store = Store(tmp_path)
     first = run_ensemble(specs, store, InProcess(), progress=False)
     assert first["ran"] == len(specs)
-    before = {r["key"]: comparable(r) for r in store.records()}
+    before = {r.key: comparable(r) for r in store.records()}
     again = run_ensemble(specs, store, InProcess(), progress=False)
     assert again["ran"] == 0 and again["already"] == len(specs)
     store.path(specs[1].key).unlink()
     third = run_ensemble(specs, store, InProcess(), progress=False)
     assert third["ran"] == 1
-    after = {r["key"]: comparable(r) for r in store.records()}
+    after = {r.key: comparable(r) for r in store.records()}
     assert after == before  # the re-run drop is bit-identical
     assert len(list(store.drops.glob("*.json"))) == len(specs)
 
@@ -94,7 +94,7 @@ def test_local_processes_match_in_process(tmp_path):
     ref = {s.key: comparable(run_drop(s)) for s in specs}
     store = Store(tmp_path)
     run_ensemble(specs, store, LocalExecutor(workers=2), progress=False)
-    assert {r["key"]: comparable(r) for r in store.records()} == ref
+    assert {r.key: comparable(r) for r in store.records()} == ref
 
 
 def test_dask_matches_local(tmp_path):
@@ -107,12 +107,12 @@ def test_dask_matches_local(tmp_path):
                                   dashboard_address=None) as cluster:
         store = Store(tmp_path)
         run_ensemble(specs, store, DaskExecutor(cluster.scheduler_address), progress=False)
-    assert {r["key"]: comparable(r) for r in store.records()} == ref
+    assert {r.key: comparable(r) for r in store.records()} == ref
 
 
 def test_failed_drop_is_recorded_and_the_ensemble_goes_on(tmp_path, monkeypatch):
     specs = small_specs(n_seeds=2, h=(math.inf,))
-    import solvers.ensemble as ens
+    import solvers.ensemble.run as ens
 
     real = ens.integrate
 
@@ -135,7 +135,7 @@ def test_failed_drop_is_recorded_and_the_ensemble_goes_on(tmp_path, monkeypatch)
     # ... while the integrator's own failure statuses stay final
     rec = json.loads(store.path(specs[1].key).read_text())
     rec.update(status=-1, reason="wall_crossing")
-    store.write(rec)
+    store.write(DropRecord.from_json(rec))
     assert run_ensemble(specs, store, InProcess(), progress=False)["ran"] == 0
 
 
@@ -187,7 +187,7 @@ def test_spec_rebuilds_from_its_record():
     for spec in make_specs(30, [math.inf, 2.0], 2, "ode113", Tolerance(1e-4, 1e-7), 50.0, sensitivity=True,
                            precision="mixed") + make_specs(30, [1.0], 1, "abm4", FixedStep(0.1), 20.0) + \
             make_specs(30, [1.0], 1, "lsoda", Tolerance(1e-3, 1e-6, max_nfev=5000), 20.0):
-        rec = {"key": spec.key, **spec.settings()}
+        rec = DropRecord.from_json({"key": spec.key, **spec.settings(), "status": 0, "reason": "finished"})
         assert DropSpec.from_record(rec) == spec
 
 
@@ -202,9 +202,9 @@ def test_no_budget_leaves_the_key_as_before():
 def test_a_drop_over_its_budget_is_a_recorded_failure():
     spec = make_specs(200, [1.0], 1, "ode113", Tolerance(1e-3, 1e-6, max_nfev=300), 500.0)[0]
     rec = run_drop(spec)
-    assert rec["status"] == -1 and rec["reason"] == "max_nfev", rec["message"]
-    assert 300 < rec["nfev"] <= 300 + 2  # checked after each step: ode113 makes at most 2 per step
-    assert "max_nfev = 300" in rec["message"] and not rec["broke"]
+    assert rec.status == -1 and rec.reason == "max_nfev", rec.message
+    assert 300 < rec.run["nfev"] <= 300 + 2  # checked after each step: ode113 makes at most 2 per step
+    assert "max_nfev = 300" in rec.message and not rec.broke
 
 
 def test_a_wall_free_store_gets_its_report_and_figures(tmp_path):

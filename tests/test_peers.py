@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from reference import peers
-from solvers import paper
+from solvers.report import paper
 from solvers import kernels
 from solvers.scene import ball_points
 

@@ -154,7 +154,7 @@ def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_p
 def _drop_in_subprocess(threads: int) -> dict:
     code = ("import json,sys; from solvers.ensemble import make_specs, run_drop; from solvers import Tolerance; "
             "s = make_specs(80, [1.5], 1, 'ode113', Tolerance(1e-3, 1e-6), 60.0, snapshot_dt=4.0)[0]; "
-            "r = run_drop(s); print(json.dumps({k: r[k] for k in ('t_final', 'nfev', 'nsteps', 'broke', 'time')}));"
+            "r = run_drop(s).to_json(); print(json.dumps({k: r[k] for k in ('t_final', 'nfev', 'nsteps', 'broke', 'time')}));"
             "from solvers import Scene, integrate; sc = s.scene; "
             "res = integrate(sc.rhs(), sc.y0(), (0.0, 20.0), 'ode113'); print(json.dumps(res.y_final.tolist()))")
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
@@ -172,10 +172,10 @@ def test_bit_identical_across_thread_counts():
 def test_dask_worker_killed_mid_drop_is_retried_not_lost_or_doubled(tmp_path):
     distributed = pytest.importorskip("distributed")
     from solvers.ensemble import DaskExecutor, run_ensemble
-    from solvers.store import Store
+    from solvers.ensemble.store import Store
 
     specs = make_specs(100, [math.inf, 1.0], 3, "ode113", Tolerance(1e-3, 1e-6), 300.0, snapshot_dt=4.0)
-    ref = {s.key: run_drop(s) for s in specs}
+    ref = {s.key: run_drop(s).to_json() for s in specs}
     killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
@@ -201,7 +201,7 @@ def test_dask_worker_killed_mid_drop_is_retried_not_lost_or_doubled(tmp_path):
         th.join()
         client.close()
     assert killed, "no worker was busy to be killed"
-    recs = {r["key"]: r for r in store.records()}
+    recs = {r.key: r.to_json() for r in store.records()}
     assert sorted(recs) == sorted(ref)
     assert len(list(store.drops.glob("*.json"))) == len(specs)
     for k, r in recs.items():

@@ -9,19 +9,21 @@ import pytest
 
 from solvers.__main__ import main
 from solvers import Tolerance
-from solvers.ensemble import DropSpec, make_specs, run_drop, run_ensemble
-from solvers.store import Store
-from solvers.tables import write_report
+from solvers.ensemble import DropRecord, DropSpec, make_specs, run_drop, run_ensemble
+from solvers.ensemble.store import Store
+from solvers.report import write_report
 
 RNG_SEED = 20261213
 
 
-def fake_record(key: str, rng, snapshots: bool) -> dict:
-    rec = {"key": key, "status": 1, "reason": "observer", "broke": True, "h_over_d": 1.0, "seed": 0,
-           "n_particles": 200, "n_fragments": 2, "detector_link": 2.5, "detector_min_fragment": 0.1,
-           "time": 100.0, "split_time": 120.0, "confirm_time": 140.0}
+def fake_record(key: str, rng, snapshots: bool) -> DropRecord:
+    rec = DropRecord.from_json({
+        "key": key, "status": 1, "reason": "observer", "broke": True, "h_over_d": 1.0, "seed": 0,
+        "n_particles": 200, "n_fragments": 2, "detector_link": 2.5, "detector_min_fragment": 0.1,
+        "detector_bend": 0.5, "detector_confirm_time": 20.0, "detector_max_gap": 4.0, "time": 100.0,
+        "split_time": 120.0, "confirm_time": 140.0, "t_final": 140.0})
     if snapshots:
-        rec["_snapshots"] = {label: (t, (rng.normal(size=(200, 3)) + [0, 0, 3]).astype(np.float32))
+        rec.snapshots = {label: (t, (rng.normal(size=(200, 3)) + [0, 0, 3]).astype(np.float32))
                              for label, t in (("before", 0.0), ("onset", 100.0), ("split", 120.0),
                                               ("confirmed", 140.0))}
     return rec
@@ -31,15 +33,15 @@ def test_snapshots_round_trip_beside_the_record(tmp_path):
     rng = np.random.default_rng(RNG_SEED)
     store = Store(tmp_path)
     rec = fake_record("a", rng, snapshots=True)
-    expected = {k: v[1].copy() for k, v in rec["_snapshots"].items()}
+    expected = {k: v[1].copy() for k, v in rec.snapshots.items()}
     store.write(rec)
     (back,) = store.records()
-    assert "_snapshots" not in back and back["snapshots_file"] == "a.npz"
-    assert back["snapshot_times"] == {"before": 0.0, "onset": 100.0, "split": 120.0, "confirmed": 140.0}
+    assert back.snapshots is None and back.snapshots_file == "a.npz"  # positions live in the npz, not the record
+    assert back.snapshot_times == {"before": 0.0, "onset": 100.0, "split": 120.0, "confirmed": 140.0}
     shots = store.snapshots(back)
     for label, pos in expected.items():
         assert np.array_equal(shots[label][1], pos)  # float32 stored exactly
-    assert store.snapshots({"key": "b"}) is None
+    assert store.snapshots(fake_record("b", rng, snapshots=False)) is None
 
 
 def test_pictures_draw_the_stored_event_and_refuse_a_drop_without(tmp_path, capsys):
@@ -67,22 +69,23 @@ def test_a_real_drop_stores_its_event(tmp_path):
     spec = DropSpec(__import__("solvers").Scene(120, math.inf, seed=3, t_max=600.0), precision="mixed",
                     keep_snapshots=True)
     rec = run_drop(spec)
-    assert rec["broke"], rec["message"]
+    assert rec.broke, rec.message
     store = Store(tmp_path)
     store.write(rec)
     (back,) = store.records()
-    assert back["snapshot_times"]["onset"] == back["time"]
-    assert back["snapshot_times"]["split"] == back["split_time"]
-    assert back["snapshot_times"]["confirmed"] == back["confirm_time"]
-    assert back["snapshot_times"]["before"] == pytest.approx(max(0.0, back["time"] - 100.0))
-    assert back["z_path"][0] == [0.0, pytest.approx(0.0, abs=0.1)]
-    assert sum(back["fragment_sizes"]) <= 120 and len(back["fragment_sizes"]) == back["n_fragments"]
+    out = back.outcome
+    assert back.snapshot_times["onset"] == out.time
+    assert back.snapshot_times["split"] == out.split_time
+    assert back.snapshot_times["confirmed"] == out.confirm_time
+    assert back.snapshot_times["before"] == pytest.approx(max(0.0, out.time - 100.0))
+    assert back.z_path[0] == [0.0, pytest.approx(0.0, abs=0.1)]
+    assert sum(out.fragment_sizes) <= 120 and len(out.fragment_sizes) == out.n_fragments
 
 
 def test_an_old_record_without_the_gap_rebuilds_under_the_old_rule():
     spec = make_specs(60, [1.0], 1, "ode113", Tolerance(1e-3, 1e-6), 20.0)[0]
-    rec = {"key": spec.key, **spec.settings()}
-    assert DropSpec.from_record(rec).detector.max_gap == spec.detector.max_gap
+    rec = {"key": spec.key, **spec.settings(), "status": 0, "reason": "finished"}
+    assert DropSpec.from_record(DropRecord.from_json(rec)).detector.max_gap == spec.detector.max_gap
     old = dict(rec)
     del old["detector_max_gap"]
     import dataclasses
@@ -90,7 +93,7 @@ def test_an_old_record_without_the_gap_rebuilds_under_the_old_rule():
     old_spec = dataclasses.replace(spec, detector=dataclasses.replace(spec.detector, max_gap=0.0))
     old["key"] = old_spec.key
     assert "detector_max_gap" not in old_spec.settings()
-    assert DropSpec.from_record(old).detector.max_gap == 0.0
+    assert DropSpec.from_record(DropRecord.from_json(old)).detector.max_gap == 0.0
 
 
 class InProcess:

@@ -14,22 +14,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .breakup import DetectorParameters, fragments
-from .validation import InputError
+from ..breakup import fragments
+from ..ensemble.record import DropRecord
+from ..validation import InputError
 
 
 class NoSnapshots(InputError):
     """A drop chosen for a picture has no stored snapshots."""
 
 
-def pick(records: list[dict], count: int, min_fragments: int = 2) -> list[dict]:
+def pick(records: list[DropRecord], count: int, min_fragments: int = 2) -> list[DropRecord]:
     """Broken drops with stored snapshots spread over h/D: for each h (far to near), the lowest seed."""
-    broke = sorted((r for r in records if r.get("broke") and (r.get("n_fragments") or 0) >= min_fragments
-                    and isinstance(r.get("snapshots_file"), str)),
-                   key=lambda r: (-float(r["h_over_d"]), r["seed"]))
+    broke = sorted((r for r in records if r.broke and (r.outcome.n_fragments or 0) >= min_fragments
+                    and r.snapshots_file is not None),
+                   key=lambda r: (-r.h_over_d, r.seed))
     by_h: dict = {}
     for r in broke:
-        by_h.setdefault(float(r["h_over_d"]), r)
+        by_h.setdefault(r.h_over_d, r)
     hs = sorted(by_h, key=lambda h: -h)
     if len(hs) > count:
         idx = np.linspace(0, len(hs) - 1, count).round().astype(int)
@@ -37,21 +38,21 @@ def pick(records: list[dict], count: int, min_fragments: int = 2) -> list[dict]:
     return [by_h[h] for h in hs]
 
 
-def stored_views(store, records: list[dict]) -> list[tuple[dict, list]]:
+def stored_views(store, records: list[DropRecord]) -> list[tuple[DropRecord, list]]:
     """For each record its stored (t, positions) at T - 100, T, split, confirmation; refuses a drop without."""
-    from .breakup import BreakupDetector
+    from ..breakup import BreakupDetector
 
     rows = []
     for rec in records:
         shots = store.snapshots(rec)
         if shots is None:
-            raise NoSnapshots(f"drop {rec['key']} has no stored snapshots (only drops run with snapshots kept, "
+            raise NoSnapshots(f"drop {rec.key} has no stored snapshots (only drops run with snapshots kept, "
                               "by default seeds below 30, can be drawn)")
         rows.append((rec, [shots[label] for label in BreakupDetector.SNAPSHOT_LABELS]))
     return rows
 
 
-def draw(store, records: list[dict], out: Path, command: str, name: str = "breakup_snapshots.png") -> Path:
+def draw(store, records: list[DropRecord], out: Path, command: str, name: str = "breakup_snapshots.png") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -63,9 +64,10 @@ def draw(store, records: list[dict], out: Path, command: str, name: str = "break
     fig, axes = plt.subplots(2 * len(rows), 4, figsize=(13, 5.2 * len(rows)), squeeze=False)
     labels = ["T - 100", "T (bending onset)", "split", "confirmed"]
     for i, (rec, shots) in enumerate(rows):
-        min_size = DetectorParameters(min_fragment=rec["detector_min_fragment"]).min_size(rec["n_particles"])
+        params = rec.detector_parameters()
+        min_size = params.min_size(rec.n_particles)
         for j, (t, pos) in enumerate(shots):
-            frags = fragments(pos, rec["detector_link"], min_size)
+            frags = fragments(pos, params.link, min_size)
             body = np.concatenate(frags) if frags else np.arange(len(pos))
             centre = pos[body].mean(axis=0)
             colour = np.full(len(pos), -1)
@@ -81,13 +83,13 @@ def draw(store, records: list[dict], out: Path, command: str, name: str = "break
                 span = 3.0
                 ax.set_xlim(centre[c] - span, centre[c] + span)
                 ax.set_ylim(centre[0] - span, centre[0] + span)
-                if c == 2 and math.isfinite(float(rec["h_over_d"])):
+                if c == 2 and math.isfinite(rec.h_over_d):
                     ax.axvline(0.0, color="k", lw=2)
                 ax.set_aspect("equal")
                 ax.tick_params(labelsize=6)
                 if row == 0:
                     sizes = "/".join(str(len(f)) for f in frags)
-                    ax.set_title(f"h/D = {float(rec['h_over_d']):g}, seed {rec['seed']}: {labels[j]}, "
+                    ax.set_title(f"h/D = {rec.h_over_d:g}, seed {rec.seed}: {labels[j]}, "
                                  f"t = {t:.0f}\nfragments {sizes or 'none'}", fontsize=8)
                 ax.set_xlabel(axis_name, fontsize=7)
                 ax.set_ylabel("x (gravity down)", fontsize=7)

@@ -14,6 +14,7 @@ import pandas as pd
 from scipy import stats
 
 from . import paper
+from .markdown import h_key as _h_key
 
 ALONG_WALL_DEG = 30.0  # a line of centres within this angle of the wall plane counts as "along the wall"
 # The angle is atan2(|dz|, |dy|) of the horizontal projection of the centre line.  For a centre line
@@ -21,10 +22,6 @@ ALONG_WALL_DEG = 30.0  # a line of centres within this angle of the wall plane c
 ALONG_WALL_NULL = ALONG_WALL_DEG / 90.0
 # The experiments at h = 2 mm (h/D = 1.77): centre line along the wall in 23 of 25 drops (paper, Sec. II).
 EXPERIMENT = {"h_over_d": 1.77, "along_wall": 23, "drops": 25}
-
-
-def _h_key(h) -> str:
-    return "inf" if not math.isfinite(float(h)) else f"{float(h):g}"
 
 
 def broken(df: pd.DataFrame) -> pd.DataFrame:

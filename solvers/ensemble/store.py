@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import json
 import os
+import math
 import sys
 from pathlib import Path
 
-import pandas as pd
+from ..validation import InputError
+from .record import RERUN_REASON, DropRecord, check_schema, frame
 
 RECORD_KEYS = ("key", "status", "reason")
-RERUN_REASON = "error"  # run_drop's reason for an exception: such a drop is run again on resume
 
 
 class Store:
@@ -77,16 +78,15 @@ class Store:
     def snapshot_path(self, key: str) -> Path:
         return self.drops / f"{key}.npz"
 
-    def write(self, record: dict) -> Path:
-        record = {k: v for k, v in record.items() if k != "_history"}  # in-memory analysis only
-        snapshots = record.pop("_snapshots", None)
-        path = self.path(record["key"])
-        if snapshots:
-            record["snapshot_times"] = {label: float(t) for label, (t, _) in snapshots.items()}
-            record["snapshots_file"] = self._write_snapshots(record["key"], snapshots).name
+    def write(self, record: DropRecord) -> Path:
+        """Store one drop: its positions (if it kept them) first, then its record."""
+        path = self.path(record.key)
+        if record.snapshots:
+            record.snapshot_times = {label: float(t) for label, (t, _) in record.snapshots.items()}
+            record.snapshots_file = self._write_snapshots(record.key, record.snapshots).name
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         with open(tmp, "w") as fh:
-            json.dump(record, fh, indent=1, default=_jsonable)
+            json.dump(record.to_json(), fh, indent=1, default=_jsonable)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -106,11 +106,11 @@ class Store:
         os.replace(tmp, path)
         return path
 
-    def snapshots(self, record: dict) -> dict[str, tuple[float, "np.ndarray"]] | None:
+    def snapshots(self, record: DropRecord) -> dict[str, tuple[float, "np.ndarray"]] | None:
         """{label: (t, positions (N, 3))} stored with a drop, or None if it kept none."""
         import numpy as np
 
-        name = record.get("snapshots_file")
+        name = record.snapshots_file
         if not isinstance(name, str):
             return None
         with np.load(self.drops / name) as z:
@@ -123,6 +123,7 @@ class Store:
             if not isinstance(rec, dict) or any(k not in rec for k in RECORD_KEYS) or rec["key"] != path.stem:
                 raise ValueError("record is incomplete or does not match its file name")
             check_schema(rec)
+            DropRecord.from_json(rec)  # it must read as a record, or it is not one
             return rec
         except (OSError, ValueError) as exc:
             self.corrupt.mkdir(exist_ok=True)
@@ -132,7 +133,12 @@ class Store:
                   "the drop will be run again", file=sys.stderr)
             return None
 
-    def records(self) -> list[dict]:
+    def records(self) -> list[DropRecord]:
+        """Every readable record, in key order."""
+        return [DropRecord.from_json(d) for d in self.stored()]
+
+    def stored(self) -> list[dict]:
+        """Every readable record as stored (its JSON), in key order: what the frame is made of."""
         for stale in self.drops.glob(".*.tmp*"):  # a writer killed mid-write; never a live writer's file
             if not _alive(_writer_pid(stale.name)):
                 stale.unlink(missing_ok=True)
@@ -155,14 +161,11 @@ class Store:
         An "error" record is an exception in our code (possibly a bug since fixed), not an outcome of the
         integration; the integrator's own failure statuses (wall_crossing, step_size_collapse, ...) are final.
         """
-        return {r["key"] for r in self.records() if r.get("reason") != RERUN_REASON}
+        return {r.key for r in self.records() if not r.needs_rerun}
 
-    def frame(self) -> pd.DataFrame:
-        recs = self.records()
-        if not recs:
-            return pd.DataFrame()
-        df = pd.json_normalize(recs, sep="/")
-        return df.sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True]).reset_index(drop=True)
+    def frame(self):
+        """One row per drop, columns as record.frame names them."""
+        return frame(self.stored())
 
     def export_csv(self) -> Path:
         path = self.root / "drops.csv"
@@ -170,33 +173,6 @@ class Store:
         self.frame().to_csv(tmp, index=False)
         os.replace(tmp, path)
         return path
-
-
-# field: the types a record may hold there (None where the field may be null); checked on every load
-SCHEMA = {
-    "key": (str,), "status": (int,), "reason": (str,), "broke": (bool,),
-    "n_particles": (int,), "seed": (int,), "h_over_d": (int, float), "t_max": (int, float),
-    "time": (int, float, None), "length": (int, float, None), "n_fragments": (int, None),
-    "retained": (int, None), "orientation_deg": (int, float, None), "nfev": (int, None),
-    "z_at_time": (int, float, None), "fragment_sizes": (list, None), "z_path": (list, None),
-}
-
-
-def check_schema(rec: dict) -> None:
-    """Raise ValueError naming the first field whose value has the wrong type (bool is not an int here)."""
-    for name, kinds in SCHEMA.items():
-        if name not in rec:
-            continue
-        v = rec[name]
-        if v is None:
-            ok = None in kinds
-        elif isinstance(v, bool):
-            ok = bool in kinds
-        else:
-            ok = any(k is not None and k is not bool and isinstance(v, k) for k in kinds)
-        if not ok:
-            raise ValueError(f"field {name!r} holds {v!r} ({type(v).__name__}), expected "
-                             f"{' or '.join('null' if k is None else k.__name__ for k in kinds)}")
 
 
 def _writer_pid(name: str) -> int | None:
@@ -231,3 +207,39 @@ def _jsonable(v):
     except ImportError:
         pass
     raise TypeError(f"not JSON serializable: {type(v)}")
+
+
+SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
+                   "precision", "max_nfev", "backend")
+
+
+def setting_of(settings: dict) -> dict:
+    """The part of a drop's settings that must be equal across one store (all but h/D and seed)."""
+    return {k: settings.get(k) for k in sorted(settings) if k in SETTING_COLUMNS or k.startswith("detector_")}
+
+
+def refuse_new_settings(store, specs) -> None:
+    """Before a run: refuse specs whose setting differs from what the store already holds (one line)."""
+    if not specs:
+        return
+    new = setting_of(specs[0].settings())
+    for rec in store.records():
+        old = setting_of(rec.settings)
+        diff = [f"{k} ({old.get(k)} in the store, {new.get(k)} asked)" for k in sorted(set(old) | set(new))
+                if old.get(k) != new.get(k)]
+        if diff:
+            raise InputError(f"the store at {store.root} holds drops with other settings: {'; '.join(diff)}; "
+                             "give this run its own --out")
+
+
+def refuse_mixed_settings(df, root) -> None:
+    """One store, one setting (h/D and seed aside): pooling drops run differently would mix their statistics."""
+    cols = [c for c in df.columns if c in SETTING_COLUMNS or c.startswith("detector_")]
+    differing = []
+    for c in cols:
+        values = {("absent" if (isinstance(v, float) and math.isnan(v)) or v is None else v) for v in df[c]}
+        if len(values) > 1:
+            differing.append(f"{c} ({', '.join(sorted(map(str, values)))})")
+    if differing:
+        raise InputError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
+                         "give each setting its own --out")

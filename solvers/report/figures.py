@@ -1,11 +1,11 @@
-"""Figures of the comparison beyond Table IV: fragment orientation against h, and migration z(t) from the wall."""
+"""The report's figures: L and T against h, the drop statistics, the detector variants, orientation, migration, survival."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from .breakup import PATH_DT
+from ..breakup import PATH_DT
 from .comparison import ALONG_WALL_NULL, paths
 
 
@@ -87,7 +87,7 @@ def migration_figure(df, out_dir, command):
 
 def survival_figure(df, out_dir, command):
     """Kaplan-Meier: fraction of drops not yet destabilized against t, per h/D (censored at T_k)."""
-    from .claims import kaplan_meier, survival_frame
+    from .statistics import kaplan_meier, survival_frame
 
     sf = survival_frame(df)
     hs = sorted(set(sf["h_over_d"]), reverse=True)
@@ -109,4 +109,95 @@ def survival_figure(df, out_dir, command):
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout()
     fig.savefig(out_dir / "survival.png", dpi=120)
+    plt.close(fig)
+
+
+def _sensitivity_figure(sens, out_dir, command):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hs = list(dict.fromkeys(sens["h_over_d"]))
+    names = list(dict.fromkeys(sens["variant"]))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for ax, q in zip(axes, ("length", "time")):
+        for k, name in enumerate(names):
+            v = sens[sens["variant"] == name].set_index("h_over_d").reindex(hs)
+            ax.plot(np.arange(len(hs)) + 0.06 * (k - len(names) / 2), v[f"{q}_shift_sigma"], "o-", ms=4,
+                    label=name)
+        ax.axhspan(-1, 1, color="0.9")
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(range(len(hs)), hs)
+        ax.set_xlabel("h/D")
+        ax.set_title(f"shift of {'(L - V0 T)/D' if q == 'length' else 'T/tau'} [main error bars]", fontsize=9)
+    axes[0].set_ylabel("(variant - main) / error of main")
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.text(0.01, 0.005, command, fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out_dir / "detector_sensitivity.png", dpi=120)
+    plt.close(fig)
+
+
+def report_figures(df, t4, sens, extra, out_dir, command) -> None:
+    """Every figure of a store's report, into out_dir."""
+    _figures(df, t4, out_dir, command)
+    if not sens.empty:
+        _sensitivity_figure(sens, out_dir, command)
+    if not extra["orientation"].empty:
+        orientation_figure(extra["orientation"], out_dir, command)
+    migration_figure(df, out_dir, command)
+    survival_figure(df, out_dir, command)
+
+
+def _figures(df, t4, out_dir, command):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = t4[t4["n_broke"] > 0].copy()
+    finite = ok[ok["h_over_d"] != "inf"]
+    hx = finite["h_over_d"].astype(float)
+    inf_row = ok[ok["h_over_d"] == "inf"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, q, label in ((axes[0], "length", "(L - V0 T)/D"), (axes[1], "time", "T/tau")):
+        ax.errorbar(hx, finite[q], finite[f"{q}_err"], fmt="o", capsize=3, label="this suite")
+        ax.errorbar(hx * 1.04, finite[f"{q}_paper"], finite[f"{q}_err_paper"], fmt="s", mfc="none", capsize=3,
+                    label="paper (Table IV)")
+        if len(inf_row):
+            r = inf_row.iloc[0]
+            ax.axhline(r[q], color="C0", lw=1)
+            ax.axhspan(r[q] - r[f"{q}_err"], r[q] + r[f"{q}_err"], color="C0", alpha=0.15, label="ours, h = inf")
+            ax.axhline(r[f"{q}_paper"], color="C1", lw=1, ls="--", label="paper, h = inf")
+        if len(finite):  # a wall-free store has no h axis to scale
+            ax.set_xscale("log")
+        ax.set_xlabel("h/D")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+    fig.suptitle("Destabilization length and time against distance from the wall", fontsize=10)
+    fig.text(0.01, 0.005, command, fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out_dir / "length_time_vs_h.png", dpi=120)
+    plt.close(fig)
+
+    broke = df[(df["status"] >= 0) & df["broke"].astype(bool)].copy()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    at5 = broke[np.isclose(broke["h_over_d"], 5.0)]
+    hist_src = at5 if len(at5) else broke
+    axes[0].hist(np.log(hist_src["time"].astype(float)), bins=10)
+    axes[0].set_xlabel("ln T/tau")
+    axes[0].set_title(f"h/D = {'5' if len(at5) else 'all'} ({len(hist_src)} drops)", fontsize=9)
+    hplot = broke["h_over_d"].replace(np.inf, np.nan)
+    xs = np.where(np.isfinite(broke["h_over_d"]), broke["h_over_d"], np.nanmax(hplot) * 3 if hplot.notna().any() else 100)
+    axes[1].semilogx(xs, broke["retained"], "o", alpha=0.6)
+    axes[1].set_xlabel("h/D (rightmost: no wall)")
+    axes[1].set_ylabel("particles in the drop at T")
+    axes[2].semilogx(xs, broke["orientation_deg"], "o", alpha=0.6)
+    axes[2].set_ylim(-5, 95)
+    axes[2].set_xlabel("h/D (rightmost: no wall)")
+    axes[2].set_ylabel("fragment line to wall [deg] (0: along the wall)")
+    fig.text(0.01, 0.005, command, fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out_dir / "drop_statistics.png", dpi=120)
     plt.close(fig)

@@ -22,5 +22,5 @@ def table(name: str) -> pd.DataFrame:
     """One of 'I', 'II', 'III', 'IV', 'fits' as a DataFrame."""
     if name not in _FILES:
         raise ValueError(f"table must be one of {sorted(_FILES)}, got {name!r}")
-    with resources.files("solvers").joinpath("data", _FILES[name]).open() as fh:
+    with resources.files("solvers.report").joinpath("data", _FILES[name]).open() as fh:
         return pd.read_csv(fh)

@@ -18,15 +18,9 @@ import pandas as pd
 from scipy import stats
 
 from .comparison import broken
+from .statistics import lifetimes
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
-
-
-def lifetimes(g: pd.DataFrame):
-    """Break-up times as censored data: drops that did not break (or failed) are censored where they stopped."""
-    ok = (g["status"] >= 0) & g["broke"].astype(bool)
-    return stats.CensoredData(uncensored=g.loc[ok, "time"].to_numpy(float),
-                              right=g.loc[~ok, "t_final"].to_numpy(float))
 
 
 def _mean_sem(a: np.ndarray) -> tuple[float, float]:

@@ -15,17 +15,12 @@ import pandas as pd
 from scipy import stats
 
 from .comparison import broken
+from .markdown import h_key as _h_key
+from .statistics import inv_h as _inv_h
+from .statistics import logrank_trend, survival_frame
 
 BLOCK = 30  # drops per block: the paper's ensemble size
 ALPHA = 0.05
-
-
-def _h_key(h) -> str:
-    return "inf" if not math.isfinite(float(h)) else f"{float(h):g}"
-
-
-def _inv_h(h) -> float:
-    return 0.0 if not math.isfinite(float(h)) else 1.0 / float(h)
 
 
 def blocks(df: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
@@ -161,48 +156,6 @@ def skewness(df: pd.DataFrame) -> pd.DataFrame:
                      "skew_lnT": float(stats.skew(lt)), "normal_p_T": float(stats.normaltest(t).pvalue),
                      "normal_p_lnT": float(stats.normaltest(lt).pvalue)})
     return pd.DataFrame(rows)
-
-
-def kaplan_meier(times, events):
-    """Survival S(t) just after each distinct event time: (t, S)."""
-    t = np.asarray(times, float)
-    e = np.asarray(events, bool)
-    order = np.argsort(t, kind="stable")
-    t, e = t[order], e[order]
-    out_t, out_s, s = [0.0], [1.0], 1.0
-    for u in np.unique(t[e]):
-        at_risk = np.sum(t >= u)
-        d = np.sum((t == u) & e)
-        s *= 1.0 - d / at_risk
-        out_t.append(float(u))
-        out_s.append(s)
-    return np.array(out_t), np.array(out_s)
-
-
-def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
-    """Per drop (failed runs left out): time to break-up, or T_k if it never broke (censored)."""
-    ok = df[df["status"] >= 0]
-    broke = ok["broke"].astype(bool)
-    t = np.where(broke, ok["time"].astype(float), ok["t_max"].astype(float))
-    return pd.DataFrame({"h_over_d": ok["h_over_d"].to_numpy(float), "t": t, "event": broke.to_numpy()})
-
-
-def logrank_trend(sf: pd.DataFrame) -> dict:
-    """Log-rank test for a trend of the break-up hazard with the score D/h across the h/D groups."""
-    score = sf["h_over_d"].map(_inv_h).to_numpy(float)
-    t, e = sf["t"].to_numpy(float), sf["event"].to_numpy(bool)
-    u = v = 0.0
-    for tt in np.unique(t[e]):
-        risk = t >= tt
-        n = risk.sum()
-        d = np.sum((t == tt) & e)
-        s_risk = score[risk]
-        mean_s = s_risk.mean()
-        u += np.sum(score[(t == tt) & e]) - d * mean_s
-        if n > 1:
-            v += d * (n - d) / (n - 1) * np.mean((s_risk - mean_s) ** 2)
-    z = u / math.sqrt(v) if v > 0 else float("nan")
-    return {"z": z, "p": float(2 * stats.norm.sf(abs(z))) if math.isfinite(z) else float("nan")}
 
 
 def breakup_probability(df: pd.DataFrame) -> pd.DataFrame:

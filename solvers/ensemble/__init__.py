@@ -1,0 +1,16 @@
+"""The ensemble: drop specifications, one drop's run and record, executors, the resumable store.
+
+    spec.py       DropSpec (scene, method, control, detector, precision, backend) and make_specs
+    run.py        run_drop: one drop, never raises, always a DropRecord
+    record.py     DropRecord: typed, its JSON form, the one reader of older stores, the schema
+    executors.py  LocalExecutor, DaskExecutor, run_ensemble (claims, runs, stores; interrupt-safe)
+    store.py      Store: one JSON file per drop, written atomically; the settings guards
+"""
+from .executors import DaskExecutor, LocalExecutor, run_ensemble
+from .record import DropRecord
+from .run import code_version, run_drop
+from .spec import SNAPSHOT_SEEDS, DropSpec, make_specs
+from .store import Store
+
+__all__ = ["DropSpec", "DropRecord", "make_specs", "run_drop", "run_ensemble", "LocalExecutor", "DaskExecutor",
+           "Store", "SNAPSHOT_SEEDS", "code_version"]

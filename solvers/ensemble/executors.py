@@ -1,0 +1,166 @@
+"""Where drops run: local processes or a Dask cluster; run_ensemble claims, runs and stores them.
+
+Finished drops are written at once to the store by the one process that
+drives the run; workers only compute.
+"""
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+from ..validation import InputError, positive_int
+from .run import run_drop
+
+
+def _init_worker(threads: int, parent: int) -> None:
+    import threading
+
+    import numba
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    # A worker must not outlive the process that drives the run: killed with SIGKILL (or any death
+    # that runs no cleanup) the parent leaves its workers computing drops nobody will record, and then
+    # waiting forever on the task queue.  Nothing is lost by exiting: only the parent writes records.
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True, name="exit-with-parent").start()
+
+
+def _exit_with_parent(parent: int, poll: float = 0.5) -> None:
+    while os.getppid() == parent:
+        time.sleep(poll)
+    os._exit(1)
+
+
+def _terminate_workers(pool) -> None:
+    """Stop the pool's processes now, running drops included (Python 3.14: pool.terminate_workers())."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.terminate()
+
+
+class LocalExecutor:
+    """Local processes; each uses cores // workers Numba threads."""
+
+    def __init__(self, workers: int | None = None):
+        cores = os.cpu_count() or 1
+        self.workers = positive_int(workers, "workers") if workers is not None else cores
+        self.threads = max(1, cores // self.workers)
+
+    def run(self, specs, on_done):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")  # no fork after Numba's threading layer has started
+        pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(self.threads, os.getpid()))
+        specs = iter(specs)  # drawn one at a time: run_ensemble claims each drop only when it starts
+        pending: set = set()
+
+        def fill():
+            while len(pending) < self.workers:
+                spec = next(specs, None)
+                if spec is None:
+                    return
+                pending.add(pool.submit(run_drop, spec))
+
+        try:
+            fill()
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    on_done(fut.result())
+                fill()
+        except BaseException:
+            # interrupted: the drops in flight are not recorded and are rerun on resume, so stop them
+            # now rather than wait minutes for them to finish
+            _terminate_workers(pool)  # first: shutdown() forgets the processes
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+class DaskExecutor:
+    """The same drops on a dask.distributed cluster at `address` (retried if a worker dies).
+
+    A scheduler with no worker would leave the run waiting in silence: after NO_WORKER_NOTICE seconds
+    it says so on stderr once, and goes on waiting (Ctrl-C stops it, keeping every finished drop).
+    """
+
+    NO_WORKER_NOTICE = 60.0
+
+    def __init__(self, address: str, retries: int = 2):
+        self.address = address
+        self.retries = retries
+
+    def _wait_for_a_worker(self, client) -> None:
+        import sys
+
+        try:
+            client.wait_for_workers(1, timeout=self.NO_WORKER_NOTICE)
+        except Exception:  # dask raises its own TimeoutError
+            print(f"note: no worker has joined the scheduler at {self.address} after {self.NO_WORKER_NOTICE:g} s; "
+                  "still waiting (start one with: dask worker " + self.address + "; Ctrl-C stops)", file=sys.stderr)
+            client.wait_for_workers(1)
+
+    def run(self, specs, on_done):
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed: pip install -e '.[dask]'") from None
+
+        with Client(self.address, timeout="30s") as client:
+            self._wait_for_a_worker(client)
+            futures = [client.submit(run_drop, s, key=f"drop-{s.key}", pure=True, retries=self.retries)
+                       for s in specs]
+            try:
+                for fut in as_completed(futures):
+                    on_done(fut.result())
+            except BaseException:
+                client.cancel(futures)
+                raise
+
+
+def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
+    """Run every spec not yet in the store; returns counts.  Interrupt-safe: finished drops are kept."""
+    from tqdm.auto import tqdm
+
+    done_keys = store.finished_keys()
+    todo = [s for s in specs if s.key not in done_keys]
+    counts = {"total": len(specs), "already": len(specs) - len(todo), "ran": 0, "broke": 0, "failed": 0,
+              "elsewhere": 0}
+    if not todo:
+        return counts
+    held: set[str] = set()
+
+    def claimed():
+        """The drops this process takes, claimed as they start: a concurrent run takes the others."""
+        for s in todo:
+            if store.claim(s.key):
+                held.add(s.key)
+                yield s
+            else:
+                counts["elsewhere"] += 1
+                bar.update(1)
+    executor = executor or LocalExecutor()
+    bar = tqdm(total=len(specs), initial=counts["already"], unit="drop", disable=not progress,
+               dynamic_ncols=True, desc="drops")
+
+    def on_done(rec):
+        store.write(rec)
+        store.release(rec.key)
+        held.discard(rec.key)
+        counts["ran"] += 1
+        counts["broke"] += rec.broke
+        counts["failed"] += rec.failed
+        bar.set_postfix(breakups=counts["broke"], failed=counts["failed"], refresh=False)
+        bar.update(1)
+
+    try:
+        executor.run(claimed(), on_done)
+    finally:
+        for key in held:  # interrupted: the drops in flight are free for the next run
+            store.release(key)
+        bar.close()
+    return counts

@@ -1,0 +1,172 @@
+"""The drop record: one finished drop, typed, with its JSON form and the one reader of older stores.
+
+A record is the drop's settings (DropSpec.settings(), which its key hashes),
+how the integration ended, and the detector's outcome.  `to_json` writes the
+layout every store so far holds (RECORD_VERSION 1, which carries no version
+field: a later layout will write "record_version" and `from_json` will read
+both); `from_json` is the only place a stored record is read, and fills the
+fields older stores lack with what they meant then (FIELDS_ADDED), so no
+caller asks "is this field there?".  `frame` is the columnar view of stored
+records, one row per drop, nested fields as "<field>/<name>/..." columns
+(variants/<name>/<field>, snapshot_times/<label>): the stored JSON itself,
+flattened, so a store of any layout gives the columns it holds.
+
+Fields only in memory (never stored): `snapshots`, the positions around the
+event, which the store writes to an .npz beside the record; `history`, the
+detector's per-snapshot measurements, for analysis.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from ..breakup import DetectorParameters, Outcome
+
+RECORD_VERSION = 1
+RERUN_REASON = "error"  # an exception in our code, not an outcome: such a drop is run again on resume
+# the settings fields, in the order DropSpec.settings() writes them (detector_* after sensitivity)
+SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt",
+                  "sensitivity", "precision", "max_nfev", "backend")
+RUN_FIELDS = ("t_final", "nfev", "nsteps", "nfailed", "integrate_seconds", "failure_time", "failure_particle")
+OUTCOME_FIELDS = tuple(f.name for f in fields(Outcome))
+# what a record of an older store lacks, and what that meant (the code then did not measure it)
+FIELDS_ADDED = {"z_at_time": None, "fragment_sizes": None, "z_path": None}
+
+
+def _is_setting(name: str) -> bool:
+    return name in SETTING_FIELDS or name.startswith("detector_")
+
+
+@dataclass
+class DropRecord:
+    key: str
+    settings: dict
+    code: str
+    status: int
+    reason: str
+    message: str
+    run: dict | None = None  # RUN_FIELDS; None for an error record (the integration never returned)
+    outcome: Outcome = field(default_factory=lambda: Outcome(broke=False))
+    z_path: list | None = None
+    variants: dict[str, Outcome] | None = None
+    traceback: str | None = None
+    wall_seconds: float | None = None
+    finished_unix: float | None = None
+    snapshot_times: dict | None = None
+    snapshots_file: str | None = None
+    snapshots: dict | None = field(default=None, repr=False, compare=False)  # in memory only
+    history: list | None = field(default=None, repr=False, compare=False)  # in memory only
+
+    @property
+    def h_over_d(self) -> float:
+        return float(self.settings["h_over_d"])
+
+    @property
+    def seed(self) -> int:
+        return int(self.settings["seed"])
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.settings["n_particles"])
+
+    def setting(self, name: str, absent=None):
+        """One setting, or what its absence meant: older records lack the settings added since (their keys
+        were made without them), and a frame's NaN is absence too."""
+        v = self.settings.get(name)
+        return absent if v is None or (isinstance(v, float) and math.isnan(v)) else v
+
+    def detector_parameters(self) -> DetectorParameters:
+        """The detector this drop ran with (a record without max_gap predates the gap rule: 0)."""
+        s = self.settings
+        return DetectorParameters(s["detector_link"], s["detector_min_fragment"], s["detector_bend"],
+                                  s["detector_confirm_time"], self.setting("detector_max_gap", 0.0))
+
+    @property
+    def broke(self) -> bool:
+        return bool(self.outcome.broke)
+
+    @property
+    def failed(self) -> bool:
+        return self.status < 0
+
+    @property
+    def needs_rerun(self) -> bool:
+        return self.reason == RERUN_REASON
+
+    def to_json(self) -> dict:
+        d = {"key": self.key, **self.settings, "code": self.code, "status": self.status, "reason": self.reason,
+             "message": self.message}
+        if self.run is None:
+            if self.traceback is not None:
+                d["traceback"] = self.traceback
+            d["broke"] = self.broke
+        else:
+            d.update(self.run)
+            d.update(self.outcome.as_dict())
+            d["z_path"] = self.z_path
+            if self.variants is not None:
+                d["variants"] = {name: o.as_dict() for name, o in self.variants.items()}
+        d["wall_seconds"] = self.wall_seconds
+        d["finished_unix"] = self.finished_unix
+        if self.snapshots_file is not None:
+            d["snapshot_times"] = self.snapshot_times
+            d["snapshots_file"] = self.snapshots_file
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict) -> "DropRecord":
+        """A record from its stored form (any layout so far); ValueError if it is not one."""
+        if d.get("record_version", RECORD_VERSION) != RECORD_VERSION:
+            raise ValueError(f"record_version {d['record_version']!r} is not one this code reads")
+        settings = {k: v for k, v in d.items() if _is_setting(k)}
+        has_run = "t_final" in d
+        return cls(
+            key=d["key"], settings=settings, code=d.get("code", "unknown"), status=d["status"], reason=d["reason"],
+            message=d.get("message", ""),
+            run={k: d.get(k) for k in RUN_FIELDS} if has_run else None,
+            outcome=_outcome(d), z_path=d.get("z_path", FIELDS_ADDED["z_path"]) if has_run else None,
+            variants=None if d.get("variants") is None else {n: _outcome(v) for n, v in d["variants"].items()},
+            traceback=d.get("traceback"), wall_seconds=d.get("wall_seconds"),
+            finished_unix=d.get("finished_unix"), snapshot_times=d.get("snapshot_times"),
+            snapshots_file=d.get("snapshots_file"))
+
+def _outcome(d: dict) -> Outcome:
+    return Outcome(**{k: d.get(k, FIELDS_ADDED.get(k)) for k in OUTCOME_FIELDS if k in d or k in FIELDS_ADDED}) \
+        if "broke" in d else Outcome(broke=False)
+
+
+# field: the types a record may hold there (None where the field may be null); checked on every load
+SCHEMA = {
+    "key": (str,), "status": (int,), "reason": (str,), "broke": (bool,),
+    "n_particles": (int,), "seed": (int,), "h_over_d": (int, float), "t_max": (int, float),
+    "time": (int, float, None), "length": (int, float, None), "n_fragments": (int, None),
+    "retained": (int, None), "orientation_deg": (int, float, None), "nfev": (int, None),
+    "z_at_time": (int, float, None), "fragment_sizes": (list, None), "z_path": (list, None),
+}
+
+
+def check_schema(rec: dict) -> None:
+    """Raise ValueError naming the first field whose value has the wrong type (bool is not an int here)."""
+    for name, kinds in SCHEMA.items():
+        if name not in rec:
+            continue
+        v = rec[name]
+        if v is None:
+            ok = None in kinds
+        elif isinstance(v, bool):
+            ok = bool in kinds
+        else:
+            ok = any(k is not None and k is not bool and isinstance(v, k) for k in kinds)
+        if not ok:
+            raise ValueError(f"field {name!r} holds {v!r} ({type(v).__name__}), expected "
+                             f"{' or '.join('null' if k is None else k.__name__ for k in kinds)}")
+
+
+def frame(stored: list[dict]):
+    """The stored records (as read, any layout) as one DataFrame: far from the wall first, then by seed."""
+    import pandas as pd
+
+    if not stored:
+        return pd.DataFrame()
+    df = pd.json_normalize(stored, sep="/")
+    return df.sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True]).reset_index(drop=True)

@@ -1,0 +1,55 @@
+"""One drop run: integrate until confirmed break-up or T_k, and return its record; never raises."""
+from __future__ import annotations
+
+import functools
+import time
+import traceback
+
+import numpy as np
+
+from ..breakup import BreakupDetector, DetectorBank
+from ..integrators import integrate
+from .record import RERUN_REASON, DropRecord
+from .spec import DropSpec
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    from ..provenance import _git_commit
+
+    return _git_commit()
+
+
+def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
+    """Integrate one drop until confirmed break-up or t_max; never raises, always a record.
+
+    With spec.keep_snapshots the record carries `snapshots` (the store writes them
+    beside it); with keep_history, `history` (the detector's per-snapshot
+    measurements, for analysis in memory; never stored).
+    """
+    started = time.perf_counter()
+    scene = spec.scene
+    head = {"key": spec.key, "settings": spec.settings(), "code": code_version()}
+    try:
+        y0 = scene.y0()
+        make = DetectorBank if spec.sensitivity else BreakupDetector
+        detector = make(scene.n_particles, x0=float(scene.centre[0]), params=spec.detector,
+                        keep_snapshots=spec.keep_snapshots)
+        samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
+        samples = samples[samples <= scene.t_max]
+        res = integrate(scene.rhs(spec.precision, spec.backend), y0, (0.0, scene.t_max), spec.method,
+                        spec.control, t_eval=samples, observer=detector, keep_samples=False)
+        record = DropRecord(
+            **head, status=res.status, reason=res.reason, message=res.message,
+            run={"t_final": res.t_final, "nfev": res.nfev, "nsteps": res.nsteps, "nfailed": res.nfailed,
+                 "integrate_seconds": res.wall_time, "failure_time": res.failure_time,
+                 "failure_particle": res.failure_particle},
+            outcome=detector.outcome, z_path=detector.path(),
+            variants=detector.variant_outcomes() if spec.sensitivity else None,
+            snapshots=detector.snapshots or None, history=detector.history if keep_history else None)
+    except Exception as exc:  # a failure is a result: record it, let the ensemble go on
+        record = DropRecord(**head, status=-1, reason=RERUN_REASON, message=f"{exc.__class__.__name__}: {exc}",
+                            traceback=traceback.format_exc(limit=5))
+    record.wall_seconds = time.perf_counter() - started
+    record.finished_unix = time.time()
+    return record

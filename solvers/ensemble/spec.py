@@ -1,0 +1,110 @@
+"""A drop's specification: scene, method and its accuracy control, detector, precision, backend.
+
+Each drop is a pure function of its DropSpec: the same spec gives the same
+record, bit for bit, on any executor and any thread count (the kernels sum
+each particle's row in a fixed order).  Its key hashes settings(), so a
+store finds the drops it already holds.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import TYPE_CHECKING
+from dataclasses import asdict, dataclass, field
+
+from ..breakup import SNAPSHOT_DT, DetectorParameters
+from ..integrators import Control, Tolerance, get_method
+from ..protocol import PAPER_T_MAX
+from ..scene import Scene
+from ..validation import InputError, positive_finite, positive_int
+
+if TYPE_CHECKING:
+    from .record import DropRecord
+
+
+@dataclass(frozen=True)
+class DropSpec:
+    scene: Scene
+    method: str = "ode113"
+    control: Control = field(default_factory=Tolerance)  # the paper's rtol/atol unless told otherwise
+    snapshot_dt: float = SNAPSHOT_DT
+    detector: DetectorParameters = field(default_factory=DetectorParameters)
+    sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
+    precision: str = "float64"  # kernel arithmetic: "float64" or "mixed"
+    # store the positions at T - 100 tau, T, split and confirmation beside the record; not a setting of
+    # the drop (the outcome is the same either way), so not in its key
+    keep_snapshots: bool = field(default=False, compare=False)
+    backend: str = "cpu"  # where the velocity sums run: "cpu" or "cuda" (another rounding: another drop)
+
+    def __post_init__(self):
+        get_method(self.method).check(self.control)
+
+    def settings(self) -> dict:
+        c = self.control.settings()
+        d = {"n_particles": self.scene.n_particles, "h_over_d": self.scene.h_over_d, "seed": self.scene.seed,
+             "t_max": self.scene.t_max, "method": self.method, "rtol": c["rtol"], "atol": c["atol"],
+             "dt": c["dt"], "snapshot_dt": self.snapshot_dt, "sensitivity": self.sensitivity}
+        d.update({f"detector_{k}": v for k, v in asdict(self.detector).items()})
+        if self.detector.max_gap == 0:  # the rule before the gap: absent, so earlier stores keep their keys
+            del d["detector_max_gap"]
+        if self.precision != "float64":  # absent for float64, so earlier stores keep their keys
+            d["precision"] = self.precision
+        if "max_nfev" in c:  # likewise absent when there is no budget
+            d["max_nfev"] = c["max_nfev"]
+        if self.backend != "cpu":  # and absent for the CPU
+            d["backend"] = self.backend
+        return d
+
+    @classmethod
+    def from_record(cls, rec: "DropRecord") -> "DropSpec":
+        """The spec a stored drop was made from (the inverse of settings())."""
+        scene = Scene(rec.n_particles, rec.h_over_d, rec.seed, rec.setting("t_max"))
+        method = rec.setting("method")
+        control = get_method(method).control_from(rtol=rec.setting("rtol"), atol=rec.setting("atol"),
+                                                  dt=rec.setting("dt"), max_nfev=rec.setting("max_nfev"))
+        spec = cls(scene, method, control, rec.setting("snapshot_dt"), rec.detector_parameters(),
+                   bool(rec.setting("sensitivity", False)), rec.setting("precision", "float64"),
+                   backend=rec.setting("backend", "cpu"))
+        if spec.key != rec.key:
+            raise InputError(f"record {rec.key} does not rebuild its own spec (got {spec.key})")
+        return spec
+
+    @property
+    def key(self) -> str:
+        blob = json.dumps(self.settings(), sort_keys=True, default=str).encode()
+        digest = hashlib.sha1(blob).hexdigest()[:10]
+        return f"{self.scene.label()}_{self.method}_{digest}"
+
+
+SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their positions around the event
+
+
+def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control | None = None,
+               t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
+               precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu") -> list[DropSpec]:
+    """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
+    tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
+    m = get_method(method)
+    control = m.control_from() if control is None else m.check(control)
+    n_seeds = positive_int(n_seeds, "seeds")
+    from ..kernels import PRECISIONS
+
+    if precision not in PRECISIONS:
+        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
+    positive_finite(snapshot_dt, "snapshot_dt")
+    detector = detector or DetectorParameters()
+    from ..kernels import BACKENDS
+
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+    if backend == "cuda":
+        from ..cuda_kernels import cuda_module
+
+        cuda_module()  # no GPU: say so now, in one line, not once per drop
+    snapshot_seeds = int(snapshot_seeds)
+    if snapshot_seeds < 0:
+        raise InputError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
+    return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
+                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend)
+            # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
+            for seed in range(first_seed, first_seed + n_seeds) for h in h_values]

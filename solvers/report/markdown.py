@@ -1,0 +1,164 @@
+"""Markdown, written one way: tables, the summary block, the README splice; and the one h/D label.
+
+markdown_table is the one Markdown table writer of the suite (the report and the
+benchmarks' result files).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..validation import InputError
+
+
+def h_key(h) -> str:
+    """h/D as the tables label it: "inf" for no wall, else the shortest form (1.77, 10)."""
+    return "inf" if not math.isfinite(float(h)) else f"{float(h):g}"
+
+
+def markdown_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
+    cols = list(df.columns)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        cells = []
+        for c in cols:
+            v = r[c]
+            if isinstance(v, (float, np.floating)):
+                cells.append("" if np.isnan(v) else format(v, floatfmt))
+            else:
+                cells.append(str(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+README_BEGIN = "<!-- results:begin (written by python -m solvers report --readme) -->"
+README_END = "<!-- results:end -->"
+
+
+def _fit_line(r) -> str:
+    def pm(v, e):
+        return f"{v:.3g} +- {e:.2g}" if np.isfinite(e) else f"{v:.3g} (no error estimate: too few rows)"
+
+    text = f"- Fit {r['fit']} ({r['convention']}): slope {pm(r['slope'], r['slope_err'])}"
+    if pd.notna(r.get("slope_paper")) and pd.notna(r.get("slope_diff_sigma")):
+        text += f" (paper {r['slope_paper']:g} +- {r['slope_err_paper']:g}, {r['slope_diff_sigma']:+.1f} sigma)"
+    text += f", intercept {pm(r['intercept'], r['intercept_err'])}"
+    if pd.notna(r.get("intercept_paper")) and pd.notna(r.get("intercept_diff_sigma")):
+        text += (f" (paper {r['intercept_paper']:g} +- {r['intercept_err_paper']:g}, "
+                 f"{r['intercept_diff_sigma']:+.1f} sigma)")
+    return text + "."
+
+
+def _listed(table, head: str, item, sep: str = ", ") -> list[str]:
+    """One summary line listing item(row) for each row of table; none for a missing or empty table."""
+    if table is None or table.empty:
+        return []
+    return ["- " + head + sep.join(item(r) for _, r in table.iterrows()) + "."]
+
+
+def seed_coverage(df: pd.DataFrame) -> str:
+    """Which seeds the store holds at every h/D: a store still filling must say so beside its tables."""
+    per_h = df.groupby("h_over_d")["seed"].apply(lambda s: set(int(v) for v in s))
+    common = set.intersection(*per_h) if len(per_h) else set()
+    whole = 0
+    while whole in common:
+        whole += 1
+    sizes = per_h.map(len)
+    text = (f"Seeds: {int(sizes.min())} to {int(sizes.max())} per h/D over {len(per_h)} distances; seeds 0-{whole - 1} "
+            f"at every h/D" if whole else "Seeds: no seed is present at every h/D")
+    if sizes.min() != sizes.max() or max((max(v) for v in per_h), default=-1) >= whole:
+        text += " (the store is still filling: rows rest on different seeds)"
+    return text + "."
+
+
+def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str,
+                     extra: dict | None = None, coverage: str | None = None) -> str:
+    """The README's comparison block: generated, never typed."""
+    extra = extra or {}
+    lines = [f"Generated from `{source}` (see its `tables.md` for every column, machine and versions).", ""]
+    if coverage:
+        lines += [coverage, ""]
+    in_paper = t3["total_paper"].notna()
+    tot = t3.loc[in_paper, ["breakup_2", "breakup_3", "no_breakup", "failed", "total"]].sum()
+    ptot = t3.loc[in_paper, ["breakup_2_paper", "breakup_3_paper", "no_breakup_paper", "total_paper"]].sum()
+    lines.append(f"- Outcomes over the paper's {int(in_paper.sum())} distances, {int(tot['total'])} drops: "
+                 f"{int(tot['breakup_2'])} broke into 2, {int(tot['breakup_3'])} into 3 or more, "
+                 f"{int(tot['no_breakup'])} did not break by T_k, {int(tot['failed'])} failed (paper, "
+                 f"{int(ptot['total_paper'])} drops: {int(ptot['breakup_2_paper'])}, "
+                 f"{int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
+    lines += _listed(extra.get("claims"), "The paper's claims on the h-dependence (`claims.csv`): ",
+                     lambda r: f"{r['claim']}: {r['verdict']} ({r['value']})", "; ")
+    counts = extra.get("breakup_counts")
+    if counts is not None and not counts.empty:
+        low = counts[counts["fisher_p"] < 0.05]
+        lines.append(f"- Broken by T_k, per h/D against the paper (Fisher): {len(low)} of {len(counts)} rows below "
+                     "p = 0.05" + (": " + ", ".join(f"{r['h_over_d']} ({int(r['broke'])}/{int(r['drops'])} against "
+                                                   f"{int(r['broke_paper'])}/{int(r['drops_paper'])}, p = "
+                                                   f"{r['fisher_p']:.2g})" for _, r in low.iterrows()) if len(low) else "")
+                     + ".")
+    agree = extra.get("agreement")
+    if agree is not None and not agree.empty:
+        for q, name in (("length", "(L - V0 T)/D"), ("time", "T/tau")):
+            parts = [f"{int(r['within_1'])} of {int(r['rows'])} within 1 combined error, {int(r['within_2'])} "
+                     f"within 2, chi2 {r['chi2']:.1f} for {int(r['dof'])} (p = {r['chi2_p']:.2g}), "
+                     f"{int(r['above_paper'])} rows above the paper (sign test p = {r['sign_test_p']:.2g}) "
+                     f"with the paper's errors {r['convention']}"
+                     for _, r in agree[agree["quantity"] == q].iterrows()]
+            lines.append(f"- {name}: " + "; ".join(parts) + ".")
+    lean = extra.get("lean")
+    if lean is not None and not lean.empty:
+        for _, r in lean.iterrows():
+            if r["detector"] not in ("main", "gap_0") or pd.isna(r.get("time_ratio")):
+                continue
+            label = "main detector" if r["detector"] == "main" else "rule without the gap (gap_0)"
+            lines.append(f"- Lean, pooled over the paper's rows ({label}): T x {r['time_ratio']:.3f} "
+                         f"({r['ln_time_shift_sigma']:+.1f} sigma), L {r['length_shift']:+.1f} D "
+                         f"({r['length_shift_sigma']:+.1f} sigma).")
+    for _, r in ft.iterrows():
+        lines.append(_fit_line(r))
+    frag = extra.get("fragments")
+    if frag is not None and not frag.empty:
+        r = frag[frag["detector"] == "main"].iloc[0] if "detector" in frag else frag.iloc[0]
+        lines.append(f"- Three or more fragments: {int(r['three_or_more'])} of {int(r['broke'])} break-ups "
+                     f"(paper {int(r['paper_three_or_more'])} of {int(r['paper_broke'])}; Fisher p = "
+                     f"{r['fisher_p']:.2g}); third fragment below 1.5x the size threshold in "
+                     f"{int(r['third_below_1.5x_threshold'])} of {int(r['third_sizes_known'])}.")
+        if "detector" in frag:
+            by = frag.set_index("detector")
+            moments = [(n, t) for n, t in (("confirm_10", "10 tau"), ("main", "20 tau"), ("confirm_40", "40 tau"))
+                       if n in by.index]
+            if len(moments) > 1:
+                lines.append("- Three or more fragments by when they are counted after the split: " + ", ".join(
+                    f"{t}: {int(by.loc[n, 'three_or_more'])}/{int(by.loc[n, 'broke'])} (Fisher p = "
+                    f"{by.loc[n, 'fisher_p']:.2g})" for n, t in moments) + ".")
+    orient = extra.get("orientation")
+    if orient is not None and not orient.empty:
+        sim = orient[orient["source"] == "simulation"]
+        exp = orient[orient["source"] == "experiment"].iloc[0]
+        near = sim[sim["h_over_d"] == exp["h_over_d"]]
+        text = (f"- Fragments' centre line within 30 deg of the wall (random: 1/3): "
+                + ", ".join(f"{r['h_over_d']}: {int(r['along_wall'])}/{int(r['drops'])}" for _, r in sim.iterrows())
+                + f"; experiments at h/D = {exp['h_over_d']}: {int(exp['along_wall'])}/{int(exp['drops'])}")
+        if len(near):
+            text += f" against {int(near.iloc[0]['along_wall'])}/{int(near.iloc[0]['drops'])} simulated"
+        lines.append(text + ".")
+    lines += _listed(extra.get("orientation_trends"), "Orientation against the wall distance (Spearman, wall drops): ",
+                     lambda r: f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})")
+    lines += _listed(extra.get("migration"), "Body centroid's distance from the wall at T (mean, in D; start in "
+                     "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
+    lines += ["", markdown_table(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
+                                "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]], ".3g")]
+    return "\n".join(lines)
+
+
+def update_readme(readme: Path, block: str, begin: str = README_BEGIN, end: str = README_END) -> None:
+    """Replace what lies between the begin and end markers of the README with block."""
+    text = Path(readme).read_text()
+    if begin not in text or end not in text:
+        raise InputError(f"{readme} has no generated block ({begin} ... {end})")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    Path(readme).write_text(head + begin + "\n" + block + "\n" + end + tail)

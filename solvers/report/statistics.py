@@ -1,0 +1,151 @@
+"""The statistics the report and the benchmarks share: censored lifetimes, Kaplan-Meier, log-rank tests,
+the pooling of chaotic replicas.
+
+Two censorings, on purpose: `lifetimes` censors a drop that did not break (or
+whose run failed) where its run stopped, for comparing two settings drop for
+drop; `survival_frame` leaves failed runs out and censors at T_k, for the
+hazard against h within one ensemble.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+
+def inv_h(h) -> float:
+    """D/h, the score of the wall distance: 0 with no wall."""
+    return 0.0 if not math.isfinite(float(h)) else 1.0 / float(h)
+
+
+def lifetimes(g: pd.DataFrame):
+    """Break-up times as censored data: drops that did not break (or failed) are censored where they stopped."""
+    ok = (g["status"] >= 0) & g["broke"].astype(bool)
+    return stats.CensoredData(uncensored=g.loc[ok, "time"].to_numpy(float),
+                              right=g.loc[~ok, "t_final"].to_numpy(float))
+
+
+def kaplan_meier(times, events):
+    """Survival S(t) just after each distinct event time: (t, S)."""
+    t = np.asarray(times, float)
+    e = np.asarray(events, bool)
+    order = np.argsort(t, kind="stable")
+    t, e = t[order], e[order]
+    out_t, out_s, s = [0.0], [1.0], 1.0
+    for u in np.unique(t[e]):
+        at_risk = np.sum(t >= u)
+        d = np.sum((t == u) & e)
+        s *= 1.0 - d / at_risk
+        out_t.append(float(u))
+        out_s.append(s)
+    return np.array(out_t), np.array(out_s)
+
+
+def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """Per drop (failed runs left out): time to break-up, or T_k if it never broke (censored)."""
+    ok = df[df["status"] >= 0]
+    broke = ok["broke"].astype(bool)
+    t = np.where(broke, ok["time"].astype(float), ok["t_max"].astype(float))
+    return pd.DataFrame({"h_over_d": ok["h_over_d"].to_numpy(float), "t": t, "event": broke.to_numpy()})
+
+
+def logrank_trend(sf: pd.DataFrame) -> dict:
+    """Log-rank test for a trend of the break-up hazard with the score D/h across the h/D groups."""
+    score = sf["h_over_d"].map(inv_h).to_numpy(float)
+    t, e = sf["t"].to_numpy(float), sf["event"].to_numpy(bool)
+    u = v = 0.0
+    for tt in np.unique(t[e]):
+        risk = t >= tt
+        n = risk.sum()
+        d = np.sum((t == tt) & e)
+        s_risk = score[risk]
+        mean_s = s_risk.mean()
+        u += np.sum(score[(t == tt) & e]) - d * mean_s
+        if n > 1:
+            v += d * (n - d) / (n - 1) * np.mean((s_risk - mean_s) ** 2)
+    z = u / math.sqrt(v) if v > 0 else float("nan")
+    return {"z": z, "p": float(2 * stats.norm.sf(abs(z))) if math.isfinite(z) else float("nan")}
+
+
+def logrank_p(a: pd.DataFrame, b: pd.DataFrame, h: float) -> float:
+    """Log-rank test that two frames' break-up times at h have one distribution (censored as lifetimes), two-sided p."""
+    return float(stats.logrank(lifetimes(a[a["h_over_d"].astype(float) == h]),
+                               lifetimes(b[b["h_over_d"].astype(float) == h])).pvalue)
+
+
+def compare_settings(frames: dict, baseline: str, hs) -> pd.DataFrame:
+    """Table IV of each labelled frame (N = 700, seeds below 30) at the h/D in hs, with its shifts from the
+    baseline's rows in combined errors, a log-rank p against the baseline, and the evaluations per drop."""
+    from .tables import table4
+
+    tables = []
+    for label, df in frames.items():
+        df = df[df["h_over_d"].astype(float).isin(hs) & (df["n_particles"] == 700) & (df["seed"] < 30)].copy()
+        t4 = table4(df)
+        t4.insert(0, "settings", label)
+        hv = [math.inf if h == "inf" else float(h) for h in t4["h_over_d"]]
+        t4["n_drops"] = [int((df["h_over_d"].astype(float) == h).sum()) for h in hv]
+        t4["n_failed"] = [int(((df["h_over_d"].astype(float) == h) & (df["status"] < 0)).sum()) for h in hv]
+        t4["logrank_p"] = [logrank_p(df, frames[baseline], h) if label != baseline else float("nan") for h in hv]
+        # the cost of the statistic: velocity evaluations per drop (robust to machine load, unlike seconds)
+        nfev = [pd.to_numeric(df.loc[df["h_over_d"].astype(float) == h, "nfev"], errors="coerce") for h in hv]
+        t4["nfev_median"] = [float(v.median()) for v in nfev]
+        t4["nfev_max"] = [float(v.max()) for v in nfev]
+        tables.append(t4)
+    out = pd.concat(tables, ignore_index=True)
+    b = out[out["settings"] == baseline].set_index("h_over_d")
+    for q in ("length", "time"):
+        out[f"{q}_shift_sigma"] = [
+            (r[q] - b.loc[r["h_over_d"], q]) / math.hypot(r[f"{q}_err"], b.loc[r["h_over_d"], f"{q}_err"])
+            for _, r in out.iterrows()]
+    return out
+
+
+def is_replica(label: str) -> bool:
+    """Runs of the baseline's method and tolerance (any precision or kernel build): chaotic replicas of one ensemble."""
+    return label.startswith("ode113 rtol 1e-3") or label.startswith("ode113 rtol 0.001")
+
+
+def against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Replica spread (chi^2 of the replicas' rows about their weighted mean) and each other run against the pool.
+
+    If the quoted errors (SEM over ~25 broken drops) describe how much a row moves between chaotic replicas,
+    chi^2 / dof is about 1.  Each other run is then compared with the replicas' weighted mean, and its break-up
+    times with all replica drops pooled (log-rank).
+    """
+    candidates = [lab for lab in dict.fromkeys(out["settings"]) if is_replica(lab)]
+    spread, versus = [], []
+    for h in dict.fromkeys(out["h_over_d"]):
+        hv = math.inf if h == "inf" else float(h)
+        # two runs by the same code and settings are one sample, not two: keep the first of any that ended
+        # drop for drop identically (the mixed statistics store and the mixed protocol share their drops)
+        reps, seen = [], set()
+        for lab in candidates:
+            g = frames[lab][frames[lab]["h_over_d"].astype(float) == hv]
+            outcome = tuple(sorted(zip(g["seed"], g["broke"].astype(bool), g["time"].fillna(-1.0))))
+            if outcome not in seen:
+                seen.add(outcome)
+                reps.append(lab)
+        r = out[(out["h_over_d"] == h) & out["settings"].isin(reps)]
+        row = {"h_over_d": h, "replicas": len(r), "replica_runs": "; ".join(reps)}
+        pool = {}
+        for q in ("length", "time"):
+            w = 1.0 / r[f"{q}_err"].to_numpy() ** 2
+            x = r[q].to_numpy()
+            mean = float((w * x).sum() / w.sum())
+            stat = float((w * (x - mean) ** 2).sum())
+            row.update({f"{q}_pool": mean, f"{q}_pool_err": float(w.sum() ** -0.5), f"{q}_chi2": stat,
+                        f"{q}_chi2_p": float(stats.chi2.sf(stat, len(r) - 1)) if len(r) > 1 else float("nan")})
+            pool[q] = (mean, float(w.sum() ** -0.5))
+        spread.append(row)
+        pooled = pd.concat([frames[lab][frames[lab]["h_over_d"].astype(float) == hv] for lab in reps])
+        for _, o in out[(out["h_over_d"] == h) & ~out["settings"].isin(candidates)].iterrows():
+            v = {"settings": o["settings"], "h_over_d": h, "n_drops": o["n_drops"], "n_failed": o["n_failed"]}
+            for q in ("length", "time"):
+                m, e = pool[q]
+                v[f"{q}_shift_sigma"] = (o[q] - m) / math.hypot(o[f"{q}_err"], e)
+            v["logrank_p"] = logrank_p(frames[o["settings"]], pooled, hv)
+            versus.append(v)
+    return pd.DataFrame(spread), pd.DataFrame(versus)
