@@ -294,3 +294,22 @@ def test_evaluation_budget_is_refused_by_fixed_step_methods():
     sc = Scene(10, 1.0, seed=1)
     with pytest.raises(TypeError, match="max_nfev"):
         integrate(sc.rhs(), sc.y0(), (0.0, 1.0), "abm4", dt=0.1, max_nfev=100)
+
+
+def test_vode_one_step_mode_equals_vode_normal_mode_bit_for_bit():
+    """VodeAdams reads VODE's work arrays (Nordsieck history, HU, NQU), which SciPy exposes only privately,
+    as its own _ivp/lsoda.py does for LSODA.  If a SciPy release moves them, the samples stop equalling what
+    VODE itself returns in normal mode, and this fails."""
+    from scipy.integrate import ode
+
+    sc = Scene(30, 1.5, seed=4, t_max=30.0)
+    rhs = sc.rhs()
+    samples = np.arange(2.0, 30.0 + 1e-9, 2.0)
+    vode = ode(rhs)
+    vode.set_integrator("vode", method="adams", with_jacobian=False, rtol=1e-3, atol=1e-6, nsteps=5000,
+                        max_step=0.0, first_step=0.0)
+    vode.set_initial_value(sc.y0(), 0.0)
+    normal = np.stack([vode.integrate(t).copy() for t in samples], axis=1)
+    res = integrate(rhs, sc.y0(), (0.0, 30.0), "vode-adams", t_eval=samples)
+    assert res.status == 0 and res.t_final == 30.0
+    assert np.array_equal(res.y, normal)
