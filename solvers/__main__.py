@@ -125,6 +125,22 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--n-particles", type=int, default=PAPER_N, help="particles per drop (default: %d)" % PAPER_N)
     st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
+                        description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
+                                    "its own store under --root; N = 700 comes from --base. Then n_dependence.md, "
+                                    "power laws, the laboratory-frame comparison and the figure in --root.")
+    ln.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/large_n.py)")
+    ln.add_argument("--seeds", type=int, help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
+    ln.add_argument("--root", type=Path, default=Path("results") / "large_n",
+                    help="where the sizes' stores and the report go (default: results/large_n)")
+    ln.add_argument("--base", default=str(Path("results") / "ensemble_300"),
+                    help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
+    ln.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    ln.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
+    ln.add_argument("--backend", choices=["cpu", "cuda"], default="cpu", help="where the velocity sums run")
+    ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
+    ln.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    ln.add_argument("--no-progress", action="store_true", help="no progress bar")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
     pic.add_argument("--count", type=int, default=4, help="how many drops, spread over h/D (default: 4)")
@@ -219,6 +235,37 @@ def main(argv=None) -> int:
                     print(f"{name}: ran {c['ran']} drops ({c['already']} already in the store)", file=sys.stderr)
             study.report(args.seeds, args.root, command, cells)
             print(f"study report written to {args.root}")
+            return 0
+        if args.command == "large-n":
+            from . import large_n
+
+            sizes = list(large_n.SIZES)
+            if args.n:
+                try:
+                    wanted = [int(v) for v in args.n.split(",")]
+                except ValueError:
+                    raise UsageError(f"--n: {args.n!r} is not a comma list of integers") from None
+                if any(n < 2 for n in wanted):
+                    raise UsageError(f"--n: every N must be at least 2, got {args.n}")
+                if args.seeds is None and any(n not in large_n.BY_N for n in wanted):
+                    raise UsageError(f"--n: {args.n} names a size without a planned seed count; give --seeds")
+                sizes = [large_n.BY_N.get(n, large_n.Size(n, args.seeds or 1)) for n in wanted]
+            if args.seeds is not None and args.seeds < 1:
+                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
+            if not (math.isfinite(args.t_max) and args.t_max > 0):
+                raise UsageError(f"--t-max must be a positive finite number, got {args.t_max!r}")
+            _writable_dir(args.root, "--root")
+            base = None if args.base == "none" else Path(args.base)
+            if not args.report_only:
+                from .ensemble import DaskExecutor, LocalExecutor
+
+                executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
+                counts = large_n.run(sizes, executor, args.root, args.seeds, progress=not args.no_progress,
+                                     t_max=args.t_max, backend=args.backend)
+                for n, c in counts.items():
+                    print(f"N = {n}: ran {c['ran']} drops ({c['already']} already in the store)", file=sys.stderr)
+            large_n.report(sizes, args.root, command, base)
+            print(f"particle-number report written to {args.root}")
             return 0
         if args.command == "pictures":
             from .report.pictures import draw, pick

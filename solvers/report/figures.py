@@ -9,7 +9,7 @@ from ..breakup import PATH_DT
 from .comparison import ALONG_WALL_NULL, paths
 
 
-def _save(plt, fig, out_dir, name: str, command: str) -> None:
+def save_figure(plt, fig, out_dir, name: str, command: str) -> None:
     """Every figure ends the same way: the command that made it in small print, then the file."""
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout()
@@ -47,7 +47,7 @@ def orientation_figure(table, out_dir, command):
     ax.set_ylabel("fraction with centre line within 30 deg of the wall")
     ax.set_ylim(0, 1.02)
     ax.legend(fontsize=8)
-    _save(plt, fig, out_dir, "orientation.png", command)
+    save_figure(plt, fig, out_dir, "orientation.png", command)
 
 
 def migration_figure(df, out_dir, command):
@@ -84,7 +84,7 @@ def migration_figure(df, out_dir, command):
     ax.set_title("Migration away from the wall: median and interquartile band (shown while >= 25 % of drops run)",
                  fontsize=9)
     ax.legend(fontsize=7, ncol=2)
-    _save(plt, fig, out_dir, "migration.png", command)
+    save_figure(plt, fig, out_dir, "migration.png", command)
 
 
 def survival_figure(df, out_dir, command):
@@ -108,7 +108,7 @@ def survival_figure(df, out_dir, command):
     ax.set_ylabel("fraction not yet destabilized (Kaplan-Meier)")
     ax.set_ylim(0, 1.02)
     ax.legend(fontsize=7, ncol=2)
-    _save(plt, fig, out_dir, "survival.png", command)
+    save_figure(plt, fig, out_dir, "survival.png", command)
 
 
 def _sensitivity_figure(sens, out_dir, command):
@@ -132,7 +132,7 @@ def _sensitivity_figure(sens, out_dir, command):
         ax.set_title(f"shift of {'(L - V0 T)/D' if q == 'length' else 'T/tau'} [main error bars]", fontsize=9)
     axes[0].set_ylabel("(variant - main) / error of main")
     axes[1].legend(fontsize=7, ncol=2)
-    _save(plt, fig, out_dir, "detector_sensitivity.png", command)
+    save_figure(plt, fig, out_dir, "detector_sensitivity.png", command)
 
 
 def report_figures(df, t4, sens, extra, out_dir, command) -> None:
@@ -172,7 +172,7 @@ def _figures(df, t4, out_dir, command):
         ax.set_ylabel(label)
         ax.legend(fontsize=8)
     fig.suptitle("Destabilization length and time against distance from the wall", fontsize=10)
-    _save(plt, fig, out_dir, "length_time_vs_h.png", command)
+    save_figure(plt, fig, out_dir, "length_time_vs_h.png", command)
 
     broke = df[(df["status"] >= 0) & df["broke"].astype(bool)].copy()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
@@ -190,4 +190,4 @@ def _figures(df, t4, out_dir, command):
     axes[2].set_ylim(-5, 95)
     axes[2].set_xlabel("h/D (rightmost: no wall)")
     axes[2].set_ylabel("fragment line to wall [deg] (0: along the wall)")
-    _save(plt, fig, out_dir, "drop_statistics.png", command)
+    save_figure(plt, fig, out_dir, "drop_statistics.png", command)

@@ -1,0 +1,113 @@
+"""The model toward the experiments' particle count (issue 14): N = 1400, 2800, 7100 at h/D = inf and 1.77.
+
+One registry of sizes, each with the seeds it is run to on a CPU (the issue's
+minimums); every size is the paper's protocol otherwise (ode113 at rtol 1e-3 /
+atol 1e-6, mixed precision, T_k = 3920 tau) in its own resumable store under
+results/large_n/.  N = 700 is not rerun: its rows are the 300-seed ensemble's
+at the same two distances.  `report` writes n_dependence.csv/.md, the power
+laws, the laboratory-frame comparison with the experiments and the figure.
+
+    python -m solvers large-n [--n 1400,2800] [--seeds S] [--workers 2 | --scheduler ADDR] [--backend cuda]
+    python -m solvers large-n --report-only
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .protocol import PAPER_N, PAPER_T_MAX
+
+LARGE_N_H = (math.inf, 1.77)  # no wall, and the experiments' h = 2 mm
+ROOT = Path("results") / "large_n"
+BASE_STORE = Path("results") / "ensemble_300"  # N = 700 at these distances: computed once
+SNAPSHOT_SEEDS = 5  # per size, the seeds that keep their positions around the event (pictures at large N)
+
+
+@dataclass(frozen=True)
+class Size:
+    n_particles: int
+    seeds: int  # seeds 0..seeds-1 per h/D on this CPU (issue 14's minimum)
+
+    def path(self, root: Path = ROOT) -> Path:
+        return Path(root) / f"N{self.n_particles}"
+
+
+SIZES = (Size(1400, 100), Size(2800, 50), Size(7100, 10))
+BY_N = {s.n_particles: s for s in SIZES}
+
+
+def specs(size: Size, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu"):
+    from .ensemble import make_specs
+    from .integrators import Tolerance
+
+    return make_specs(size.n_particles, list(LARGE_N_H), size.seeds if seeds is None else seeds, "ode113",
+                      Tolerance(), t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend)
+
+
+def run(sizes, executor, root: Path = ROOT, seeds: int | None = None, progress: bool = True, **spec_kw) -> dict:
+    """Run or extend each size's store (resumable); returns {N: counts}."""
+    from .ensemble import Store, run_ensemble
+    from .ensemble.store import refuse_new_settings
+
+    out = {}
+    for size in sizes:
+        store = Store(size.path(root))
+        todo = specs(size, seeds, **spec_kw)
+        refuse_new_settings(store, todo)
+        out[size.n_particles] = run_ensemble(todo, store, executor, progress=progress)
+    return out
+
+
+def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
+    """{N: frame} at the two distances, N = 700 from the base store where it has drops."""
+    from .ensemble import Store
+
+    paths = {s.n_particles: s.path(root) for s in sizes}
+    if base is not None:
+        paths = {PAPER_N: Path(base), **paths}
+    out = {}
+    for n, path in paths.items():
+        if not (Path(path) / "drops").is_dir():
+            continue
+        df = Store(path).frame()
+        if df.empty:
+            continue
+        df["h_over_d"] = df["h_over_d"].astype(float)
+        df = df[df["h_over_d"].isin(list(LARGE_N_H)) & (df["n_particles"] == n)]
+        if not df.empty:
+            out[n] = df
+    return out
+
+
+def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE) -> dict:
+    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv and n_dependence.png in root."""
+    from .provenance import markdown_footer
+    from .report import n_dependence as nd
+    from .report.markdown import markdown_table
+    from .validation import InputError
+
+    data = frames(sizes, root, base)
+    if not data:
+        raise InputError(f"no drops at h/D = inf or 1.77 under {root} (or {base}): run python -m solvers large-n")
+    table = nd.n_table(data)
+    laws = nd.power_laws(table)
+    lab = nd.lab_frame(table)
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab)):
+        t.to_csv(root / f"{name}.csv", index=False)
+    planned = ", ".join(f"N = {s.n_particles}: {s.seeds} seeds" for s in sizes)
+    t_max = ", ".join(sorted({f"{float(v):g}" for df in data.values() for v in df["t_max"]}))
+    held = ", ".join(f"N = {n}: {len(df)} drops" for n, df in sorted(data.items()))
+    md = ["# The drop against the particle number N (issue 14)", "",
+          f"Planned per h/D: {planned}" + (f"; N = {PAPER_N} from `{base}`" if base is not None else "")
+          + f". Held now: {held}. Every size: ode113 rtol 1e-3 / atol 1e-6, mixed precision, T_k = {t_max} tau. "
+          "`censored`: drops not broken by T_k (their T and L are unknown, so many of them bias the means low).", "",
+          markdown_table(table), "",
+          "## Power laws q = a N^b (weighted least squares on ln q; no error with two N)", "", markdown_table(laws), "",
+          "## Laboratory frame beside the experiments (paper Table II; V0 T/D taken as 1 % and 3 % of T/tau)", "",
+          markdown_table(lab), "", markdown_footer(command)]
+    (root / "n_dependence.md").write_text("\n".join(md) + "\n")
+    nd.figure(table, root, command)
+    return {"table": table, "power_laws": laws, "lab_frame": lab}

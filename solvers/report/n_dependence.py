@@ -1,0 +1,165 @@
+"""What the particle number N does to a drop's statistics (issue 14), beside the experiments.
+
+Each function takes {N: frame} (Store.frame() rows, h_over_d as float) and
+returns a DataFrame.  Per N and h/D: the break-up time T/tau and ln T, the
+length (L - V0 T)/D, the fraction of particles the body keeps at T, the rate of
+three or more fragments, the fraction of centre lines along the wall, and the
+body's distance from the wall at T, each with its standard error.  Drops not
+broken by T_k are counted (`censored`): if T_k censors many at large N, the
+means of T and L are biased low, and the table says how many.
+
+Power laws q = a N^b are fitted to T and L against N by weighted least squares
+on ln q (weights from the SEMs), with the exponent's standard error; two N
+give an exponent without an error, one N none.
+
+The experiments (paper, Table II) are in the laboratory frame: L/D = L_mm/D_mm
+and T/tau = T_s (1/tau).  The model's length is relative to the frame moving
+with V0, so its laboratory length is (L - V0 T)/D + V0 T/D, and the paper
+estimates V0 T/D at 1-3 % of T/tau for its particle sizes (models I and II):
+`lab_frame` gives the model's L/D at both ends of that range.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from . import paper
+from .comparison import ALONG_WALL_DEG, broken
+from .figures import save_figure
+from .markdown import h_key
+
+V0T_OVER_T = (0.01, 0.03)  # V0 T / D as a fraction of T / tau (paper, models I and II)
+EXPERIMENT_MM = {1.77: 2, math.inf: 100}  # h/D of the model row -> the experiment's h in mm (100 mm: far)
+
+
+def _mean_sem(x) -> tuple[float, float]:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
+
+
+def _fraction(k: int, n: int) -> tuple[float, float]:
+    return (k / n, math.sqrt(k * (n - k) / n) / n) if n else (float("nan"), float("nan"))
+
+
+def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
+    rows = []
+    for n_particles, df in sorted(frames.items()):
+        for h, g in sorted(df.groupby("h_over_d"), key=lambda kv: -kv[0]):
+            ok = g[g["status"] >= 0]
+            b = broken(g)
+            row = {"n_particles": int(n_particles), "h_over_d": h_key(h), "drops": len(g),
+                   "failed": int((g["status"] < 0).sum()), "broke": len(b), "censored": len(ok) - len(b)}
+            for name, values in (("time", b["time"]), ("ln_time", np.log(b["time"].astype(float))),
+                                 ("length", b["length"]),
+                                 ("retained_fraction", b["retained"].astype(float) / n_particles),
+                                 ("h_at_T", b["z_at_time"] if "z_at_time" in b and math.isfinite(h) else [])):
+                row[name], row[f"{name}_err"] = _mean_sem(values)
+            frags = b["n_fragments"].astype(int).to_numpy()
+            row["three_or_more"], row["three_or_more_err"] = _fraction(int((frags >= 3).sum()), len(frags))
+            ang = b["orientation_deg"].astype(float).to_numpy() if math.isfinite(h) else np.empty(0)
+            row["along_wall"], row["along_wall_err"] = _fraction(int((ang <= ALONG_WALL_DEG).sum()), len(ang))
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def power_law(n, q, q_err) -> dict:
+    """Fit q = a N^b by weighted least squares on ln q; b, its standard error (nan below three N) and a."""
+    n, q, q_err = (np.asarray(v, float) for v in (n, q, q_err))
+    keep = np.isfinite(q) & (q > 0) & np.isfinite(n)
+    n, q, q_err = n[keep], q[keep], q_err[keep]
+    if len(n) < 2:
+        return {"exponent": float("nan"), "exponent_err": float("nan"), "prefactor": float("nan"), "points": len(n)}
+    x, y = np.log(n), np.log(q)
+    rel = q_err / q
+    w = 1.0 / rel ** 2 if np.all(np.isfinite(rel) & (rel > 0)) else np.ones_like(x)
+    X = np.column_stack([np.ones_like(x), x])
+    cov = np.linalg.inv(X.T @ (w[:, None] * X))
+    coef = cov @ (X.T @ (w * y))
+    err = float("nan")
+    if len(n) > 2:  # scale by the reduced chi^2, as an unknown-variance fit does
+        resid = y - X @ coef
+        err = float(math.sqrt(cov[1, 1] * float(w @ resid ** 2) / (len(n) - 2)))
+    return {"exponent": float(coef[1]), "exponent_err": err, "prefactor": float(math.exp(coef[0])), "points": len(n)}
+
+
+def power_laws(table: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for h, g in table.groupby("h_over_d", sort=False):
+        for q in ("time", "length"):
+            rows.append({"h_over_d": h, "quantity": q,
+                         **power_law(g["n_particles"], g[q], g[f"{q}_err"])})
+    return pd.DataFrame(rows)
+
+
+def experiments() -> pd.DataFrame:
+    """The paper's Table II rows at 2 mm and 100 mm converted to L/D and T/tau (laboratory frame)."""
+    t2 = paper.table("II")
+    rows = []
+    for h, mm in EXPERIMENT_MM.items():
+        r = t2[t2["h_mm"] == mm].iloc[0]
+        rows.append({"h_over_d": h_key(h), "h_mm": mm, "D_mm": float(r["D_mm"]),
+                     "L_over_D": float(r["L_mm"] / r["D_mm"]), "L_over_D_err": float(r["L_mm_err"] / r["D_mm"]),
+                     "T_over_tau": float(r["T_s"] * r["inv_tau_per_s"]),
+                     "T_over_tau_err": float(r["T_s_err"] * r["inv_tau_per_s"])})
+    return pd.DataFrame(rows)
+
+
+def lab_frame(table: pd.DataFrame) -> pd.DataFrame:
+    """The model's laboratory-frame L/D, (L - V0 T)/D + f T/tau, at both ends of the paper's f range,
+    beside the experiment at the matching distance, each difference in combined errors."""
+    exp = experiments().set_index("h_over_d")
+    rows = []
+    for _, r in table.iterrows():
+        row = {"n_particles": r["n_particles"], "h_over_d": r["h_over_d"], "length": r["length"],
+               "time": r["time"]}
+        e = exp.loc[r["h_over_d"]] if r["h_over_d"] in exp.index else None
+        for f in V0T_OVER_T:
+            lab = r["length"] + f * r["time"]
+            lab_err = math.hypot(r["length_err"], f * r["time_err"])
+            row[f"L_lab_{f:g}"] = lab
+            if e is not None:
+                row[f"L_lab_{f:g}_minus_experiment_sigma"] = (lab - e["L_over_D"]) / math.hypot(lab_err, e["L_over_D_err"])
+        if e is not None:
+            row["L_experiment"], row["T_experiment"] = e["L_over_D"], e["T_over_tau"]
+            row["T_minus_experiment_sigma"] = (r["time"] - e["T_over_tau"]) / math.hypot(r["time_err"], e["T_over_tau_err"])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def figure(table: pd.DataFrame, out_dir, command: str) -> None:
+    """Each statistic against N, one line per h/D; L and T on log-log axes with the experiments beside."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    exp = experiments().set_index("h_over_d")
+    panels = (("time", "T / tau", True), ("length", "(L - V0 T) / D", True),
+              ("retained_fraction", "fraction kept in the body at T", False),
+              ("three_or_more", "rate of >= 3 fragments", False), ("along_wall", "centre line along the wall", False),
+              ("h_at_T", "distance from the wall at T / D", False))
+    fig, axes = plt.subplots(2, 3, figsize=(14, 8))
+    for ax, (q, label, loglog) in zip(axes.ravel(), panels):
+        for k, (h, g) in enumerate(table.groupby("h_over_d", sort=False)):
+            if g[q].notna().any():
+                ax.errorbar(g["n_particles"], g[q], g[f"{q}_err"], fmt="o-", capsize=3, color=f"C{k}",
+                            label=f"model, h/D = {h}")
+            if q in ("time", "length") and h in exp.index:
+                e = exp.loc[h]
+                v, err = (e["T_over_tau"], e["T_over_tau_err"]) if q == "time" else (e["L_over_D"], e["L_over_D_err"])
+                ax.axhspan(v - err, v + err, color=f"C{k}", alpha=0.15,
+                           label=f"experiment, h = {e['h_mm']} mm" + (" (lab frame)" if q == "length" else ""))
+        ax.set_xscale("log")
+        if loglog:
+            ax.set_yscale("log")
+        ax.set_xlabel("N")
+        ax.set_ylabel(label)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle("The drop's statistics against the particle number N (mean and standard error)", fontsize=10)
+    save_figure(plt, fig, out_dir, "n_dependence.png", command)
