@@ -17,8 +17,9 @@ from reference import peers
 from solvers import kernels
 from solvers.scene import ball_points
 
-DEFAULT_N = (100, 400, 700, 1400, 2800, 7100)  # 7100: the experiments' particle count
-FULL_N = (100, 200, 400, 700, 1000, 1400, 2000, 2800, 4000, 5600, 7100)
+# 7100: the experiments' particle count; 14,200: twice it, to see a cache or memory cliff past it
+DEFAULT_N = (100, 400, 700, 1400, 2800, 7100, 14200)
+FULL_N = (100, 200, 400, 700, 1000, 1400, 2000, 2800, 4000, 5600, 7100, 10000, 14200)
 IMPLS = ("ours", "ours-mixed", "numpy", "pystokes")
 WINDOW = 0.3  # seconds of warm-up and of timed rounds per case
 _TIMINGS: dict = {}

@@ -24,7 +24,8 @@ def synthetic(n_particles: int, rng, drops: int = 40, scale: float = 1.0) -> pd.
                          "length": scale * 200.0 + 10.0 * rng.standard_normal() if broke else np.nan,
                          "retained": int(0.55 * n_particles) if broke else np.nan,
                          "n_fragments": 3 if k % 4 == 0 else 2, "orientation_deg": 10.0 if k % 3 == 0 else 60.0,
-                         "z_at_time": 2.4 if math.isfinite(h) else 0.0, "t_max": 3920.0})
+                         "z_at_time": 2.4 if math.isfinite(h) else 0.0, "t_max": 3920.0,
+                         "nfev": 4000 if broke else 20000, "t_final": 600.0 if broke else 3920.0})
     return pd.DataFrame(rows)
 
 
@@ -39,6 +40,7 @@ def test_table_counts_censoring_and_means():
     assert np.allclose(wall["h_at_T"], 2.4) and wall["along_wall"].between(0.2, 0.5).all()
     assert t[t["h_over_d"] == "inf"]["along_wall"].isna().all()  # no wall, no "along the wall"
     assert (t["time_err"] > 0).all() and (t["length_err"] > 0).all()
+    assert np.allclose(t["nfev_per_tau_median"], 4000 / 600.0)
 
 
 def test_power_law_recovers_an_exact_exponent_and_needs_three_sizes_for_its_error():

@@ -4,7 +4,8 @@ Each function takes {N: frame} (Store.frame() rows, h_over_d as float) and
 returns a DataFrame.  Per N and h/D: the break-up time T/tau and ln T, the
 length (L - V0 T)/D, the fraction of particles the body keeps at T, the rate of
 three or more fragments, the fraction of centre lines along the wall, and the
-body's distance from the wall at T, each with its standard error.  Drops not
+body's distance from the wall at T, each with its standard error; and the
+median evaluations per tau, the integrator's effort.  Drops not
 broken by T_k are counted (`censored`): if T_k censors many at large N, the
 means of T and L are biased low, and the table says how many.
 
@@ -63,6 +64,9 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             row["three_or_more"], row["three_or_more_err"] = _fraction(int((frags >= 3).sum()), len(frags))
             ang = b["orientation_deg"].astype(float).to_numpy() if math.isfinite(h) else np.empty(0)
             row["along_wall"], row["along_wall_err"] = _fraction(int((ang <= ALONG_WALL_DEG).sum()), len(ang))
+            # the integrator's effort: evaluations per tau (do the steps shrink as N grows?)
+            per_tau = pd.to_numeric(ok["nfev"], errors="coerce") / ok["t_final"].astype(float)
+            row["nfev_per_tau_median"] = float(per_tau.median()) if len(per_tau) else float("nan")
             rows.append(row)
     return pd.DataFrame(rows)
 
