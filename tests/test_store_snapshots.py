@@ -181,3 +181,24 @@ def test_a_run_with_other_settings_is_refused_before_any_work(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "t_max (20.0 in the store, 30.0 asked)" in err[0]
     assert len(list((tmp_path / "drops").glob("*.json"))) == 1
+
+
+def test_every_stored_record_reads_as_a_drop_record_and_the_current_layout_round_trips():
+    """The committed stores: a current-layout record (protocol_mixed) comes back from DropRecord exactly as
+    stored, so writing a record through the type changes nothing; an older layout (paper/, before z_path,
+    fragment sizes and the gap rule) still reads, with the absent fields as they meant then."""
+    import json
+    from pathlib import Path
+
+    results = Path(__file__).resolve().parent.parent / "results"
+    current = sorted((results / "protocol_mixed" / "drops").glob("*.json"))
+    older = sorted((results / "paper" / "drops").glob("*.json"))
+    assert len(current) == 360 and len(older) == 330
+    for path in current:
+        stored = json.loads(path.read_text())
+        assert DropRecord.from_json(stored).to_json() == stored, path.name
+    for path in older:
+        rec = DropRecord.from_json(json.loads(path.read_text()))
+        assert rec.z_path is None and rec.outcome.fragment_sizes is None
+        assert rec.detector_parameters().max_gap == 0.0
+        assert DropSpec.from_record(rec).key == rec.key
