@@ -47,16 +47,10 @@ def specs(size: Size, seeds: int | None = None, t_max: float = PAPER_T_MAX, back
 
 def run(sizes, executor, root: Path = ROOT, seeds: int | None = None, progress: bool = True, **spec_kw) -> dict:
     """Run or extend each size's store (resumable); returns {N: counts}."""
-    from .ensemble import Store, run_ensemble
-    from .ensemble.store import refuse_new_settings
+    from .ensemble import run_into
 
-    out = {}
-    for size in sizes:
-        store = Store(size.path(root))
-        todo = specs(size, seeds, **spec_kw)
-        refuse_new_settings(store, todo)
-        out[size.n_particles] = run_ensemble(todo, store, executor, progress=progress)
-    return out
+    return {size.n_particles: run_into(size.path(root), specs(size, seeds, **spec_kw), executor, progress)
+            for size in sizes}
 
 
 def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:

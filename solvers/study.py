@@ -70,17 +70,10 @@ def specs(cell: Cell, seeds: int, n_particles: int = PAPER_N, t_max: float = PAP
 
 def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
     """Run or extend each cell's store; returns {cell: counts}.  Resumable: finished drops are kept."""
-    from .ensemble import run_ensemble
-    from .ensemble.store import Store
-    from .ensemble.store import refuse_new_settings
+    from .ensemble import run_into
 
-    out = {}
-    for cell in cells:
-        store = Store(cell.path(root))
-        todo = specs(cell, seeds, **spec_kw)
-        refuse_new_settings(store, todo)
-        out[cell.name] = run_ensemble(todo, store, executor, progress=progress)
-    return out
+    return {cell.name: run_into(cell.path(root), specs(cell, seeds, **spec_kw), executor, progress)
+            for cell in cells}
 
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:

@@ -122,6 +122,15 @@ class DaskExecutor:
                 raise
 
 
+def run_into(root, specs, executor=None, progress: bool = True) -> dict:
+    """Run specs into the store at root, refusing settings other than those it holds; returns counts."""
+    from .store import Store, refuse_new_settings
+
+    store = Store(root)
+    refuse_new_settings(store, specs)
+    return run_ensemble(specs, store, executor, progress=progress)
+
+
 def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
     """Run every spec not yet in the store; returns counts.  Interrupt-safe: finished drops are kept."""
     from tqdm.auto import tqdm
