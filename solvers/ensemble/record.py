@@ -131,8 +131,11 @@ class DropRecord:
             snapshots_file=d.get("snapshots_file"))
 
 def _outcome(d: dict) -> Outcome:
-    return Outcome(**{k: d.get(k, FIELDS_ADDED.get(k)) for k in OUTCOME_FIELDS if k in d or k in FIELDS_ADDED}) \
-        if "broke" in d else Outcome(broke=False)
+    """The detector's outcome in a stored record (or variant); an error record has none."""
+    if "broke" not in d:
+        return Outcome(broke=False)
+    added = {k: v for k, v in FIELDS_ADDED.items() if k in OUTCOME_FIELDS}
+    return Outcome(**{**added, **{k: d[k] for k in OUTCOME_FIELDS if k in d}})
 
 
 # field: the types a record may hold there (None where the field may be null); checked on every load
