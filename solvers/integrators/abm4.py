@@ -47,7 +47,7 @@ class ABM4(OdeSolver):
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
         self.dt = float(dt)
         self.t0 = float(t0)
-        self.n_steps_total = self.steps_needed(t0, t_bound, self)
+        self.n_steps_total = self.steps_needed(t0, t_bound, self.dt)
         self.steps_done = 0
         self.hist = np.empty((4, self.n))  # f_n, f_{n-1}, f_{n-2}, f_{n-3}
         self._fun = fun  # the caller's function, not OdeSolver's wrapper: its evaluations are the ones counted
@@ -59,8 +59,8 @@ class ABM4(OdeSolver):
         self._last = None  # (t, y, f) at the start of the last step, for the dense output
 
     @staticmethod
-    def steps_needed(t0: float, t1: float, control) -> int:
-        return int(np.ceil((t1 - t0) / control.dt - 1e-12))
+    def steps_needed(t0: float, t1: float, dt: float) -> int:
+        return int(np.ceil((t1 - t0) / dt - 1e-12))
 
     def _eval(self, t, y):
         f = self._fun(t, y)

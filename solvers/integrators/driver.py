@@ -72,7 +72,7 @@ def drive(name: str, cls, rhs, y0, t0: float, t1: float, sampler: Sampler, contr
     ctx = RunContext(name, rhs, sampler, control)
     y0 = np.array(y0, dtype=float)
     steps_needed = getattr(cls, "steps_needed", None)  # a fixed step knows its cost before it starts
-    needed = steps_needed(t0, t1, control) if steps_needed is not None else 0
+    needed = steps_needed(t0, t1, control.dt) if steps_needed is not None else 0
     if needed > max_steps:
         return ctx.finish(t0, y0, -1, MAX_STEPS, f"{name}: dt = {control.dt:g} needs {needed} steps, more than "
                                                  f"max_steps = {max_steps}", failure_time=t0)
