@@ -134,3 +134,67 @@ def test_seed_coverage_says_when_a_store_is_still_filling():
     filling = full.iloc[:5]
     text = seed_coverage(filling)
     assert "seeds 0-1 at every h/D" in text and "still filling" in text
+
+
+def _wall_frame(rng, n=300):
+    """Wall drops at the paper's distances plus the experiments' h/D = 1.77 (a copy of the 1.5 row)."""
+    df = frame_like_paper(rng, n=n)
+    df = df[np.isfinite(df["h_over_d"])]
+    return pd.concat([df, df[df["h_over_d"] == 1.5].assign(h_over_d=1.77)], ignore_index=True)
+
+
+def test_migration_claim_holds_when_the_drift_grows_toward_the_wall_and_not_without_drift():
+    rng = np.random.default_rng(RNG_SEED)
+    df = _wall_frame(rng)
+    h = df["h_over_d"].to_numpy(float)
+    df["z_at_time"] = h + 2.0 / h + 0.3 * rng.standard_normal(len(df))
+    (claim,) = claims._migration_claims(comparison.migration(df))
+    assert claim["verdict"] == "holds"
+    df["z_at_time"] = h + 0.3 * rng.standard_normal(len(df))
+    (claim,) = claims._migration_claims(comparison.migration(df))
+    assert claim["verdict"] == "cannot tell"
+
+
+def test_orientation_claims_see_a_trend_and_the_gap_to_the_experiments():
+    rng = np.random.default_rng(RNG_SEED)
+    df = _wall_frame(rng)
+    h = df["h_over_d"].to_numpy(float)
+    squeeze = np.minimum(1.0, h / 1.5)  # random from 1.5 D out, pressed toward the wall plane closer in
+    df["orientation_deg"] = 90.0 * rng.uniform(size=len(df)) * squeeze
+    out = {c["claim"]: c for c in claims._orientation_claims(comparison.orientation(df),
+                                                             comparison.orientation_trends(df))}
+    assert out["fragment orientation depends on h"]["verdict"] == "holds"
+    (exp,) = [c for c in out if c.startswith("along the wall")]
+    assert out[exp]["verdict"].startswith("fails")  # about 0.35 along the wall at 1.77, against 23/25
+    df["orientation_deg"] = rng.uniform(0, 90, len(df))
+    out = {c["claim"]: c for c in claims._orientation_claims(comparison.orientation(df),
+                                                             comparison.orientation_trends(df))}
+    assert out["fragment orientation depends on h"]["verdict"] == "cannot tell"
+
+
+def test_raw_retention_claim_follows_the_sign_of_the_trend():
+    rng = np.random.default_rng(RNG_SEED)
+    df = frame_like_paper(rng, n=100)
+    inv = df["h_over_d"].map(lambda v: 0.0 if not math.isfinite(v) else 1.0 / v)
+    df["retained"] = (420 - 60 * inv + 20 * rng.standard_normal(len(df))).round()
+    assert claims._retained_raw(df)["verdict"] == "holds"
+    df["retained"] = (380 + 60 * inv + 20 * rng.standard_normal(len(df))).round()
+    assert claims._retained_raw(df)["verdict"] == "fails"
+
+
+def test_the_reference_figures_are_drawn_from_the_claim_tables(tmp_path):
+    """Issue 13's figures: both fits against D/h, ln T histograms per h on one page, retention and orientation."""
+    from solvers.report import figures, table3
+    from solvers.report import comparison_tables
+
+    df = _wall_frame(np.random.default_rng(RNG_SEED), n=40)
+    df = pd.concat([df, frame_like_paper(np.random.default_rng(RNG_SEED + 1), n=40).query("h_over_d == inf")],
+                   ignore_index=True)
+    df["detector_min_fragment"] = 0.1
+    t4 = table4(df)
+    extra = comparison_tables(df, t4, table3(df))
+    figures.fits_figure(t4, extra["linearity"], paper.table("fits"), tmp_path, "test")
+    figures.lntime_histograms_figure(df, extra["skewness"], tmp_path, "test")
+    figures.retention_orientation_figure(extra["retained"], extra["orientation"], tmp_path, "test")
+    for name in ("fits_vs_inverse_h.png", "lntime_histograms.png", "retention_orientation_vs_h.png"):
+        assert (tmp_path / name).stat().st_size > 10_000, name

@@ -215,3 +215,19 @@ def test_a_wall_free_store_gets_its_report_and_figures(tmp_path):
     assert rc == 0
     for name in ("table3.csv", "table4.csv", "tables.md", "summary.md", "length_time_vs_h.png", "drop_statistics.png"):
         assert (out / name).exists(), name
+
+
+def test_report_rewrites_only_its_own_stores_readme_block(tmp_path):
+    """A README holds one generated block per store (the 300-drop reference and the 30-drop reproduction)."""
+    from solvers.report.markdown import readme_markers
+
+    out = tmp_path / "store"
+    assert main(["tables", "--n-particles", "40", "--h-over-d", "inf", "--seeds", "1", "--t-max", "20",
+                 "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    mine, other = readme_markers(out), readme_markers("results/other")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"top\n{other[0]}\nOTHER\n{other[1]}\nmiddle\n{mine[0]}\nSTALE\n{mine[1]}\nend\n")
+    assert main(["report", "--out", str(out), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert "STALE" not in text and "OTHER" in text and f"Generated from `{out}`" in text
+    assert text.startswith("top\n") and text.endswith("end\n")

@@ -93,7 +93,8 @@ def linearity(t4: pd.DataFrame, h_min: float = 1.0) -> pd.DataFrame:
             verdict = "holds" if p_quad >= ALPHA else "holds roughly: a line fits, but the quadratic term is significant"
         rows.append({"quantity": q, "rows": len(ok), "slope": c1[0], "slope_err": e1[0], "intercept": c1[1],
                      "intercept_err": e1[1], "chi2_dof_linear": chi1 / dof1, "p_linear": p_lin,
-                     "quadratic": c2[0], "quadratic_err": e2[0], "p_quadratic": p_quad, "verdict": verdict})
+                     "quadratic": c2[0], "quadratic_err": e2[0], "p_quadratic": p_quad,
+                     "quadratic_linear_term": c2[1], "quadratic_intercept": c2[2], "verdict": verdict})
     return pd.DataFrame(rows)
 
 
@@ -194,8 +195,18 @@ def retained(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def claims_table(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
-    """One line per claim: the test, its number, the verdict."""
+def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None = None,
+                 trends: pd.DataFrame | None = None, mig: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One line per claim: the test, its number, the verdict.
+
+    orient, trends and mig are comparison.orientation / orientation_trends / migration of the same
+    frame, passed in where the caller already has them (computed here otherwise).
+    """
+    from . import comparison
+
+    orient = comparison.orientation(df) if orient is None else orient
+    trends = comparison.orientation_trends(df) if trends is None else trends
+    mig = comparison.migration(df) if mig is None else mig
     out = []
     lin = linearity(t4)
     for _, r in lin.iterrows():
@@ -241,4 +252,61 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame) -> pd.DataFrame:
         out.append({"claim": "more particles lost near the wall, at fixed ln T", "test": "OLS coefficient of D/h",
                     "value": f"{r['retained_fraction']:+.3f} +- {r['retained_fraction_err']:.3f} per unit D/h",
                     "verdict": ("holds" if z < 0 else "fails") if abs(z) > 1.96 else "cannot tell"})
+    raw = _retained_raw(df)
+    if raw is not None:
+        out.append(raw)
+    out += _orientation_claims(orient, trends)
+    out += _migration_claims(mig)
     return pd.DataFrame(out)
+
+
+def _retained_raw(df: pd.DataFrame) -> dict | None:
+    """The retention claim without holding ln T fixed: rank correlation of each drop's retained/N with D/h."""
+    b = broken(df)
+    if len(b) < 8 or b["h_over_d"].nunique() < 3:
+        return None
+    r = stats.spearmanr(b["h_over_d"].map(_inv_h), b["retained"].astype(float) / b["n_particles"].astype(float))
+    return {"claim": "more particles lost near the wall, raw", "test": "Spearman rho of retained/N with D/h, per drop",
+            "value": f"rho {r.statistic:+.3f} (p {r.pvalue:.2g}, {len(b)} drops)",
+            "verdict": ("holds" if r.statistic < 0 else "fails") if r.pvalue < ALPHA else "cannot tell"}
+
+
+def _orientation_claims(orient: pd.DataFrame, trends: pd.DataFrame) -> list[dict]:
+    """Orientation against h, and the model against the experiments' 23 of 25 along the wall at h = 2 mm."""
+    out = []
+    start = trends[trends["against"] == "D/h initial"] if not trends.empty else trends
+    if len(start):
+        r = start.iloc[0]
+        out.append({"claim": "fragment orientation depends on h",
+                    "test": "Spearman rho of the angle to the wall with D/h at the start, wall drops",
+                    "value": f"rho {r['spearman_rho']:+.3f} (p {r['p']:.2g}, {int(r['drops'])} drops; negative: "
+                             "closer to the wall, more along it)",
+                    "verdict": "holds" if r["p"] < ALPHA else "cannot tell"})
+    if orient.empty:
+        return out
+    exp = orient[orient["source"] == "experiment"]
+    sim = orient[(orient["source"] == "simulation")]
+    if len(exp) and len(sim[sim["h_over_d"] == exp.iloc[0]["h_over_d"]]):
+        e, m = exp.iloc[0], sim[sim["h_over_d"] == exp.iloc[0]["h_over_d"]].iloc[0]
+        table = [[int(m["along_wall"]), int(m["drops"] - m["along_wall"])],
+                 [int(e["along_wall"]), int(e["drops"] - e["along_wall"])]]
+        p = float(stats.fisher_exact(table).pvalue)
+        out.append({"claim": f"along the wall at h/D = {e['h_over_d']} as in the experiments "
+                             f"({int(e['along_wall'])} of {int(e['drops'])})",
+                    "test": "Fisher exact, model against experiment; model against a random line (1/3), binomial",
+                    "value": f"model {int(m['along_wall'])}/{int(m['drops'])} ({m['fraction']:.2f}) against "
+                             f"{e['fraction']:.2f} (p {p:.2g}); model against 1/3: p {m['binomial_p_vs_one_third']:.2g}",
+                    "verdict": "fails: the model does not reproduce it" if p < ALPHA else "cannot tell"})
+    return out
+
+
+def _migration_claims(mig: pd.DataFrame) -> list[dict]:
+    """Migration from the wall before break-up: is there one, and does it grow toward the wall?"""
+    if len(mig) < 3:
+        return []
+    z = mig["drift"] / mig["h_at_T_err"]
+    r = stats.spearmanr(mig["h_over_d"].astype(float).map(lambda h: 1.0 / h), mig["drift"])
+    return [{"claim": "drops migrate away from the wall before break-up, more the closer they start",
+             "test": "drift of the centroid's distance (z-test per h/D); Spearman rho of drift with D/h over rows",
+             "value": f"drift > 0 at {int(np.sum(z > 1.96))} of {len(mig)} rows; rho {r.statistic:+.2f} (p {r.pvalue:.2g})",
+             "verdict": ("holds" if r.statistic > 0 else "fails") if r.pvalue < ALPHA else "cannot tell"}]

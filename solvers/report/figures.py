@@ -111,6 +111,110 @@ def survival_figure(df, out_dir, command):
     save_figure(plt, fig, out_dir, "survival.png", command)
 
 
+def _inverse_h(h_key) -> float:
+    return 0.0 if h_key == "inf" else 1.0 / float(h_key)
+
+
+def fits_figure(t4, linearity, paper_fits, out_dir, command):
+    """L, T and ln T against D/h: our rows and the paper's, our weighted line and quadratic (h >= D), the paper's line."""
+    ok = t4[t4["n_broke"] > 1]
+    if ok["h_over_d"].nunique() < 4 or linearity.empty:
+        return
+    plt = _plt()
+    x = ok["h_over_d"].map(_inverse_h)
+    grid = np.linspace(0.0, max(1.0, float(x.max())), 200)
+    fitted = grid <= 1.0 + 1e-12
+    paper_line = paper_fits.set_index("fit")
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+    for ax, (q, label) in zip(axes, (("length", "(L - V0 T)/D"), ("time", "T/tau"), ("ln_time", "ln T/tau"))):
+        ax.errorbar(x, ok[q], ok[f"{q}_err"], fmt="o", capsize=3, label=f"this suite ({int(ok['n_broke'].median())} "
+                                                                          "broken drops/row, median)")
+        if f"{q}_paper" in ok:
+            ax.errorbar(x + 0.012, ok[f"{q}_paper"], ok[f"{q}_err_paper"], fmt="s", mfc="none", capsize=3,
+                        label="paper (Table IV)")
+        lin = linearity[linearity["quantity"] == label]
+        if len(lin):
+            r = lin.iloc[0]
+            ax.plot(grid[fitted], r["intercept"] + r["slope"] * grid[fitted], color="C0",
+                    label=f"line, h >= D (chi2/dof {r['chi2_dof_linear']:.2f})")
+            ax.plot(grid[fitted], r["quadratic_intercept"] + r["quadratic_linear_term"] * grid[fitted]
+                    + r["quadratic"] * grid[fitted] ** 2, color="C0", ls=":",
+                    label=f"quadratic (p of the x^2 term {r['p_quadratic']:.2g})")
+        if q == "length" and "simulation_length_vs_inverse_h" in paper_line.index:
+            pf = paper_line.loc["simulation_length_vs_inverse_h"]
+            ax.plot(grid[fitted], pf["intercept"] + pf["slope"] * grid[fitted], color="C1", ls="--",
+                    label=f"paper's line ({pf['intercept']:g} {pf['slope']:+g} D/h)")
+        ax.set_xlabel("D/h (0: no wall)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+    fig.suptitle("Destabilization length and time against the inverse distance from the wall", fontsize=10)
+    save_figure(plt, fig, out_dir, "fits_vs_inverse_h.png", command)
+
+
+def lntime_histograms_figure(df, skew, out_dir, command):
+    """ln T per h/D on one page, each with the normal of the same mean and SD, and both skewnesses."""
+    from .comparison import broken
+
+    b = broken(df)
+    hs = sorted(set(b["h_over_d"].astype(float)), reverse=True)
+    if len(hs) < 2:
+        return
+    plt = _plt()
+    cols = 4
+    rows = math.ceil(len(hs) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 2.6 * rows), sharex=True, squeeze=False)
+    lt_all = np.log(b["time"].astype(float))
+    bins = np.linspace(lt_all.min(), lt_all.max(), 25)
+    sk = skew.set_index("h_over_d") if len(skew) else None
+    for ax, h in zip(axes.flat, hs):
+        lt = np.log(b.loc[np.isclose(b["h_over_d"].astype(float), h) | (np.isinf(h) & np.isinf(b["h_over_d"].astype(float))),
+                          "time"].astype(float))
+        ax.hist(lt, bins=bins, density=True, color="C0", alpha=0.7)
+        if len(lt) > 2:
+            g = np.linspace(bins[0], bins[-1], 200)
+            m, s = float(lt.mean()), float(lt.std(ddof=1))
+            ax.plot(g, np.exp(-0.5 * ((g - m) / s) ** 2) / (s * math.sqrt(2 * math.pi)), color="k", lw=1)
+        key = "inf" if not math.isfinite(h) else f"{h:g}"
+        title = f"h/D = {key} ({len(lt)})"
+        if sk is not None and key in sk.index:
+            title += f"; skew T {sk.loc[key, 'skew_T']:.1f}, ln T {sk.loc[key, 'skew_lnT']:.1f}"
+        ax.set_title(title, fontsize=8)
+    for ax in axes.flat[len(hs):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("ln T/tau")
+    fig.suptitle("ln T per h/D over broken drops, with the normal of the same mean and SD", fontsize=10)
+    save_figure(plt, fig, out_dir, "lntime_histograms.png", command)
+
+
+def retention_orientation_figure(retained, orient, out_dir, command):
+    """Retained fraction and along-the-wall fraction against D/h, with errors; the null and the experiments beside."""
+    rows = retained[~retained["h_over_d"].astype(str).str.startswith("fit")] if len(retained) else retained
+    if len(rows) < 2:
+        return
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    x = rows["h_over_d"].map(_inverse_h)
+    axes[0].errorbar(x, rows["retained_fraction"], rows["retained_fraction_err"], fmt="o", capsize=3)
+    axes[0].set_xlabel("D/h (0: no wall)")
+    axes[0].set_ylabel("particles retained at T / N (mean, SEM)")
+    sim = orient[orient["source"] == "simulation"] if len(orient) else orient
+    if len(sim):
+        xs = sim["h_over_d"].map(_inverse_h)
+        axes[1].errorbar(xs, sim["fraction"], [sim["fraction"] - sim["ci_low"], sim["ci_high"] - sim["fraction"]],
+                         fmt="o", capsize=3, label="simulation")
+        for _, r in orient[orient["source"] == "experiment"].iterrows():
+            axes[1].errorbar([_inverse_h(r["h_over_d"])], [r["fraction"]],
+                             [[r["fraction"] - r["ci_low"]], [r["ci_high"] - r["fraction"]]], fmt="s", color="C3",
+                             capsize=3, label=f"experiments ({int(r['along_wall'])}/{int(r['drops'])})")
+        axes[1].axhline(ALONG_WALL_NULL, color="k", ls="--", lw=1, label="random orientation (1/3)")
+        axes[1].set_ylim(0, 1.02)
+        axes[1].set_xlabel("D/h at the start (0: no wall)")
+        axes[1].set_ylabel("centre line within 30 deg of the wall (95 % CI)")
+        axes[1].legend(fontsize=8)
+    save_figure(plt, fig, out_dir, "retention_orientation_vs_h.png", command)
+
+
 def _sensitivity_figure(sens, out_dir, command):
     import matplotlib
 
@@ -144,6 +248,14 @@ def report_figures(df, t4, sens, extra, out_dir, command) -> None:
         orientation_figure(extra["orientation"], out_dir, command)
     migration_figure(df, out_dir, command)
     survival_figure(df, out_dir, command)
+    if "linearity" in extra:
+        from . import paper
+
+        fits_figure(t4, extra["linearity"], paper.table("fits"), out_dir, command)
+    if "skewness" in extra:
+        lntime_histograms_figure(df, extra["skewness"], out_dir, command)
+    if "retained" in extra and "orientation" in extra:
+        retention_orientation_figure(extra["retained"], extra["orientation"], out_dir, command)
 
 
 def _figures(df, t4, out_dir, command):

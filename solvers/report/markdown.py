@@ -34,8 +34,11 @@ def markdown_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     return "\n".join(lines) + "\n"
 
 
-README_BEGIN = "<!-- results:begin (written by python -m solvers report --readme) -->"
-README_END = "<!-- results:end -->"
+def readme_markers(source) -> tuple[str, str]:
+    """The begin and end markers of the README block generated from one store (a README holds one per store)."""
+    source = Path(source).as_posix()
+    return (f"<!-- results:begin {source} (written by python -m solvers report --out {source} --readme README.md) -->",
+            f"<!-- results:end {source} -->")
 
 
 def _fit_line(r) -> str:
@@ -149,12 +152,16 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      lambda r: f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})")
     lines += _listed(extra.get("migration"), "Body centroid's distance from the wall at T (mean, in D; start in "
                      "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
+    lines += _listed(extra.get("block_spread"), "Blocks of 30 drops (the paper's size), SD of the block means "
+                     "against their median SEM, L | ln T, per h/D: ",
+                     lambda r: f"{r['h_over_d']} {r['length_block_sd']:.1f}/{r['length_block_sem_median']:.1f} | "
+                               f"{r['ln_time_block_sd']:.3f}/{r['ln_time_block_sem_median']:.3f}")
     lines += ["", markdown_table(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
                                 "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]], ".3g")]
     return "\n".join(lines)
 
 
-def update_readme(readme: Path, block: str, begin: str = README_BEGIN, end: str = README_END) -> None:
+def update_readme(readme: Path, block: str, begin: str, end: str) -> None:
     """Replace what lies between the begin and end markers of the README with block."""
     text = Path(readme).read_text()
     if begin not in text or end not in text:

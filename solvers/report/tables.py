@@ -154,8 +154,9 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
 
     full = claims.blocks(df)
     lt = claims.lntime_vs_length(df)
+    orient, trends, mig = comparison.orientation(df), comparison.orientation_trends(df), comparison.migration(df)
     return {
-        "claims": claims.claims_table(df, t4),
+        "claims": claims.claims_table(df, t4, orient, trends, mig),
         "linearity": claims.linearity(t4),
         "lntime_vs_length": lt,
         "spread": claims.spread(df),
@@ -172,7 +173,7 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
             + [comparison.fragments(v, float(params.get("min_fragment", min_fragment))).assign(detector=n)
                for n, v in frames.items() for params in [VARIANTS.get(n, {})]],
             ignore_index=True),
-        "orientation": comparison.orientation(df),
-        "orientation_trends": comparison.orientation_trends(df),
-        "migration": comparison.migration(df),
+        "orientation": orient,
+        "orientation_trends": trends,
+        "migration": mig,
     }

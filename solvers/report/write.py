@@ -10,7 +10,7 @@ from ..ensemble.store import refuse_mixed_settings
 from ..validation import InputError
 from .figures import report_figures
 from .markdown import markdown_table as _markdown
-from .markdown import seed_coverage, summary_markdown, update_readme
+from .markdown import readme_markers, seed_coverage, summary_markdown, update_readme
 from .tables import comparison_tables, fits, sensitivity, table3, table4
 
 
@@ -90,7 +90,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
         + footer
     (out_dir / "summary.md").write_text(summary)
     if readme is not None:
-        update_readme(readme, summary)
+        update_readme(readme, summary, *readme_markers(out_dir))
     report_figures(df, t4, sens, extra, out_dir, command)
     return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens, **extra, "missing": missing}
 
