@@ -51,14 +51,19 @@ def _cheapest(records: list[dict], k: int) -> list[dict]:
     return sorted(records, key=lambda r: (r.get("nfev") or 0, r["key"]))[:k]
 
 
-def rerun_store(root: Path, per_store: int) -> list[dict]:
+def rerun_store(root: Path, per_store: int, keys: tuple[str, ...] = ()) -> list[dict]:
+    """Rerun the per_store cheapest drops of the store, or, where keys are given, the drops whose key starts so."""
     from solvers.ensemble import DropRecord, DropSpec, Store, run_drop
 
     old = Store(root)
+    chosen = ([r for r in old.stored() if r["key"].startswith(tuple(keys))] if keys
+              else _cheapest(old.stored(), per_store))
+    if keys and not chosen:
+        raise SystemExit(f"no drop in {root} has a key starting with {', '.join(keys)}")
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         new = Store(scratch)
-        for rec in _cheapest(old.stored(), per_store):
+        for rec in chosen:
             typed = DropRecord.from_json(rec)
             spec = DropSpec.from_record(typed)
             if typed.snapshots_file is not None:
@@ -106,12 +111,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--store", type=Path, action="append", default=[], help="a store whose drops to rerun")
     p.add_argument("--per-store", type=int, default=2, help="drops rerun per store, the cheapest (default: 2)")
+    p.add_argument("--key", action="append", default=[],
+                   help="rerun the drops whose key starts with this (repeatable) instead of the cheapest")
     p.add_argument("--fingerprint-out", type=Path, help="write this code's fingerprints here")
     p.add_argument("--fingerprint-against", type=Path, help="fingerprints written by the code before the change")
     p.add_argument("--name", default="refactor_identity", help="results/<name>.md and .json")
     args = p.parse_args(argv)
     command = "python bench/rerun_identical.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    rows = [row for root in args.store for row in rerun_store(root, args.per_store)]
+    rows = [row for root in args.store for row in rerun_store(root, args.per_store, tuple(args.key))]
     prints = fingerprints()
     if args.fingerprint_out:
         args.fingerprint_out.write_text(json.dumps(prints, indent=1))

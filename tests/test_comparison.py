@@ -198,3 +198,13 @@ def test_the_reference_figures_are_drawn_from_the_claim_tables(tmp_path):
     figures.retention_orientation_figure(extra["retained"], extra["orientation"], tmp_path, "test")
     for name in ("fits_vs_inverse_h.png", "lntime_histograms.png", "retention_orientation_vs_h.png"):
         assert (tmp_path / name).stat().st_size > 10_000, name
+
+
+def test_the_block_permutation_test_flags_a_shifted_block_and_not_exchangeable_drops():
+    rng = np.random.default_rng(RNG_SEED)
+    labels = np.repeat(np.arange(6), 25)
+    x = rng.lognormal(4.7, 0.35, len(labels))  # skewed, like L
+    assert claims._block_sd_permutation_p(x, labels) > 0.01
+    shifted = x.copy()
+    shifted[labels == 4] *= 2.0  # one block from a different ensemble
+    assert claims._block_sd_permutation_p(shifted, labels) < 0.001

@@ -41,22 +41,54 @@ def blocks(df: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
 
 
-def block_spread(block_rows: pd.DataFrame, full_t4: pd.DataFrame) -> pd.DataFrame:
-    """Per h/D: how far 30-drop blocks sit from the whole ensemble, against what their SEMs predict."""
+PERMUTATIONS = 4000
+PERMUTATION_SEED = 20261213
+
+
+def block_spread(block_rows: pd.DataFrame, full_t4: pd.DataFrame, df: pd.DataFrame | None = None,
+                 size: int = BLOCK) -> pd.DataFrame:
+    """Per h/D: how far 30-drop blocks sit from the whole ensemble, against what their SEMs predict.
+
+    With the drops (df) also a permutation p-value of the block means' SD: the seeds are exchangeable,
+    so blocks scattering more than random regroupings of the same drops would mean the store is not
+    one ensemble (a change of code, machine or settings across its seed ranges).  Skew-proof, unlike
+    the SEM comparison.
+    """
+    b = broken(df) if df is not None else None
     rows = []
     for h, g in block_rows.groupby("h_over_d", sort=False):
         f = full_t4[full_t4["h_over_d"] == h]
         if len(g) < 2 or f.empty:
             continue
         f = f.iloc[0]
-        rows.append({"h_over_d": h, "blocks": len(g), "length_all": f["length"],
-                     "length_block_sd": float(g["length"].std(ddof=1)),
-                     "length_block_sem_median": float(g["length_err"].median()),
-                     "length_block_range": float(g["length"].max() - g["length"].min()),
-                     "time_all": f["time"], "ln_time_block_sd": float(g["ln_time"].std(ddof=1)),
-                     "ln_time_block_sem_median": float(g["ln_time_err"].median()),
-                     "time_block_min": float(g["time"].min()), "time_block_max": float(g["time"].max())})
+        row = {"h_over_d": h, "blocks": len(g), "length_all": f["length"],
+               "length_block_sd": float(g["length"].std(ddof=1)),
+               "length_block_sem_median": float(g["length_err"].median()),
+               "length_block_range": float(g["length"].max() - g["length"].min()),
+               "time_all": f["time"], "ln_time_block_sd": float(g["ln_time"].std(ddof=1)),
+               "ln_time_block_sem_median": float(g["ln_time_err"].median()),
+               "time_block_min": float(g["time"].min()), "time_block_max": float(g["time"].max())}
+        if b is not None:
+            mine = b[(b["h_over_d"].map(_h_key) == h) & b["seed"].floordiv(size).isin(g["block"])]
+            labels = (mine["seed"] // size).to_numpy(int)
+            row["length_block_sd_perm_p"] = _block_sd_permutation_p(mine["length"].to_numpy(float), labels)
+            row["ln_time_block_sd_perm_p"] = _block_sd_permutation_p(np.log(mine["time"].to_numpy(float)), labels)
+        rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _block_sd_permutation_p(x: np.ndarray, labels: np.ndarray) -> float:
+    """P(SD of block means >= observed) over random regroupings of the same values into blocks of the same sizes."""
+    _, labels = np.unique(labels, return_inverse=True)
+    counts = np.bincount(labels)
+
+    def sd(lab):
+        return float(np.std(np.bincount(lab, weights=x) / counts, ddof=1))
+
+    observed = sd(labels)
+    rng = np.random.default_rng(PERMUTATION_SEED)
+    hits = sum(sd(rng.permutation(labels)) >= observed for _ in range(PERMUTATIONS))
+    return (hits + 1) / (PERMUTATIONS + 1)
 
 
 def _wls(x, y, sigma, degree):

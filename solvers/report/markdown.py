@@ -55,6 +55,11 @@ def _fit_line(r) -> str:
     return text + "."
 
 
+def _perm(r, q: str) -> str:
+    p = r.get(f"{q}_block_sd_perm_p")
+    return f" (p {p:.2g})" if p is not None and pd.notna(p) else ""
+
+
 def _listed(table, head: str, item, sep: str = ", ") -> list[str]:
     """One summary line listing item(row) for each row of table; none for a missing or empty table."""
     if table is None or table.empty:
@@ -92,8 +97,6 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                  f"{int(tot['no_breakup'])} did not break by T_k, {int(tot['failed'])} failed (paper, "
                  f"{int(ptot['total_paper'])} drops: {int(ptot['breakup_2_paper'])}, "
                  f"{int(ptot['breakup_3_paper'])}, {int(ptot['no_breakup_paper'])}).")
-    lines += _listed(extra.get("claims"), "The paper's claims on the h-dependence (`claims.csv`): ",
-                     lambda r: f"{r['claim']}: {r['verdict']} ({r['value']})", "; ")
     counts = extra.get("breakup_counts")
     if counts is not None and not counts.empty:
         low = counts[counts["fisher_p"] < 0.05]
@@ -153,9 +156,14 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
     lines += _listed(extra.get("migration"), "Body centroid's distance from the wall at T (mean, in D; start in "
                      "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
     lines += _listed(extra.get("block_spread"), "Blocks of 30 drops (the paper's size), SD of the block means "
-                     "against their median SEM, L | ln T, per h/D: ",
-                     lambda r: f"{r['h_over_d']} {r['length_block_sd']:.1f}/{r['length_block_sem_median']:.1f} | "
-                               f"{r['ln_time_block_sd']:.3f}/{r['ln_time_block_sem_median']:.3f}")
+                     "against their median SEM, L | ln T, per h/D (permutation p of the SD, `block_spread.csv`): ",
+                     lambda r: f"{r['h_over_d']} {r['length_block_sd']:.1f}/{r['length_block_sem_median']:.1f}"
+                               + _perm(r, "length") + f" | {r['ln_time_block_sd']:.3f}/"
+                               f"{r['ln_time_block_sem_median']:.3f}" + _perm(r, "ln_time"))
+    claims = extra.get("claims")
+    if claims is not None and not claims.empty:
+        lines += ["", "The paper's claims, one by one (`claims.csv`; each test at the 5 % level, 'cannot tell' where "
+                  "it has no power):", "", markdown_table(claims[["claim", "verdict", "value", "test"]]).rstrip("\n")]
     lines += ["", markdown_table(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
                                 "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]], ".3g")]
     return "\n".join(lines)

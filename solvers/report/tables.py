@@ -164,7 +164,7 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
         "breakup_probability": claims.breakup_probability(df),
         "retained": claims.retained(df),
         "blocks": full,
-        "block_spread": claims.block_spread(full, t4) if not full.empty else pd.DataFrame(),
+        "block_spread": claims.block_spread(full, t4, df) if not full.empty else pd.DataFrame(),
         "agreement": comparison.agreement(df, t4),
         "breakup_counts": comparison.breakup_counts(t3 if t3 is not None else table3(df)),
         "lean": comparison.lean_by_detector(df, {n: table4(v) for n, v in frames.items()}),

@@ -109,7 +109,10 @@ EXTRA_SECTIONS = (
      "Last row: least squares retained/N = a + b ln T + c D/h over all broken drops; the value is c."),
     ("block_spread", "How far blocks of 30 drops sit from the whole ensemble",
      "Per h/D over the complete blocks of 30 seeds (the paper's ensemble size): the SD of the block means "
-     "against the blocks' median SEM; each block's rows are in blocks.csv."),
+     "against the blocks' median SEM; each block's rows are in blocks.csv.  *_perm_p: the chance that random "
+     "regroupings of the same drops into blocks of the same sizes scatter as much (the seeds are exchangeable, so "
+     "a small value flags a store that is not one ensemble, or a rare draw; with 12 rows and 2 quantities about one "
+     "p below 0.05 is expected by chance)."),
     ("agreement", "Agreement with the paper in two error conventions",
      "'as printed': the paper's errors as they stand.  'consistent with our spread': the paper's error on L "
      "replaced by SD_ours(L)/sqrt(n_paper), the SEM its row would have with our spread (the printed L errors "
