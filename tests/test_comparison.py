@@ -187,8 +187,8 @@ def test_the_reference_figures_are_drawn_from_the_claim_tables(tmp_path):
     from solvers.report import figures, table3
     from solvers.report import comparison_tables
 
-    df = _wall_frame(np.random.default_rng(RNG_SEED), n=40)
-    df = pd.concat([df, frame_like_paper(np.random.default_rng(RNG_SEED + 1), n=40).query("h_over_d == inf")],
+    df = _wall_frame(np.random.default_rng(RNG_SEED), n=60)
+    df = pd.concat([df, frame_like_paper(np.random.default_rng(RNG_SEED + 1), n=60).query("h_over_d == inf")],
                    ignore_index=True)
     df["detector_min_fragment"] = 0.1
     t4 = table4(df)
@@ -196,7 +196,8 @@ def test_the_reference_figures_are_drawn_from_the_claim_tables(tmp_path):
     figures.fits_figure(t4, extra["linearity"], paper.table("fits"), tmp_path, "test")
     figures.lntime_histograms_figure(df, extra["skewness"], tmp_path, "test")
     figures.retention_orientation_figure(extra["retained"], extra["orientation"], tmp_path, "test")
-    for name in ("fits_vs_inverse_h.png", "lntime_histograms.png", "retention_orientation_vs_h.png"):
+    figures.blocks_figure(extra["blocks"], t4, tmp_path, "test")
+    for name in ("fits_vs_inverse_h.png", "lntime_histograms.png", "retention_orientation_vs_h.png", "blocks.png"):
         assert (tmp_path / name).stat().st_size > 10_000, name
 
 
@@ -208,3 +209,19 @@ def test_the_block_permutation_test_flags_a_shifted_block_and_not_exchangeable_d
     shifted = x.copy()
     shifted[labels == 4] *= 2.0  # one block from a different ensemble
     assert claims._block_sd_permutation_p(shifted, labels) < 0.001
+
+
+def test_row_independence_sees_a_start_that_carries_over_and_none_where_it_does_not():
+    rng = np.random.default_rng(RNG_SEED)
+    seeds = np.arange(200)
+    start = rng.lognormal(6.3, 0.4, len(seeds))  # a property of each seed's cloud
+    rows = []
+    for h in (np.inf, 5.0, 1.0):
+        for s, t0 in zip(seeds, start):
+            rows.append({"h_over_d": h, "seed": s, "status": 1, "broke": True, "t_max": 3920.0,
+                         "carried": t0 * rng.lognormal(0, 0.1), "fresh": rng.lognormal(6.3, 0.4)})
+    df = pd.DataFrame(rows)
+    carried = claims.row_independence(df.assign(time=df["carried"]))
+    assert (carried["spearman_rho"] > 0.8).all() and len(carried) == 2
+    fresh = claims.row_independence(df.assign(time=df["fresh"]))
+    assert (fresh["spearman_rho"].abs() < 0.25).all()

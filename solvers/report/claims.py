@@ -150,6 +150,28 @@ def lntime_vs_length(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def row_independence(df: pd.DataFrame) -> pd.DataFrame:
+    """Does the starting cloud carry over between rows?  Each seed starts the same cloud at every h/D.
+
+    Spearman rho, over the seeds two neighbouring rows share, of min(T, T_k) (failed drops left out).
+    Near zero means chaos has erased the start by break-up, so the rows are independent samples
+    and the fits over h may weight them as such.
+    """
+    ok = df[df["status"] >= 0]
+    t = np.where(ok["broke"].astype(bool), ok["time"].astype(float), ok["t_max"].astype(float))
+    wide = ok.assign(t_or_censor=t).pivot_table(index="seed", columns="h_over_d", values="t_or_censor")
+    hs = sorted(wide.columns, reverse=True)
+    rows = []
+    for a, b in zip(hs, hs[1:]):
+        pair = wide[[a, b]].dropna()
+        if len(pair) < 8:
+            continue
+        r = stats.spearmanr(pair[a], pair[b])
+        rows.append({"h_over_d": _h_key(a), "next_h_over_d": _h_key(b), "seeds": len(pair),
+                     "spearman_rho": float(r.statistic), "p": float(r.pvalue)})
+    return pd.DataFrame(rows)
+
+
 FAR_FROM_WALL = 1.5  # h/D from which the paper calls the ln T - L relation universal (it names 0.75 and 1 apart)
 
 

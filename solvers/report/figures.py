@@ -215,6 +215,33 @@ def retention_orientation_figure(retained, orient, out_dir, command):
     save_figure(plt, fig, out_dir, "retention_orientation_vs_h.png", command)
 
 
+def blocks_figure(block_rows, t4, out_dir, command):
+    """Each block of 30 drops per h/D beside the whole ensemble and the paper: the scatter of a 30-drop ensemble."""
+    if block_rows.empty or block_rows["block"].nunique() < 2:
+        return
+    plt = _plt()
+    hs = [h for h in t4["h_over_d"] if h in set(block_rows["h_over_d"])]
+    whole = t4.set_index("h_over_d").loc[hs]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.3))
+    xs = np.arange(len(hs))
+    for ax, q, label in ((axes[0], "length", "(L - V0 T)/D"), (axes[1], "time", "T/tau")):
+        for i, h in enumerate(hs):
+            g = block_rows[block_rows["h_over_d"] == h]
+            ax.plot(np.full(len(g), i) + np.linspace(-0.2, 0.2, len(g)), g[q], "o", color="0.55", ms=4,
+                    label="one block of 30 seeds" if i == 0 else None)
+        ax.errorbar(xs, whole[q], whole[f"{q}_err"], fmt="_", color="C0", ms=18, mew=2, capsize=4,
+                    label="the whole store")
+        if f"{q}_paper" in whole:
+            ax.errorbar(xs + 0.3, whole[f"{q}_paper"], whole[f"{q}_err_paper"], fmt="s", mfc="none", color="C1",
+                        capsize=3, label="paper (30 seeds)")
+        ax.set_xticks(xs, hs)
+        ax.set_xlabel("h/D")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+    fig.suptitle("How far one 30-drop ensemble sits from the whole: every block of 30 seeds per h/D", fontsize=10)
+    save_figure(plt, fig, out_dir, "blocks.png", command)
+
+
 def _sensitivity_figure(sens, out_dir, command):
     import matplotlib
 
@@ -254,6 +281,8 @@ def report_figures(df, t4, sens, extra, out_dir, command) -> None:
         fits_figure(t4, extra["linearity"], paper.table("fits"), out_dir, command)
     if "skewness" in extra:
         lntime_histograms_figure(df, extra["skewness"], out_dir, command)
+    if "blocks" in extra:
+        blocks_figure(extra["blocks"], t4, out_dir, command)
     if "retained" in extra and "orientation" in extra:
         retention_orientation_figure(extra["retained"], extra["orientation"], out_dir, command)
 

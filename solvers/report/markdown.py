@@ -160,6 +160,11 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      lambda r: f"{r['h_over_d']} {r['length_block_sd']:.1f}/{r['length_block_sem_median']:.1f}"
                                + _perm(r, "length") + f" | {r['ln_time_block_sd']:.3f}/"
                                f"{r['ln_time_block_sem_median']:.3f}" + _perm(r, "ln_time"))
+    ind = extra.get("row_independence")
+    if ind is not None and len(ind):
+        lines.append(f"- The same starting cloud at neighbouring h/D (`row_independence.csv`): Spearman rho of T "
+                     f"between {ind['spearman_rho'].min():+.2f} and {ind['spearman_rho'].max():+.2f} over "
+                     f"{len(ind)} pairs of rows, {int((ind['p'] < 0.05).sum())} with p < 0.05.")
     claims = extra.get("claims")
     if claims is not None and not claims.empty:
         lines += ["", "The paper's claims, one by one (`claims.csv`; each test at the 5 % level, 'cannot tell' where "

@@ -163,6 +163,7 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
         "skewness": claims.skewness(df),
         "breakup_probability": claims.breakup_probability(df),
         "retained": claims.retained(df),
+        "row_independence": claims.row_independence(df),
         "blocks": full,
         "block_spread": claims.block_spread(full, t4, df) if not full.empty else pd.DataFrame(),
         "agreement": comparison.agreement(df, t4),

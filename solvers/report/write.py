@@ -113,6 +113,9 @@ EXTRA_SECTIONS = (
      "regroupings of the same drops into blocks of the same sizes scatter as much (the seeds are exchangeable, so "
      "a small value flags a store that is not one ensemble, or a rare draw; with 12 rows and 2 quantities about one "
      "p below 0.05 is expected by chance)."),
+    ("row_independence", "Does the starting cloud carry over from one h/D to the next?",
+     "Every seed starts the same cloud at every h/D.  Spearman rho of min(T, T_k) over the seeds two neighbouring "
+     "rows share: near zero, chaos has erased the start by break-up and the rows are independent samples."),
     ("agreement", "Agreement with the paper in two error conventions",
      "'as printed': the paper's errors as they stand.  'consistent with our spread': the paper's error on L "
      "replaced by SD_ours(L)/sqrt(n_paper), the SEM its row would have with our spread (the printed L errors "
