@@ -3,7 +3,6 @@ dense reference; prints one JSON line of worst errors in units of each test's to
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 

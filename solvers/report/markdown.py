@@ -145,7 +145,7 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
         sim = orient[orient["source"] == "simulation"]
         exp = orient[orient["source"] == "experiment"].iloc[0]
         near = sim[sim["h_over_d"] == exp["h_over_d"]]
-        text = (f"- Fragments' centre line within 30 deg of the wall (random: 1/3): "
+        text = ("- Fragments' centre line within 30 deg of the wall (random: 1/3): "
                 + ", ".join(f"{r['h_over_d']}: {int(r['along_wall'])}/{int(r['drops'])}" for _, r in sim.iterrows())
                 + f"; experiments at h/D = {exp['h_over_d']}: {int(exp['along_wall'])}/{int(exp['drops'])}")
         if len(near):
