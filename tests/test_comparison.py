@@ -225,3 +225,15 @@ def test_row_independence_sees_a_start_that_carries_over_and_none_where_it_does_
     assert (carried["spearman_rho"] > 0.8).all() and len(carried) == 2
     fresh = claims.row_independence(df.assign(time=df["fresh"]))
     assert (fresh["spearman_rho"].abs() < 0.25).all()
+
+
+def test_the_papers_rank_among_our_blocks_is_counted_and_tested():
+    df = frame_like_paper(np.random.default_rng(RNG_SEED), n=90)  # three blocks whose rows sit on the paper's
+    t4 = table4(df)
+    among = claims.paper_among_blocks(claims.blocks(df), t4)
+    rows = among.iloc[:-1]
+    assert len(rows) == 11 and (rows["blocks"] == 3).all()
+    assert among.iloc[-1]["h_over_d"].startswith("z")
+    low = t4.assign(time_paper=t4["time_paper"] * 0.5, length_paper=t4["length_paper"] * 0.5)
+    among = claims.paper_among_blocks(claims.blocks(df), low)
+    assert (among.iloc[:-1]["blocks_below_paper_time"] == 0).all() and among.iloc[-1]["blocks_below_paper_time"] < -3

@@ -77,6 +77,32 @@ def block_spread(block_rows: pd.DataFrame, full_t4: pd.DataFrame, df: pd.DataFra
     return pd.DataFrame(rows)
 
 
+def paper_among_blocks(block_rows: pd.DataFrame, full_t4: pd.DataFrame) -> pd.DataFrame:
+    """Per h/D of the paper: how many of our 30-seed blocks lie below the paper's row, in T and in L.
+
+    Were the paper's 30 drops one more block of the same ensemble, that count would be uniform on
+    0..blocks; the last row tests the mean count over the rows against that (normal approximation).
+    """
+    rows = []
+    for _, p in full_t4[full_t4["time_paper"].notna()].iterrows() if "time_paper" in full_t4 else []:
+        g = block_rows[block_rows["h_over_d"] == p["h_over_d"]]
+        if len(g) < 2:
+            continue
+        rows.append({"h_over_d": p["h_over_d"], "blocks": len(g),
+                     "blocks_below_paper_time": int((g["time"] < p["time_paper"]).sum()),
+                     "blocks_below_paper_length": int((g["length"] < p["length_paper"]).sum())})
+    out = pd.DataFrame(rows)
+    if len(out) >= 3:
+        b = out["blocks"].to_numpy(float)
+        mean, var = np.sum(b / 2), np.sum(((b + 1) ** 2 - 1) / 12)
+        z = {q: float((out[f"blocks_below_paper_{q}"].sum() - mean) / math.sqrt(var)) for q in ("time", "length")}
+        out.attrs["mean_rank_z"] = z
+        out = pd.concat([out, pd.DataFrame([{
+            "h_over_d": "z of the total (uniform: 0)", "blocks": int(b.sum()),
+            "blocks_below_paper_time": z["time"], "blocks_below_paper_length": z["length"]}])], ignore_index=True)
+    return out
+
+
 def _block_sd_permutation_p(x: np.ndarray, labels: np.ndarray) -> float:
     """P(SD of block means >= observed) over random regroupings of the same values into blocks of the same sizes."""
     _, labels = np.unique(labels, return_inverse=True)

@@ -160,6 +160,15 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      lambda r: f"{r['h_over_d']} {r['length_block_sd']:.1f}/{r['length_block_sem_median']:.1f}"
                                + _perm(r, "length") + f" | {r['ln_time_block_sd']:.3f}/"
                                f"{r['ln_time_block_sem_median']:.3f}" + _perm(r, "ln_time"))
+    among = extra.get("paper_among_blocks")
+    if among is not None and len(among) > 1 and str(among.iloc[-1]["h_over_d"]).startswith("z"):
+        rows, z = among.iloc[:-1], among.iloc[-1]
+        lines.append("- The paper's rows among our blocks of 30 (`paper_among_blocks.csv`), blocks below the paper's "
+                     "T | L per h/D: " + ", ".join(f"{r['h_over_d']} {int(r['blocks_below_paper_time'])}/"
+                                                 f"{int(r['blocks'])} | {int(r['blocks_below_paper_length'])}"
+                                                 for _, r in rows.iterrows())
+                     + f"; z of the total against a uniform rank: T {z['blocks_below_paper_time']:+.2f}, "
+                       f"L {z['blocks_below_paper_length']:+.2f}.")
     ind = extra.get("row_independence")
     if ind is not None and len(ind):
         lines.append(f"- The same starting cloud at neighbouring h/D (`row_independence.csv`): Spearman rho of T "

@@ -166,6 +166,7 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
         "row_independence": claims.row_independence(df),
         "blocks": full,
         "block_spread": claims.block_spread(full, t4, df) if not full.empty else pd.DataFrame(),
+        "paper_among_blocks": claims.paper_among_blocks(full, t4) if not full.empty else pd.DataFrame(),
         "agreement": comparison.agreement(df, t4),
         "breakup_counts": comparison.breakup_counts(t3 if t3 is not None else table3(df)),
         "lean": comparison.lean_by_detector(df, {n: table4(v) for n, v in frames.items()}),

@@ -116,6 +116,10 @@ EXTRA_SECTIONS = (
     ("row_independence", "Does the starting cloud carry over from one h/D to the next?",
      "Every seed starts the same cloud at every h/D.  Spearman rho of min(T, T_k) over the seeds two neighbouring "
      "rows share: near zero, chaos has erased the start by break-up and the rows are independent samples."),
+    ("paper_among_blocks", "Where the paper's rows fall among our blocks of 30",
+     "How many of our 30-seed blocks lie below the paper's row.  Were the paper's drops one more block of the same "
+     "ensemble, the count would be uniform on 0..blocks at each row; the last row is the z of the total over the "
+     "rows against that (negative: the paper's rows sit low among our blocks)."),
     ("agreement", "Agreement with the paper in two error conventions",
      "'as printed': the paper's errors as they stand.  'consistent with our spread': the paper's error on L "
      "replaced by SD_ours(L)/sqrt(n_paper), the SEM its row would have with our spread (the printed L errors "
