@@ -83,8 +83,10 @@ def paper_among_blocks(block_rows: pd.DataFrame, full_t4: pd.DataFrame) -> pd.Da
     Were the paper's 30 drops one more block of the same ensemble, that count would be uniform on
     0..blocks; the last row tests the mean count over the rows against that (normal approximation).
     """
+    if "time_paper" not in full_t4:
+        return pd.DataFrame()
     rows = []
-    for _, p in full_t4[full_t4["time_paper"].notna()].iterrows() if "time_paper" in full_t4 else []:
+    for _, p in full_t4[full_t4["time_paper"].notna()].iterrows():
         g = block_rows[block_rows["h_over_d"] == p["h_over_d"]]
         if len(g) < 2:
             continue
@@ -96,7 +98,6 @@ def paper_among_blocks(block_rows: pd.DataFrame, full_t4: pd.DataFrame) -> pd.Da
         b = out["blocks"].to_numpy(float)
         mean, var = np.sum(b / 2), np.sum(((b + 1) ** 2 - 1) / 12)
         z = {q: float((out[f"blocks_below_paper_{q}"].sum() - mean) / math.sqrt(var)) for q in ("time", "length")}
-        out.attrs["mean_rank_z"] = z
         out = pd.concat([out, pd.DataFrame([{
             "h_over_d": "z of the total (uniform: 0)", "blocks": int(b.sum()),
             "blocks_below_paper_time": z["time"], "blocks_below_paper_length": z["length"]}])], ignore_index=True)

@@ -7,6 +7,7 @@ import numpy as np
 
 from ..breakup import PATH_DT
 from .comparison import ALONG_WALL_NULL, paths
+from .statistics import inv_h
 
 
 def save_figure(plt, fig, out_dir, name: str, command: str) -> None:
@@ -111,17 +112,13 @@ def survival_figure(df, out_dir, command):
     save_figure(plt, fig, out_dir, "survival.png", command)
 
 
-def _inverse_h(h_key) -> float:
-    return 0.0 if h_key == "inf" else 1.0 / float(h_key)
-
-
 def fits_figure(t4, linearity, paper_fits, out_dir, command):
     """L, T and ln T against D/h: our rows and the paper's, our weighted line and quadratic (h >= D), the paper's line."""
     ok = t4[t4["n_broke"] > 1]
     if ok["h_over_d"].nunique() < 4 or linearity.empty:
         return
     plt = _plt()
-    x = ok["h_over_d"].map(_inverse_h)
+    x = ok["h_over_d"].map(inv_h)
     grid = np.linspace(0.0, max(1.0, float(x.max())), 200)
     fitted = grid <= 1.0 + 1e-12
     paper_line = paper_fits.set_index("fit")
@@ -167,8 +164,7 @@ def lntime_histograms_figure(df, skew, out_dir, command):
     bins = np.linspace(lt_all.min(), lt_all.max(), 25)
     sk = skew.set_index("h_over_d") if len(skew) else None
     for ax, h in zip(axes.flat, hs):
-        lt = np.log(b.loc[np.isclose(b["h_over_d"].astype(float), h) | (np.isinf(h) & np.isinf(b["h_over_d"].astype(float))),
-                          "time"].astype(float))
+        lt = np.log(b.loc[np.isclose(b["h_over_d"].astype(float), h), "time"].astype(float))  # isclose(inf, inf)
         ax.hist(lt, bins=bins, density=True, color="C0", alpha=0.7)
         if len(lt) > 2:
             g = np.linspace(bins[0], bins[-1], 200)
@@ -194,17 +190,17 @@ def retention_orientation_figure(retained, orient, out_dir, command):
         return
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    x = rows["h_over_d"].map(_inverse_h)
+    x = rows["h_over_d"].map(inv_h)
     axes[0].errorbar(x, rows["retained_fraction"], rows["retained_fraction_err"], fmt="o", capsize=3)
     axes[0].set_xlabel("D/h (0: no wall)")
     axes[0].set_ylabel("particles retained at T / N (mean, SEM)")
     sim = orient[orient["source"] == "simulation"] if len(orient) else orient
     if len(sim):
-        xs = sim["h_over_d"].map(_inverse_h)
+        xs = sim["h_over_d"].map(inv_h)
         axes[1].errorbar(xs, sim["fraction"], [sim["fraction"] - sim["ci_low"], sim["ci_high"] - sim["fraction"]],
                          fmt="o", capsize=3, label="simulation")
         for _, r in orient[orient["source"] == "experiment"].iterrows():
-            axes[1].errorbar([_inverse_h(r["h_over_d"])], [r["fraction"]],
+            axes[1].errorbar([inv_h(r["h_over_d"])], [r["fraction"]],
                              [[r["fraction"] - r["ci_low"]], [r["ci_high"] - r["fraction"]]], fmt="s", color="C3",
                              capsize=3, label=f"experiments ({int(r['along_wall'])}/{int(r['drops'])})")
         axes[1].axhline(ALONG_WALL_NULL, color="k", ls="--", lw=1, label="random orientation (1/3)")
