@@ -97,7 +97,9 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     md = ["# The drop against the particle number N (issue 14)", "",
           f"Planned per h/D: {planned}" + (f"; N = {PAPER_N} from `{base}`" if base is not None else "")
           + f". Held now: {held}. Every size: ode113 rtol 1e-3 / atol 1e-6, mixed precision, T_k = {t_max} tau. "
-          "`censored`: drops not broken by T_k (their T and L are unknown, so many of them bias the means low).", "",
+          "`censored`: drops not broken by T_k (their T and L are unknown, so many of them bias the means low). "
+          "`time` is the arithmetic mean of T over broken drops, as the experiments' Table II is; Table IV's T is "
+          "exp(mean ln T), given here as `ln_time`.", "",
           markdown_table(table), "",
           "## Power laws q = a N^b (weighted least squares on ln q; no error with two N)", "", markdown_table(laws), "",
           "## Laboratory frame beside the experiments (paper Table II; V0 T/D taken as 1 % and 3 % of T/tau)", "",
