@@ -237,3 +237,10 @@ def test_the_papers_rank_among_our_blocks_is_counted_and_tested():
     low = t4.assign(time_paper=t4["time_paper"] * 0.5, length_paper=t4["length_paper"] * 0.5)
     among = claims.paper_among_blocks(claims.blocks(df), low)
     assert (among.iloc[:-1]["blocks_below_paper_time"] == 0).all() and among.iloc[-1]["blocks_below_paper_time"] < -3
+
+
+def test_a_pipe_inside_a_markdown_cell_is_escaped():
+    from solvers.report.markdown import markdown_table
+
+    row = markdown_table(pd.DataFrame({"test": ["|skew ln T| < |skew T|"], "n": [1]})).splitlines()[-1]
+    assert row == "| \\|skew ln T\\| < \\|skew T\\| | 1 |"

@@ -29,7 +29,7 @@ def markdown_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
             if isinstance(v, (float, np.floating)):
                 cells.append("" if np.isnan(v) else format(v, floatfmt))
             else:
-                cells.append(str(v))
+                cells.append(str(v).replace("|", "\\|"))  # a bare | would end the cell (|skew T|)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
