@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from . import comparison
 from .comparison import broken
 from .markdown import h_key as _h_key
 from .statistics import inv_h as _inv_h
@@ -283,8 +284,6 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
     orient, trends and mig are comparison.orientation / orientation_trends / migration of the same
     frame, passed in where the caller already has them (computed here otherwise).
     """
-    from . import comparison
-
     orient = comparison.orientation(df) if orient is None else orient
     trends = comparison.orientation_trends(df) if trends is None else trends
     mig = comparison.migration(df) if mig is None else mig
@@ -386,7 +385,7 @@ def _migration_claims(mig: pd.DataFrame) -> list[dict]:
     if len(mig) < 3:
         return []
     z = mig["drift"] / mig["h_at_T_err"]
-    r = stats.spearmanr(mig["h_over_d"].astype(float).map(lambda h: 1.0 / h), mig["drift"])
+    r = stats.spearmanr(mig["h_over_d"].map(_inv_h), mig["drift"])
     return [{"claim": "drops migrate away from the wall before break-up, more the closer they start",
              "test": "drift of the centroid's distance (z-test per h/D); Spearman rho of drift with D/h over rows",
              "value": f"drift > 0 at {int(np.sum(z > 1.96))} of {len(mig)} rows; rho {r.statistic:+.2f} (p {r.pvalue:.2g})",
