@@ -140,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--backend", choices=["cpu", "cuda"], default="cpu", help="where the velocity sums run")
     ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     ln.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    ln.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the N dependence")
     ln.add_argument("--no-progress", action="store_true", help="no progress bar")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=Path, required=True, help="the results store directory")
@@ -255,6 +256,8 @@ def main(argv=None) -> int:
             if not (math.isfinite(args.t_max) and args.t_max > 0):
                 raise UsageError(f"--t-max must be a positive finite number, got {args.t_max!r}")
             _writable_dir(args.root, "--root")
+            if args.readme is not None and not args.readme.is_file():
+                raise UsageError(f"--readme: {args.readme} is not a file")
             base = None if args.base == "none" else Path(args.base)
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor
@@ -264,7 +267,9 @@ def main(argv=None) -> int:
                                      t_max=args.t_max, backend=args.backend)
                 for n, c in counts.items():
                     print(f"N = {n}: ran {c['ran']} drops ({c['already']} already in the store)", file=sys.stderr)
-            large_n.report(sizes, args.root, command, base)
+            # the report covers every planned size the root holds, not only the ones this call ran
+            reported = list(large_n.SIZES) + [s for s in sizes if s.n_particles not in large_n.BY_N]
+            large_n.report(reported, args.root, command, base, readme=args.readme)
             print(f"particle-number report written to {args.root}")
             return 0
         if args.command == "pictures":

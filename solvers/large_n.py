@@ -74,8 +74,10 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
     return out
 
 
-def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE) -> dict:
-    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv and n_dependence.png in root."""
+def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE,
+           readme: Path | None = None) -> dict:
+    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv and n_dependence.png in root; with readme, also its
+    generated block on the N dependence."""
     from .provenance import markdown_footer
     from .report import n_dependence as nd
     from .report.markdown import markdown_table
@@ -106,4 +108,11 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           markdown_table(lab), "", markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     nd.figure(table, root, command)
+    if readme is not None:
+        from .report.markdown import update_readme
+
+        planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
+        held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
+                            + " drops" for n, df in sorted(data.items()))
+        update_readme(readme, nd.readme_block(table, laws, lab, held_vs), *nd.README_MARKERS)
     return {"table": table, "power_laws": laws, "lab_frame": lab}

@@ -43,6 +43,30 @@ def test_table_counts_censoring_and_means():
     assert np.allclose(t["nfev_per_tau_median"], 4000 / 600.0)
 
 
+def test_censoring_free_statistics_median_and_logrank_against_the_smallest_n():
+    rng = np.random.default_rng(SEED)
+    t = nd.n_table({700: synthetic(700, rng), 1400: synthetic(1400, rng, scale=1.3)})
+    small, large = t[t["n_particles"] == 700], t[t["n_particles"] == 1400]
+    assert small["logrank_p_vs_smallest_n"].isna().all()  # no test of a size against itself
+    assert (large["logrank_p_vs_smallest_n"] < 1e-3).all()  # times 30 % longer, spread 10 %: plainly different
+    assert (t["km_median_time_lo"] <= t["km_median_time"]).all() and (t["km_median_time"] <= t["km_median_time_hi"]).all()
+    ratio = large["km_median_time"].to_numpy() / small["km_median_time"].to_numpy()
+    assert np.allclose(ratio, 1.3, rtol=0.1)
+
+
+def test_kaplan_meier_median_by_hand():
+    from scipy import stats
+
+    from solvers.report.statistics import km_median
+
+    # no censoring: S falls to 1/2 at the 5th of 9 ordered times
+    assert km_median(stats.CensoredData(uncensored=np.arange(1.0, 10.0)))[0] == 5.0
+    # 1, 2, 3 events, 3.5 censored, 4, 5 events: S = 5/6, 4/6, 3/6 at 3
+    assert km_median(stats.CensoredData(uncensored=[1.0, 2.0, 3.0, 4.0, 5.0], right=[3.5]))[0] == 3.0
+    # more than half censored: no median
+    assert math.isnan(km_median(stats.CensoredData(uncensored=[1.0], right=[2.0, 2.0, 2.0]))[0])
+
+
 def test_power_law_recovers_an_exact_exponent_and_needs_three_sizes_for_its_error():
     n = np.array([700.0, 1400.0, 2800.0, 7100.0])
     q = 3.0 * n ** 0.37

@@ -6,10 +6,13 @@ length (L - V0 T)/D, the fraction of particles the body keeps at T, the rate of
 three or more fragments, the fraction of centre lines along the wall, and the
 body's distance from the wall at T, each with its standard error; and the
 median evaluations per tau, the integrator's effort.  Drops not
-broken by T_k are counted (`censored`): if T_k censors many at large N, the
-means of T and L are biased low, and the table says how many.
+broken by T_k are counted (`censored`): the means of T and L are over broken
+drops only, so where T_k censors many (a fifth of the drops at N = 700) they
+are biased low.  Censoring does not bias the Kaplan-Meier median of T (with its
+95 % interval) or the log-rank test of each N's break-up times against the
+smallest N's at the same h/D, which the table gives beside the means.
 
-Power laws q = a N^b are fitted to T and L against N by weighted least squares
+Power laws q = a N^b are fitted to T (its median and its mean) and L against N by weighted least squares
 on ln q (weights from the SEMs), with the exponent's standard error; two N
 give an exponent without an error, one N none.
 
@@ -30,6 +33,7 @@ from . import paper
 from .comparison import ALONG_WALL_DEG, broken
 from .figures import save_figure
 from .markdown import h_key
+from .statistics import km_median, lifetimes
 
 V0T_OVER_T = (0.01, 0.03)  # V0 T / D as a fraction of T / tau (paper, models I and II)
 EXPERIMENT_MM = {1.77: 2, math.inf: 100}  # h/D of the model row -> the experiment's h in mm (100 mm: far)
@@ -48,7 +52,10 @@ def _fraction(k: int, n: int) -> tuple[float, float]:
 
 
 def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
+    from scipy import stats
+
     rows = []
+    base_n = min(frames) if frames else None
     for n_particles, df in sorted(frames.items()):
         for h, g in sorted(df.groupby("h_over_d"), key=lambda kv: -kv[0]):
             ok = g[g["status"] >= 0]
@@ -61,6 +68,13 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
                                  ("h_at_T", b["z_at_time"] if "z_at_time" in b and math.isfinite(h) else [])):
                 row[name], row[f"{name}_err"] = _mean_sem(values)
             frags = b["n_fragments"].astype(int).to_numpy()
+            row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = km_median(lifetimes(g))
+            # a standard error read off the 95 % interval, for the power-law weights
+            row["km_median_time_err"] = (row["km_median_time_hi"] - row["km_median_time_lo"]) / (2 * 1.96)
+            base = frames[base_n]
+            base = base[base["h_over_d"] == h]
+            row["logrank_p_vs_smallest_n"] = (float(stats.logrank(lifetimes(g), lifetimes(base)).pvalue)
+                                              if n_particles != base_n and len(base) else float("nan"))
             row["three_or_more"], row["three_or_more_err"] = _fraction(int((frags >= 3).sum()), len(frags))
             ang = b["orientation_deg"].astype(float).to_numpy() if math.isfinite(h) else np.empty(0)
             row["along_wall"], row["along_wall_err"] = _fraction(int((ang <= ALONG_WALL_DEG).sum()), len(ang))
@@ -94,7 +108,7 @@ def power_law(n, q, q_err) -> dict:
 def power_laws(table: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for h, g in table.groupby("h_over_d", sort=False):
-        for q in ("time", "length"):
+        for q in ("km_median_time", "time", "length"):
             rows.append({"h_over_d": h, "quantity": q,
                          **power_law(g["n_particles"], g[q], g[f"{q}_err"])})
     return pd.DataFrame(rows)
@@ -152,12 +166,18 @@ def figure(table: pd.DataFrame, out_dir, command: str) -> None:
         for k, (h, g) in enumerate(table.groupby("h_over_d", sort=False)):
             if g[q].notna().any():
                 ax.errorbar(g["n_particles"], g[q], g[f"{q}_err"], fmt="o-", capsize=3, color=f"C{k}",
-                            label=f"model, h/D = {h}")
+                            label=f"model, h/D = {h}" + (" (mean of broken)" if q == "time" else ""))
+            if q == "time" and g["km_median_time"].notna().any():  # censoring-free, beside the biased mean
+                lo, hi = g["km_median_time_lo"], g["km_median_time_hi"]
+                ax.errorbar(g["n_particles"] * 1.03, g["km_median_time"],
+                            [g["km_median_time"] - lo, (hi - g["km_median_time"]).fillna(0.0)],
+                            fmt="s--", capsize=3, color=f"C{k}", mfc="none",
+                            label=f"model, h/D = {h} (Kaplan-Meier median, 95 %)")
             if q in ("time", "length") and h in exp.index:
                 e = exp.loc[h]
                 v, err = (e["T_over_tau"], e["T_over_tau_err"]) if q == "time" else (e["L_over_D"], e["L_over_D_err"])
                 ax.axhspan(v - err, v + err, color=f"C{k}", alpha=0.15,
-                           label=f"experiment, h = {e['h_mm']} mm" + (" (lab frame)" if q == "length" else ""))
+                           label=f"experiment, h = {e['h_mm']:g} mm" + (" (lab frame)" if q == "length" else ""))
         ax.set_xscale("log")
         if loglog:
             ax.set_yscale("log")
@@ -167,3 +187,58 @@ def figure(table: pd.DataFrame, out_dir, command: str) -> None:
             ax.legend(fontsize=7)
     fig.suptitle("The drop's statistics against the particle number N (mean and standard error)", fontsize=10)
     save_figure(plt, fig, out_dir, "n_dependence.png", command)
+
+
+README_MARKERS = ("<!-- large-n:begin (written by python -m solvers large-n --report-only --readme README.md) -->",
+                  "<!-- large-n:end -->")
+
+
+def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, held: str) -> str:
+    """The README's generated block on the N dependence: what is held, one row per N and h/D, the exponents, and
+    the laboratory frame beside the experiments.  Every number comes from the tables written beside it."""
+    def pm(v, e, fmt=".3g"):
+        return "" if not np.isfinite(v) else (f"{v:{fmt}} ± {e:.2g}" if np.isfinite(e) else f"{v:{fmt}}")
+
+    def interval(r):
+        v, lo, hi = r["km_median_time"], r["km_median_time_lo"], r["km_median_time_hi"]
+        if not np.isfinite(v):
+            return "(over half censored)"
+        return f"{v:.0f} [{lo:.0f}, {'—' if not np.isfinite(hi) else f'{hi:.0f}'}]"
+
+    rows = pd.DataFrame({
+        "N": table["n_particles"], "h/D": table["h_over_d"], "drops": table["drops"],
+        "censored by T_k": table["censored"],
+        "median T/τ (Kaplan–Meier, 95 %)": [interval(r) for _, r in table.iterrows()],
+        "log-rank p against the smallest N": table["logrank_p_vs_smallest_n"],
+        "mean T/τ (broken)": [pm(r["time"], r["time_err"], ".0f") for _, r in table.iterrows()],
+        "(L − V0 T)/D (broken)": [pm(r["length"], r["length_err"], ".0f") for _, r in table.iterrows()],
+        "fraction kept": [pm(r["retained_fraction"], r["retained_fraction_err"], ".2f") for _, r in table.iterrows()],
+        "≥ 3 fragments": [pm(r["three_or_more"], r["three_or_more_err"], ".2f") for _, r in table.iterrows()],
+        "along the wall": [pm(r["along_wall"], r["along_wall_err"], ".2f") for _, r in table.iterrows()],
+        "h at T / D": [pm(r["h_at_T"], r["h_at_T_err"], ".2f") for _, r in table.iterrows()],
+        "nfev per τ": table["nfev_per_tau_median"]})
+    from .markdown import markdown_table
+
+    lines = [f"Held: {held}. `results/large_n/n_dependence.md` has every column with its error.", "",
+             markdown_table(rows).rstrip("\n"), ""]
+    for _, r in laws.iterrows():
+        if np.isfinite(r["exponent"]):
+            err = f" ± {r['exponent_err']:.2g}" if np.isfinite(r["exponent_err"]) else " (two sizes: no error)"
+            what = {"km_median_time": "the median T (censoring-free)", "time": "mean T (broken)",
+                    "length": "mean (L − V0 T)/D (broken)"}[r["quantity"]]
+            lines.append(f"- Power law of {what} at h/D = "
+                         f"{r['h_over_d']}: exponent {r['exponent']:.3f}{err}, from {int(r['points'])} sizes.")
+    exp = experiments().set_index("h_over_d")
+    for h, e in exp.iterrows():
+        at = lab[lab["h_over_d"] == h]
+        if at.empty:
+            continue
+        lines.append(f"- The experiment at h = {e['h_mm']:g} mm (model h/D = {h}): L/D = {e['L_over_D']:.0f} ± "
+                     f"{e['L_over_D_err']:.0f}, T/τ = {e['T_over_tau']:.0f} ± {e['T_over_tau_err']:.0f}. The model's "
+                     "laboratory-frame L/D (V0 T/D = 1 % … 3 % of T/τ), then its mean T/τ, each minus the experiment "
+                     "in combined errors: "
+                     + "; ".join(f"N = {int(r['n_particles'])}: {r['L_lab_0.01']:.0f} … {r['L_lab_0.03']:.0f} "
+                                 f"({r['L_lab_0.01_minus_experiment_sigma']:+.1f} … "
+                                 f"{r['L_lab_0.03_minus_experiment_sigma']:+.1f} σ), T {r['time']:.0f} "
+                                 f"({r['T_minus_experiment_sigma']:+.1f} σ)" for _, r in at.iterrows()) + ".")
+    return "\n".join(lines)

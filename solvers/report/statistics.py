@@ -9,6 +9,7 @@ hazard against h within one ensemble.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -41,6 +42,21 @@ def kaplan_meier(times, events):
         out_t.append(float(u))
         out_s.append(s)
     return np.array(out_t), np.array(out_s)
+
+
+def km_median(data: "stats.CensoredData", confidence: float = 0.95) -> tuple[float, float, float]:
+    """The Kaplan-Meier median lifetime and its interval (where the pointwise band of S crosses 1/2, as
+    Brookmeyer and Crowley do); nan where S never falls to 1/2 (more than half censored)."""
+    sf = stats.ecdf(data).sf
+    with warnings.catch_warnings():  # the band is undefined where S is 0 or 1 (log-log form); not where it crosses 1/2
+        warnings.simplefilter("ignore", RuntimeWarning)
+        band = sf.confidence_interval(confidence)
+
+    def crossing(curve) -> float:
+        below = np.flatnonzero(curve.probabilities <= 0.5)
+        return float(curve.quantiles[below[0]]) if len(below) else float("nan")
+
+    return crossing(sf), crossing(band.low), crossing(band.high)  # the lower band of S crosses first
 
 
 def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
