@@ -227,13 +227,13 @@ def main(argv=None) -> int:
             cells = [study.BY_NAME[n] for n in names]
             _writable_dir(args.root, "--root")
             if not args.report_only:
-                from .ensemble import DaskExecutor, LocalExecutor
+                from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
                 executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
                 counts = study.run(cells, args.seeds, executor, args.root, progress=not args.no_progress,
                                    n_particles=args.n_particles, t_max=args.t_max)
                 for name, c in counts.items():
-                    print(f"{name}: ran {c['ran']} drops ({c['already']} already in the store)", file=sys.stderr)
+                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
             study.report(args.seeds, args.root, command, cells)
             print(f"study report written to {args.root}")
             return 0
@@ -260,13 +260,13 @@ def main(argv=None) -> int:
                 raise UsageError(f"--readme: {args.readme} is not a file")
             base = None if args.base == "none" else Path(args.base)
             if not args.report_only:
-                from .ensemble import DaskExecutor, LocalExecutor
+                from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
                 executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
                 counts = large_n.run(sizes, executor, args.root, args.seeds, progress=not args.no_progress,
                                      t_max=args.t_max, backend=args.backend)
                 for n, c in counts.items():
-                    print(f"N = {n}: ran {c['ran']} drops ({c['already']} already in the store)", file=sys.stderr)
+                    print(f"N = {n}: {counts_line(c)}", file=sys.stderr)
             # the report covers every planned size the root holds, not only the ones this call ran
             reported = list(large_n.SIZES) + [s for s in sizes if s.n_particles not in large_n.BY_N]
             large_n.report(reported, args.root, command, base, readme=args.readme)
@@ -294,7 +294,7 @@ def main(argv=None) -> int:
             print(f"pictures written to {draw(store, chosen, args.out, command, args.name)}")
             return 0
         s = _settings(args)
-        from .ensemble import DaskExecutor, LocalExecutor, make_specs, run_ensemble
+        from .ensemble import DaskExecutor, LocalExecutor, counts_line, make_specs, run_ensemble
 
         out = args.out or Path("runs") / args.preset
         _writable_dir(out, "--out")
@@ -315,10 +315,7 @@ def main(argv=None) -> int:
         print(f"{len(specs)} drops -> {out} ({s['method']}, N = {s['n_particles']}, h/D = {s['h_over_d']}, "
               f"{s['seeds']} seeds, T_k = {s['t_max']:g} tau)", file=sys.stderr)
         counts = run_ensemble(specs, store, executor, progress=not args.no_progress)
-        print(f"ran {counts['ran']} drops ({counts['already']} already in the store"
-              + (f", {counts['elsewhere']} run by another process on this store" if counts.get("elsewhere") else "")
-              + "); "
-              f"{counts['broke']} broke, {counts['failed']} failed", file=sys.stderr)
+        print(counts_line(counts), file=sys.stderr)
         store.export_csv()
         report = write_report(store, out, command)
         print(f"tables and figures written to {out}")

@@ -97,6 +97,28 @@ def test_local_processes_match_in_process(tmp_path):
     assert {r.key: comparable(r) for r in store.records()} == ref
 
 
+@pytest.mark.skipif(not hasattr(signal, "SIGUSR1"), reason="no SIGUSR1 on this platform")
+def test_drain_signal_finishes_the_drop_in_flight_and_starts_no_more(tmp_path):
+    from solvers.ensemble.executors import DRAIN_SIGNAL
+
+    specs = small_specs(n_seeds=2)  # four drops, one worker: drained after the first
+    drained = {"sent": False}
+
+    class DrainAfterFirst(Store):
+        def write(self, rec):
+            super().write(rec)
+            if not drained["sent"]:
+                drained["sent"] = True
+                os.kill(os.getpid(), getattr(signal, DRAIN_SIGNAL))
+
+    store = DrainAfterFirst(tmp_path)
+    counts = run_ensemble(specs, store, LocalExecutor(workers=1), progress=False)
+    assert counts["ran"] == 1 and counts["left"] == 3 and len(store.records()) == 1
+    assert signal.getsignal(getattr(signal, DRAIN_SIGNAL)) is signal.SIG_DFL  # the handler is put back
+    rest = run_ensemble(specs, Store(tmp_path), LocalExecutor(workers=1), progress=False)  # nothing held: resumes
+    assert rest["already"] == 1 and rest["ran"] == 3 and rest["left"] == 0
+
+
 def test_dask_matches_local(tmp_path):
     distributed = pytest.importorskip("distributed")
     from solvers.ensemble import DaskExecutor

@@ -41,8 +41,42 @@ def _terminate_workers(pool) -> None:
         proc.terminate()
 
 
+DRAIN_SIGNAL = "SIGUSR1"  # kill -USR1 <pid>: finish the drops in flight, start no more (nothing is lost)
+
+
+class _Drain:
+    """While active, DRAIN_SIGNAL asks the run to start no new drop.  A drop at large N runs for many
+    minutes and is recorded only when it ends, so stopping a run before a deadline should wait for the
+    drops in flight rather than throw their work away."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        sig = getattr(signal, DRAIN_SIGNAL, None)
+        if sig is not None and threading.current_thread() is threading.main_thread():
+            self._old = (sig, signal.signal(sig, self._on_signal))
+        return self
+
+    def _on_signal(self, signum, frame):
+        import sys
+
+        self.requested = True
+        print(f"note: {DRAIN_SIGNAL}: no new drops; finishing the ones in flight", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(*self._old)
+
+
 class LocalExecutor:
-    """Local processes; each uses cores // workers Numba threads."""
+    """Local processes; each uses cores // workers Numba threads.  DRAIN_SIGNAL drains the run."""
 
     def __init__(self, workers: int | None = None):
         cores = os.cpu_count() or 1
@@ -57,21 +91,23 @@ class LocalExecutor:
                                    initargs=(self.threads, os.getpid()))
         specs = iter(specs)  # drawn one at a time: run_ensemble claims each drop only when it starts
         pending: set = set()
+        drain = _Drain()
 
         def fill():
-            while len(pending) < self.workers:
+            while len(pending) < self.workers and not drain.requested:
                 spec = next(specs, None)
                 if spec is None:
                     return
                 pending.add(pool.submit(run_drop, spec))
 
         try:
-            fill()
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    on_done(fut.result())
+            with drain:
                 fill()
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        on_done(fut.result())
+                    fill()
         except BaseException:
             # interrupted: the drops in flight are not recorded and are rerun on resume, so stop them
             # now rather than wait minutes for them to finish
@@ -172,4 +208,16 @@ def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
         for key in held:  # interrupted: the drops in flight are free for the next run
             store.release(key)
         bar.close()
+    counts["left"] = len(todo) - counts["ran"] - counts["elsewhere"]  # not started: the run was drained
     return counts
+
+
+def counts_line(counts: dict) -> str:
+    """What a run did, in one line: the one wording of the counts for every command."""
+    extra = ""
+    if counts.get("elsewhere"):
+        extra += f", {counts['elsewhere']} run by another process on this store"
+    if counts.get("left"):
+        extra += f", {counts['left']} not started ({DRAIN_SIGNAL}: resume with the same command)"
+    return (f"ran {counts['ran']} drops ({counts['already']} already in the store{extra}); "
+            f"{counts['broke']} broke, {counts['failed']} failed")
