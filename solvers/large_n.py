@@ -76,8 +76,8 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
 
 def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE,
            readme: Path | None = None) -> dict:
-    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv and n_dependence.png in root; with readme, also its
-    generated block on the N dependence."""
+    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv, meets_experiments.csv and n_dependence.png in root;
+    with readme, also its generated block on the N dependence."""
     from .provenance import markdown_footer
     from .report import n_dependence as nd
     from .report.markdown import markdown_table
@@ -89,9 +89,10 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     table = nd.n_table(data)
     laws = nd.power_laws(table)
     lab = nd.lab_frame(table)
+    meet = nd.where_model_meets_experiments(table, lab)
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
-    for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab)):
+    for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet)):
         t.to_csv(root / f"{name}.csv", index=False)
     planned = ", ".join(f"N = {s.n_particles}: {s.seeds} seeds" for s in sizes)
     t_max = ", ".join(sorted({f"{float(v):g}" for df in data.values() for v in df["t_max"]}))
@@ -103,9 +104,13 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           "`time` is the arithmetic mean of T over broken drops, as the experiments' Table II is; Table IV's T is "
           "exp(mean ln T), given here as `ln_time`.", "",
           markdown_table(table), "",
-          "## Power laws q = a N^b (weighted least squares on ln q; no error with two N)", "", markdown_table(laws), "",
+          "## Power laws q = a N^b (weighted least squares on ln q; the exponent's error from the SEMs, inflated "
+          "by sqrt(chi^2/dof) where the sizes scatter more; chi^2 needs three sizes)", "", markdown_table(laws), "",
           "## Laboratory frame beside the experiments (paper Table II; V0 T/D taken as 1 % and 3 % of T/tau)", "",
-          markdown_table(lab), "", markdown_footer(command)]
+          markdown_table(lab), "",
+          "## Where the model meets the experiments (the power law in N reaching the experiment; n_star_lo/hi at "
+          "one standard error; beyond the largest N only by extrapolation)", "", markdown_table(meet), "",
+          markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     nd.figure(table, root, command)
     if readme is not None:
@@ -114,5 +119,5 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
         planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
         held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
                             + " drops" for n, df in sorted(data.items()))
-        update_readme(readme, nd.readme_block(table, laws, lab, held_vs), *nd.README_MARKERS)
-    return {"table": table, "power_laws": laws, "lab_frame": lab}
+        update_readme(readme, nd.readme_block(table, laws, lab, meet, held_vs), *nd.README_MARKERS)
+    return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet}

@@ -67,16 +67,35 @@ def test_kaplan_meier_median_by_hand():
     assert math.isnan(km_median(stats.CensoredData(uncensored=[1.0], right=[2.0, 2.0, 2.0]))[0])
 
 
-def test_power_law_recovers_an_exact_exponent_and_needs_three_sizes_for_its_error():
+def test_power_law_recovers_an_exact_exponent_with_its_error_from_the_sems():
     n = np.array([700.0, 1400.0, 2800.0, 7100.0])
     q = 3.0 * n ** 0.37
     fit = nd.power_law(n, q, 0.01 * q)
     assert fit["exponent"] == pytest.approx(0.37, abs=1e-12) and fit["prefactor"] == pytest.approx(3.0)
-    assert fit["exponent_err"] == pytest.approx(0.0, abs=1e-9)
-    two = nd.power_law(n[:2], q[:2], 0.01 * q[:2])
-    assert two["exponent"] == pytest.approx(0.37) and math.isnan(two["exponent_err"])
-    noisy = nd.power_law(n, q * np.array([1.02, 0.97, 1.03, 0.99]), 0.02 * q)
-    assert 0.0 < noisy["exponent_err"] < 0.1
+    assert fit["chi2"] == pytest.approx(0.0, abs=1e-12)
+    x = np.log(n)  # equal relative errors: var(b) = 0.01^2 / sum (ln N - mean)^2, never shrunk by a small chi^2
+    assert fit["exponent_err"] == pytest.approx(0.01 / math.sqrt(((x - x.mean()) ** 2).sum()))
+    two = nd.power_law(n[:2], q[:2], 0.01 * q[:2])  # known errors: two sizes give the slope's error, no chi^2
+    assert two["exponent"] == pytest.approx(0.37) and two["exponent_err"] == pytest.approx(0.01 * math.sqrt(2) / math.log(2))
+    assert math.isnan(two["chi2"])
+    single = nd.power_law(np.append(n, 14200.0), np.append(q, 1.0), np.append(0.01 * q, np.nan))
+    assert single["points"] == 4 and single["exponent"] == pytest.approx(0.37)  # a size of one drop is left out
+    wobble = np.array([1.05, 0.94, 1.06, 0.97])  # scatter five times the errors: the error grows with sqrt(chi^2/dof)
+    noisy = nd.power_law(n, q * wobble, 0.01 * q)
+    assert noisy["chi2"] > 10 * noisy["dof"]
+    assert noisy["exponent_err"] == pytest.approx(fit["exponent_err"] * math.sqrt(noisy["chi2"] / noisy["dof"]), rel=0.05)
+
+
+def test_where_the_power_law_meets_a_target_and_its_interval():
+    n = np.array([700.0, 1400.0, 2800.0])
+    q = 100.0 * (n / 700.0) ** 0.5
+    law = nd.power_law(n, q, 0.02 * q)
+    m = nd.meets_experiment(law, 400.0)  # 100 (N/700)^0.5 = 400 at N = 700 * 16
+    assert m["n_star"] == pytest.approx(11200.0, rel=1e-9)
+    assert m["n_star_lo"] < 11200.0 < m["n_star_hi"]
+    near = nd.meets_experiment(law, 150.0)  # inside the sizes run: a narrower interval than far out
+    assert near["n_star_hi"] / near["n_star_lo"] < m["n_star_hi"] / m["n_star_lo"]
+    assert math.isnan(nd.meets_experiment({**law, "exponent": 0.0}, 400.0)["n_star"])
 
 
 def test_experiments_and_the_laboratory_frame_come_from_table_two():
@@ -105,3 +124,17 @@ def test_the_command_runs_a_small_size_and_refuses_bad_input(tmp_path, capsys):
     assert main(["large-n", "--n", "500", "--root", str(root)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "comma list" in err[0] and "give --seeds" in err[1]
+
+
+def test_the_model_meets_or_leaves_each_experiment():
+    rng = np.random.default_rng(SEED)
+    t = nd.n_table({700: synthetic(700, rng), 1400: synthetic(1400, rng, scale=1.3)})
+    meet = nd.where_model_meets_experiments(t, nd.lab_frame(t)).set_index(["h_mm", "quantity"])
+    assert len(meet) == 2 * (1 + len(nd.V0T_OVER_T))
+    # T about 500 at N = 700 and 650 at 1400 brackets the 2 mm experiment's 553: met between the two sizes
+    assert meet.loc[(2, "mean T/tau"), "reading"] == "crosses it within the sizes run"
+    assert 700 < meet.loc[(2, "mean T/tau"), "n_star"] < 1400
+    # L about 205 already above the 2 mm experiment's 163 and growing: it moves away
+    assert meet.loc[(2, "lab-frame L/D, V0 T/D = 0.01 T/tau"), "reading"] .startswith("moves away from it as N grows")
+    # T below the 100 mm experiment's 776 and growing: reached only beyond N = 1400
+    assert meet.loc[(100, "mean T/tau"), "reading"] .startswith("approaches it")

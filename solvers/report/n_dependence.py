@@ -86,23 +86,47 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
 
 
 def power_law(n, q, q_err) -> dict:
-    """Fit q = a N^b by weighted least squares on ln q; b, its standard error (nan below three N) and a."""
+    """Fit q = a N^b by weighted least squares on ln q, weights from the standard errors.
+
+    The errors of ln q are known (the SEMs), so the exponent's error follows from them even with two
+    sizes; with three or more it is inflated by sqrt(chi^2/dof) where the points scatter more than
+    their errors (a power law that does not fit), never shrunk below what the SEMs give.  Returned
+    with it: the fit at the weighted centre of ln N (ln_n_centre, where level and slope are
+    uncorrelated) and its error, which is what an extrapolation needs, and chi^2 with its dof.
+    A size without a standard error (a single drop) is left out."""
+    nan = float("nan")
     n, q, q_err = (np.asarray(v, float) for v in (n, q, q_err))
-    keep = np.isfinite(q) & (q > 0) & np.isfinite(n)
+    keep = np.isfinite(q) & (q > 0) & np.isfinite(n) & np.isfinite(q_err) & (q_err > 0)
     n, q, q_err = n[keep], q[keep], q_err[keep]
+    out = {"exponent": nan, "exponent_err": nan, "prefactor": nan, "points": len(n), "chi2": nan, "dof": len(n) - 2,
+           "ln_n_centre": nan, "ln_q_centre": nan, "ln_q_centre_err": nan}
     if len(n) < 2:
-        return {"exponent": float("nan"), "exponent_err": float("nan"), "prefactor": float("nan"), "points": len(n)}
+        return out
     x, y = np.log(n), np.log(q)
-    rel = q_err / q
-    w = 1.0 / rel ** 2 if np.all(np.isfinite(rel) & (rel > 0)) else np.ones_like(x)
-    X = np.column_stack([np.ones_like(x), x])
-    cov = np.linalg.inv(X.T @ (w[:, None] * X))
-    coef = cov @ (X.T @ (w * y))
-    err = float("nan")
-    if len(n) > 2:  # scale by the reduced chi^2, as an unknown-variance fit does
-        resid = y - X @ coef
-        err = float(math.sqrt(cov[1, 1] * float(w @ resid ** 2) / (len(n) - 2)))
-    return {"exponent": float(coef[1]), "exponent_err": err, "prefactor": float(math.exp(coef[0])), "points": len(n)}
+    w = (q / q_err) ** 2
+    xc = float(w @ x / w.sum())
+    slope = float(w @ ((x - xc) * y) / (w @ (x - xc) ** 2))
+    level = float(w @ y / w.sum())  # the fit at xc
+    var_slope, var_level = 1.0 / float(w @ (x - xc) ** 2), 1.0 / float(w.sum())
+    chi2 = float(w @ (y - level - slope * (x - xc)) ** 2)
+    dof = len(n) - 2
+    scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
+    out.update(exponent=slope, exponent_err=math.sqrt(var_slope * scale), prefactor=math.exp(level - slope * xc),
+               chi2=chi2 if dof > 0 else nan, ln_n_centre=xc, ln_q_centre=level,
+               ln_q_centre_err=math.sqrt(var_level * scale))
+    return out
+
+
+def meets_experiment(law: dict, target: float) -> dict:
+    """Where the fitted power law reaches target (extrapolated): N*, and N* at one standard error either
+    side (the level's and the slope's errors, uncorrelated at the centre, propagated to ln N*)."""
+    nan = float("nan")
+    b, xc, yc = law["exponent"], law["ln_n_centre"], law["ln_q_centre"]
+    if not (np.isfinite(b) and np.isfinite(yc) and b != 0 and target > 0):
+        return {"n_star": nan, "n_star_lo": nan, "n_star_hi": nan}
+    ln_n = xc + (math.log(target) - yc) / b
+    err = math.sqrt(law["ln_q_centre_err"] ** 2 + ((ln_n - xc) * law["exponent_err"]) ** 2) / abs(b)
+    return {"n_star": math.exp(ln_n), "n_star_lo": math.exp(ln_n - err), "n_star_hi": math.exp(ln_n + err)}
 
 
 def power_laws(table: pd.DataFrame) -> pd.DataFrame:
@@ -139,13 +163,46 @@ def lab_frame(table: pd.DataFrame) -> pd.DataFrame:
         for f in V0T_OVER_T:
             lab = r["length"] + f * r["time"]
             lab_err = math.hypot(r["length_err"], f * r["time_err"])
-            row[f"L_lab_{f:g}"] = lab
+            row[f"L_lab_{f:g}"], row[f"L_lab_{f:g}_err"] = lab, lab_err
             if e is not None:
                 row[f"L_lab_{f:g}_minus_experiment_sigma"] = (lab - e["L_over_D"]) / math.hypot(lab_err, e["L_over_D_err"])
         if e is not None:
             row["L_experiment"], row["T_experiment"] = e["L_over_D"], e["T_over_tau"]
             row["T_minus_experiment_sigma"] = (r["time"] - e["T_over_tau"]) / math.hypot(r["time_err"], e["T_over_tau_err"])
         rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def where_model_meets_experiments(table: pd.DataFrame, lab: pd.DataFrame) -> pd.DataFrame:
+    """Per experiment distance: the power law in N of the model's mean T/tau and of its laboratory-frame
+    L/D (at both ends of the V0 T range), and the N where it reaches the experiment (extrapolated where
+    beyond the sizes run), or that it moves away from it as N grows."""
+    exp = experiments().set_index("h_over_d")
+    rows = []
+    for h, e in exp.iterrows():
+        g, gl = table[table["h_over_d"] == h], lab[lab["h_over_d"] == h]
+        g, gl = g[g["broke"] > 1], gl[(g["broke"] > 1).to_numpy()]  # a size needs a standard error
+        if g.empty:
+            continue
+        series = [("mean T/tau", g["time"], g["time_err"], e["T_over_tau"])]
+        series += [(f"lab-frame L/D, V0 T/D = {f:g} T/tau", gl[f"L_lab_{f:g}"], gl[f"L_lab_{f:g}_err"], e["L_over_D"])
+                   for f in V0T_OVER_T]
+        n = g["n_particles"].to_numpy(float)
+        for what, q, q_err, target in series:
+            law = power_law(n, q, q_err)
+            row = {"h_over_d": h, "h_mm": e["h_mm"], "quantity": what, "experiment": target,
+                   "model_at_largest_n": float(np.asarray(q, float)[-1]), "largest_n": int(n.max()),
+                   "exponent": law["exponent"], "exponent_err": law["exponent_err"], **meets_experiment(law, target)}
+            ns = row["n_star"]
+            if not np.isfinite(ns):
+                row["reading"] = "too few sizes"
+            elif n.min() <= ns <= n.max():
+                row["reading"] = "crosses it within the sizes run"
+            elif ns > n.max():
+                row["reading"] = "approaches it: reaches it only by extrapolation beyond the largest N"
+            else:
+                row["reading"] = "moves away from it as N grows: the extrapolated crossing lies below the smallest N"
+            rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -193,7 +250,7 @@ README_MARKERS = ("<!-- large-n:begin (written by python -m solvers large-n --re
                   "<!-- large-n:end -->")
 
 
-def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, held: str) -> str:
+def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, meet: pd.DataFrame, held: str) -> str:
     """The README's generated block on the N dependence: what is held, one row per N and h/D, the exponents, and
     the laboratory frame beside the experiments.  Every number comes from the tables written beside it."""
     def pm(v, e, fmt=".3g"):
@@ -223,7 +280,8 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, hel
              markdown_table(rows).rstrip("\n"), ""]
     for _, r in laws.iterrows():
         if np.isfinite(r["exponent"]):
-            err = f" ± {r['exponent_err']:.2g}" if np.isfinite(r["exponent_err"]) else " (two sizes: no error)"
+            err = f" ± {r['exponent_err']:.2g}" if np.isfinite(r["exponent_err"]) else ""
+            err += f", χ² {r['chi2']:.1f} / {int(r['dof'])}" if np.isfinite(r["chi2"]) else ", no test of the form"
             what = {"km_median_time": "the median T (censoring-free)", "time": "mean T (broken)",
                     "length": "mean (L − V0 T)/D (broken)"}[r["quantity"]]
             lines.append(f"- Power law of {what} at h/D = "
@@ -241,4 +299,10 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, hel
                                  f"({r['L_lab_0.01_minus_experiment_sigma']:+.1f} … "
                                  f"{r['L_lab_0.03_minus_experiment_sigma']:+.1f} σ), T {r['time']:.0f} "
                                  f"({r['T_minus_experiment_sigma']:+.1f} σ)" for _, r in at.iterrows()) + ".")
+    for _, r in meet.iterrows():
+        where = ("" if not np.isfinite(r["n_star"]) else
+                 f"; the power law equals it at N ≈ {r['n_star']:.3g} (one σ: {r['n_star_lo']:.3g} … "
+                 f"{r['n_star_hi']:.3g})")
+        lines.append(f"- The model's {r['quantity']} (exponent {r['exponent']:.3f} ± {r['exponent_err']:.2g}) against "
+                     f"the experiment at h = {r['h_mm']:g} mm ({r['experiment']:.0f}): {r['reading']}{where}.")
     return "\n".join(lines)
