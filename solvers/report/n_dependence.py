@@ -12,9 +12,10 @@ are biased low.  Censoring does not bias the Kaplan-Meier median of T (with its
 95 % interval) or the log-rank test of each N's break-up times against the
 smallest N's at the same h/D, which the table gives beside the means.
 
-Power laws q = a N^b are fitted to T (its median and its mean) and L against N by weighted least squares
-on ln q (weights from the SEMs), with the exponent's standard error; two N
-give an exponent without an error, one N none.
+Power laws q = a N^b are fitted to T (its median and its mean) and L against
+N by weighted least squares on ln q (weights from the SEMs), with the
+exponent's standard error; `where_model_meets_experiments` asks each power law
+at which N it reaches the experiment.
 
 The experiments (paper, Table II) are in the laboratory frame: L/D = L_mm/D_mm
 and T/tau = T_s (1/tau).  The model's length is relative to the frame moving
