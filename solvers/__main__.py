@@ -124,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     st.add_argument("--n-particles", type=int, default=PAPER_N, help="particles per drop (default: %d)" % PAPER_N)
     st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
+    st.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the study")
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
     ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
                         description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
@@ -160,6 +161,12 @@ def _writable_dir(path: Path, option: str) -> None:
     probe = path if path.exists() else next((q for q in path.parents if q.exists()), Path("."))
     if not os.access(probe, os.W_OK | os.X_OK):
         raise UsageError(f"{option}: {probe} is not writable; choose another directory")
+
+
+def _readme_file(path: Path | None) -> None:
+    """--readme names an existing README whose generated block is rewritten: refuse anything else up front."""
+    if path is not None and not path.is_file():
+        raise UsageError(f"--readme: {path} is not a file")
 
 
 def _flag(option: str) -> str:
@@ -209,8 +216,7 @@ def main(argv=None) -> int:
             if not args.out.is_dir():
                 raise UsageError(f"--out: {args.out} is not a results store directory")
             _writable_dir(args.out, "--out")
-            if args.readme is not None and not args.readme.is_file():
-                raise UsageError(f"--readme: {args.readme} is not a file")
+            _readme_file(args.readme)
             report = write_report(Store(args.out), args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
             _say_missing(report, args.out)
@@ -226,6 +232,7 @@ def main(argv=None) -> int:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
             cells = [study.BY_NAME[n] for n in names]
             _writable_dir(args.root, "--root")
+            _readme_file(args.readme)
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
@@ -234,7 +241,7 @@ def main(argv=None) -> int:
                                    n_particles=args.n_particles, t_max=args.t_max)
                 for name, c in counts.items():
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
-            study.report(args.seeds, args.root, command, cells)
+            study.report(args.seeds, args.root, command, cells, readme=args.readme)
             print(f"study report written to {args.root}")
             return 0
         if args.command == "large-n":
@@ -256,8 +263,7 @@ def main(argv=None) -> int:
             if not (math.isfinite(args.t_max) and args.t_max > 0):
                 raise UsageError(f"--t-max must be a positive finite number, got {args.t_max!r}")
             _writable_dir(args.root, "--root")
-            if args.readme is not None and not args.readme.is_file():
-                raise UsageError(f"--readme: {args.readme} is not a file")
+            _readme_file(args.readme)
             base = None if args.base == "none" else Path(args.base)
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line

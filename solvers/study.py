@@ -95,25 +95,77 @@ def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, 
     return out
 
 
-def verdicts(table: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
-    """Per method: the cheapest cell indistinguishable from the reference at every h/D, and its cost
-    against the paper's setting (median nfev summed over the h/D)."""
+def complete(table: pd.DataFrame, seeds: int) -> pd.Series:
+    """Per cell: whether it holds every planned drop (seeds at each h/D).  A cell still filling has no
+    verdict: with few drops every test passes, and "indistinguishable" would only mean "no power"."""
+    return table.groupby("cell")["drops"].agg(lambda d: len(d) == len(STUDY_H) and bool((d >= seeds).all()))
+
+
+def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
+    """Per method: the cheapest complete cell indistinguishable from the reference at every h/D, and its
+    cost against the paper's setting (median nfev summed over the h/D).  Nothing is judged before the
+    reference itself is complete."""
     cost = table.groupby("cell")["nfev_median"].sum()
     same = table.groupby("cell").apply(lambda g: all(indistinguishable(r) for _, r in g.iterrows()),
                                        include_groups=False)
+    full = complete(table, seeds)
+    ref_full = bool(full.get(reference, False))
     rows = []
     for method in sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME}):
         names = [c for c in cost.index if c in BY_NAME and BY_NAME[c].method == method and c != reference]
-        ok = [c for c in names if same.get(c, False)]
+        judged = [c for c in names if ref_full and full.get(c, False)]
+        ok = [c for c in judged if same.get(c, False)]
         best = min(ok, key=lambda c: cost[c]) if ok else None
-        rows.append({"method": method, "cells": len(names), "cheapest_indistinguishable": best or "none",
+        if best is None:
+            verdict = "none" if len(judged) == len(names) else "not yet: cells still filling"
+        else:
+            verdict = best + ("" if len(judged) == len(names) else " (cheaper cells still filling)")
+        rows.append({"method": method, "cells": len(names), "cells_complete": len(judged),
+                     "cheapest_indistinguishable": verdict,
                      "cost_vs_paper_setting": (cost[best] / cost[PAPER_CELL]) if best and PAPER_CELL in cost
                      else float("nan")})
     return pd.DataFrame(rows)
 
 
-def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS) -> dict:
-    """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root."""
+README_MARKERS = ("<!-- study:begin (written by python -m solvers study --report-only --readme README.md) -->",
+                  "<!-- study:end -->")
+
+
+def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
+    """The README's generated block on the study: how full each cell is, the verdicts, and each cell's
+    shifts from the reference beside its minimum detectable shift and its cost."""
+    from .report.markdown import markdown_table
+
+    def pct(v, lo=None, hi=None, half=None):
+        if not pd.notna(v):
+            return ""
+        if half is not None and pd.notna(half):
+            return f"{v:+.1f} ± {half:.1f}"
+        if lo is not None and pd.notna(lo) and pd.notna(hi):
+            return f"{v:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+        return f"{v:+.1f}"
+
+    full = complete(table, seeds)
+    held = ", ".join(f"{c}: {int(g['drops'].sum())} of {seeds * len(STUDY_H)}" for c, g in table.groupby("cell", sort=False))
+    rows = pd.DataFrame({
+        "cell": table["cell"], "h/D": table["h_over_d"], "drops": table["drops"],
+        "L shift % (95 %)": [pct(r["length_shift_pct"], half=r["length_shift_ci_pct"]) for _, r in table.iterrows()],
+        "T shift % (95 %)": [pct(r["time_shift_pct"], r["time_shift_ci_low_pct"], r["time_shift_ci_high_pct"])
+                             for _, r in table.iterrows()],
+        "detectable L / T %": [f"{r['min_detectable_length_pct']:.1f} / {r['min_detectable_time_pct']:.1f}"
+                               if pd.notna(r["min_detectable_length_pct"]) else "" for _, r in table.iterrows()],
+        "log-rank p": table["logrank_p"], "AD p (L)": table["anderson_darling_L_p"],
+        "median nfev": table["nfev_median"], "median CPU s": table["cpu_seconds_median"]})
+    lines = [f"Seeds planned: 0–{seeds - 1} at h/D = " + " and ".join(f"{h:g}" for h in STUDY_H)
+             + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
+             + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict.",
+             "", markdown_table(ver).rstrip("\n"), "", markdown_table(rows).rstrip("\n")]
+    return "\n".join(lines)
+
+
+def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme: Path | None = None) -> dict:
+    """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root; with readme, also
+    its generated block on the study."""
     from .provenance import markdown_footer
     from .report.markdown import markdown_table as _markdown
     from .validation import InputError
@@ -130,7 +182,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS) -> dic
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     table.to_csv(root / "cells.csv", index=False)
-    ver = verdicts(table)
+    ver = verdicts(table, seeds)
     ver.to_csv(root / "verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
@@ -142,9 +194,14 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS) -> dic
              _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference at every h/D (both shift intervals "
              "contain 0; log-rank and Anderson-Darling p >= 0.05), cost as median nfev against the paper's "
-             "setting.", "", _markdown(ver), markdown_footer(command)]
+             "setting. Only cells holding every planned drop are judged, and none before the reference is "
+             "complete.", "", _markdown(ver), markdown_footer(command)]
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
+    if readme is not None:
+        from .report.markdown import update_readme
+
+        update_readme(readme, readme_block(table, ver, seeds), *README_MARKERS)
     return {"cells": table, "verdicts": ver}
 
 

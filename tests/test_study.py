@@ -30,3 +30,32 @@ def test_the_registry_names_one_reference_and_shares_the_ensemble_store():
 def test_an_unknown_cell_is_bad_input(capsys, tmp_path):
     assert main(["study", "--root", str(tmp_path), "--cells", "nope"]) == 2
     assert "unknown nope" in capsys.readouterr().err
+
+
+def _row(cell, h, drops, nfev, shift=0.0):
+    return {"cell": cell, "h_over_d": h, "drops": drops, "nfev_median": nfev, "length_shift_pct": shift,
+            "length_shift_ci_pct": 5.0, "time_shift_pct": shift, "time_shift_ci_low_pct": shift - 5.0,
+            "time_shift_ci_high_pct": shift + 5.0, "logrank_p": 0.5, "anderson_darling_L_p": 0.5,
+            "min_detectable_length_pct": 6.5, "min_detectable_time_pct": 11.0, "cpu_seconds_median": nfev / 400}
+
+
+def test_only_complete_cells_get_a_verdict():
+    import pandas as pd
+
+    rows = []
+    for h in ("inf", "1"):
+        rows += [_row(study.REFERENCE, h, 300, 10000), _row("ode113_rtol1e-3_float64", h, 300, 4000),
+                 _row("ode113_rtol1e-4_mixed", h, 300, 5000),
+                 _row("ode113_rtol1e-2_mixed", h, 2, 3000),  # cheapest, but only two drops: no verdict
+                 _row("vode-adams_rtol1e-3_mixed", h, 300, 1500, shift=20.0),  # complete and shifted
+                 _row("vode-adams_rtol1e-2_mixed", h, 300, 1000, shift=20.0)]
+    ver = study.verdicts(pd.DataFrame(rows), seeds=300).set_index("method")
+    assert ver.loc["ode113", "cheapest_indistinguishable"] == "ode113_rtol1e-3_float64 (cheaper cells still filling)"
+    assert ver.loc["ode113", "cells_complete"] == 2 and ver.loc["ode113", "cost_vs_paper_setting"] == 1.0
+    assert ver.loc["vode-adams", "cheapest_indistinguishable"] == "none"
+    table = pd.DataFrame(rows)
+    table.loc[table["cell"] == study.REFERENCE, "drops"] = 100  # the reference still filling: nothing is judged
+    ver = study.verdicts(table, seeds=300)
+    assert (ver["cheapest_indistinguishable"] == "not yet: cells still filling").all()
+    block = study.readme_block(table, ver, 300)
+    assert "Complete cells: ode113_rtol1e-3_float64" in block and study.REFERENCE + ": 200 of 600" in block
