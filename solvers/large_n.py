@@ -76,7 +76,8 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
 
 def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE,
            readme: Path | None = None) -> dict:
-    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv, meets_experiments.csv and n_dependence.png in root;
+    """n_dependence.csv/.md, power_laws.csv, lab_frame.csv, meets_experiments.csv, n_dependence.png and
+    survival_by_n.png in root;
     with readme, also its generated block on the N dependence."""
     from .provenance import markdown_footer
     from .report import n_dependence as nd
@@ -113,6 +114,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     nd.figure(table, root, command)
+    nd.survival_by_n(data, root, command)
     if readme is not None:
         from .report.markdown import update_readme
 

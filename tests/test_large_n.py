@@ -57,14 +57,16 @@ def test_censoring_free_statistics_median_and_logrank_against_the_smallest_n():
 def test_kaplan_meier_median_by_hand():
     from scipy import stats
 
-    from solvers.report.statistics import km_median
+    from solvers.report.statistics import km_median, km_quantile
 
-    # no censoring: S falls to 1/2 at the 5th of 9 ordered times
-    assert km_median(stats.CensoredData(uncensored=np.arange(1.0, 10.0)))[0] == 5.0
+    # no censoring: S falls to 1/2 at the 5th of 9 ordered times, to 3/4 at the 3rd, to 1/4 at the 7th
+    nine = stats.CensoredData(uncensored=np.arange(1.0, 10.0))
+    assert km_median(nine)[0] == 5.0 and km_quantile(nine, 0.25) == 3.0 and km_quantile(nine, 0.75) == 7.0
     # 1, 2, 3 events, 3.5 censored, 4, 5 events: S = 5/6, 4/6, 3/6 at 3
     assert km_median(stats.CensoredData(uncensored=[1.0, 2.0, 3.0, 4.0, 5.0], right=[3.5]))[0] == 3.0
-    # more than half censored: no median
-    assert math.isnan(km_median(stats.CensoredData(uncensored=[1.0], right=[2.0, 2.0, 2.0]))[0])
+    # more than half censored: no median, and no time by which three quarters broke
+    few = stats.CensoredData(uncensored=[1.0], right=[2.0, 2.0, 2.0])
+    assert math.isnan(km_median(few)[0]) and math.isnan(km_quantile(few, 0.75)) and km_quantile(few, 0.25) == 1.0
 
 
 def test_power_law_recovers_an_exact_exponent_with_its_error_from_the_sems():
@@ -117,7 +119,8 @@ def test_the_command_runs_a_small_size_and_refuses_bad_input(tmp_path, capsys):
     assert main(["large-n", "--n", "300", "--seeds", "1", "--t-max", "200", "--root", str(root), "--base", "none",
                  "--workers", "1", "--no-progress"]) == 0
     assert len(list((root / "N300" / "drops").glob("*.json"))) == 2  # one seed at each of the two distances
-    for name in ("n_dependence.csv", "n_dependence.md", "power_laws.csv", "lab_frame.csv", "n_dependence.png"):
+    for name in ("n_dependence.csv", "n_dependence.md", "power_laws.csv", "lab_frame.csv", "meets_experiments.csv",
+                 "n_dependence.png", "survival_by_n.png"):
         assert (root / name).stat().st_size > 0
     capsys.readouterr()
     assert main(["large-n", "--n", "abc", "--root", str(root)]) == 2

@@ -34,7 +34,7 @@ from . import paper
 from .comparison import ALONG_WALL_DEG, broken
 from .figures import save_figure
 from .markdown import h_key
-from .statistics import km_median, lifetimes
+from .statistics import km_median, km_quantile, lifetimes
 
 V0T_OVER_T = (0.01, 0.03)  # V0 T / D as a fraction of T / tau (paper, models I and II)
 EXPERIMENT_MM = {1.77: 2, math.inf: 100}  # h/D of the model row -> the experiment's h in mm (100 mm: far)
@@ -72,6 +72,9 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = km_median(lifetimes(g))
             # a standard error read off the 95 % interval, for the power-law weights
             row["km_median_time_err"] = (row["km_median_time_hi"] - row["km_median_time_lo"]) / (2 * 1.96)
+            # the spread of T without the censoring's bias: the quartiles of the Kaplan-Meier estimate
+            row["km_q25_time"], row["km_q75_time"] = km_quantile(lifetimes(g), 0.25), km_quantile(lifetimes(g), 0.75)
+            row["ln_time_iqr"] = math.log(row["km_q75_time"] / row["km_q25_time"])
             base = frames[base_n]
             base = base[base["h_over_d"] == h]
             row["logrank_p_vs_smallest_n"] = (float(stats.logrank(lifetimes(g), lifetimes(base)).pvalue)
@@ -136,6 +139,9 @@ def power_laws(table: pd.DataFrame) -> pd.DataFrame:
         for q in ("km_median_time", "time", "length"):
             rows.append({"h_over_d": h, "quantity": q,
                          **power_law(g["n_particles"], g[q], g[f"{q}_err"])})
+        # the particles lost to the tail: a fraction that falls with N, and plausibly as a power of it
+        rows.append({"h_over_d": h, "quantity": "lost_fraction",
+                     **power_law(g["n_particles"], 1.0 - g["retained_fraction"], g["retained_fraction_err"])})
     return pd.DataFrame(rows)
 
 
@@ -267,6 +273,9 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         "N": table["n_particles"], "h/D": table["h_over_d"], "drops": table["drops"],
         "censored by T_k": table["censored"],
         "median T/τ (Kaplan–Meier, 95 %)": [interval(r) for _, r in table.iterrows()],
+        "quartiles of T/τ (Kaplan–Meier)": [f"{r['km_q25_time']:.0f} … {r['km_q75_time']:.0f}"
+                                            if np.isfinite(r["km_q75_time"]) else f"{r['km_q25_time']:.0f} … (censored)"
+                                            for _, r in table.iterrows()],
         "log-rank p against the smallest N": table["logrank_p_vs_smallest_n"],
         "mean T/τ (broken)": [pm(r["time"], r["time_err"], ".0f") for _, r in table.iterrows()],
         "(L − V0 T)/D (broken)": [pm(r["length"], r["length_err"], ".0f") for _, r in table.iterrows()],
@@ -284,7 +293,8 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
             err = f" ± {r['exponent_err']:.2g}" if np.isfinite(r["exponent_err"]) else ""
             err += f", χ² {r['chi2']:.1f} / {int(r['dof'])}" if np.isfinite(r["chi2"]) else ", no test of the form"
             what = {"km_median_time": "the median T (censoring-free)", "time": "mean T (broken)",
-                    "length": "mean (L − V0 T)/D (broken)"}[r["quantity"]]
+                    "length": "mean (L − V0 T)/D (broken)", "lost_fraction": "the fraction lost to the tail"}[
+                r["quantity"]]
             lines.append(f"- Power law of {what} at h/D = "
                          f"{r['h_over_d']}: exponent {r['exponent']:.3f}{err}, from {int(r['points'])} sizes.")
     exp = experiments().set_index("h_over_d")
@@ -307,3 +317,33 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         lines.append(f"- The model's {r['quantity']} (exponent {r['exponent']:.3f} ± {r['exponent_err']:.2g}) against "
                      f"the experiment at h = {r['h_mm']:g} mm ({r['experiment']:.0f}): {r['reading']}{where}.")
     return "\n".join(lines)
+
+
+def survival_by_n(frames: dict[int, pd.DataFrame], out_dir, command: str) -> None:
+    """Kaplan-Meier survival of the drops against t, one curve per N, one panel per h/D
+    (survival_by_n.png): the censoring at T_k and the shift of T with N in one picture."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .statistics import kaplan_meier, survival_frame
+
+    sfs = {n: survival_frame(df) for n, df in sorted(frames.items())}
+    hs = sorted({h for sf in sfs.values() for h in sf["h_over_d"]}, reverse=True)
+    fig, axes = plt.subplots(1, len(hs), figsize=(6.5 * len(hs), 4.5), squeeze=False)
+    for ax, h in zip(axes[0], hs):
+        for k, (n, sf) in enumerate(sfs.items()):
+            g = sf[sf["h_over_d"] == h]
+            if g.empty:
+                continue
+            t, surv = kaplan_meier(g["t"], g["event"])
+            ax.step(np.append(t, g["t"].max()), np.append(surv, surv[-1]), where="post", color=f"C{k}",
+                    label=f"N = {n} ({len(g)} drops, {int((~g['event']).sum())} censored)")
+        ax.set_xscale("log")
+        ax.set_xlabel("t / tau")
+        ax.set_ylabel("fraction not yet destabilized (Kaplan-Meier)")
+        ax.set_ylim(0, 1.02)
+        ax.set_title(f"h/D = {h_key(h)}", fontsize=9)
+        ax.legend(fontsize=7)
+    save_figure(plt, fig, out_dir, "survival_by_n.png", command)
