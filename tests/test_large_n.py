@@ -135,9 +135,21 @@ def test_the_model_meets_or_leaves_each_experiment():
     meet = nd.where_model_meets_experiments(t, nd.lab_frame(t)).set_index(["h_mm", "quantity"])
     assert len(meet) == 2 * (1 + len(nd.V0T_OVER_T))
     # T about 500 at N = 700 and 650 at 1400 brackets the 2 mm experiment's 553: met between the two sizes
-    assert meet.loc[(2, "mean T/tau"), "reading"] == "crosses it within the sizes run"
+    assert meet.loc[(2, "mean T/tau"), "reading"] == "the power law crosses it within the sizes run"
     assert 700 < meet.loc[(2, "mean T/tau"), "n_star"] < 1400
     # L about 205 already above the 2 mm experiment's 163 and growing: it moves away
-    assert meet.loc[(2, "lab-frame L/D, V0 T/D = 0.01 T/tau"), "reading"] .startswith("moves away from it as N grows")
+    assert meet.loc[(2, "lab-frame L/D, V0 T/D = 0.01 T/tau"), "reading"].startswith("moves away from it as N grows")
     # T below the 100 mm experiment's 776 and growing: reached only beyond N = 1400
-    assert meet.loc[(100, "mean T/tau"), "reading"] .startswith("approaches it")
+    assert meet.loc[(100, "mean T/tau"), "reading"].startswith("approaches it")
+    assert meet.loc[(2, "mean T/tau"), "passes_between_sizes"] == "700–1400"
+    assert meet.loc[(100, "mean T/tau"), "passes_between_sizes"] == "none"
+
+
+def test_sizes_off_a_power_law_are_not_extrapolated():
+    rng = np.random.default_rng(SEED)
+    frames = {700: synthetic(700, rng), 1400: synthetic(1400, rng, scale=0.8), 2800: synthetic(2800, rng, scale=1.3)}
+    t = nd.n_table(frames)  # T falls, then rises: no power law through the three sizes
+    meet = nd.where_model_meets_experiments(t, nd.lab_frame(t)).set_index(["h_mm", "quantity"])
+    row = meet.loc[(2, "mean T/tau")]
+    assert row["power_law_p"] < nd.POWER_LAW_P and row["reading"].startswith("not a power law")
+    assert math.isnan(row["n_star"]) and row["passes_between_sizes"] == "1400–2800"

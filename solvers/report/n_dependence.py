@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from . import paper
 from .comparison import ALONG_WALL_DEG, broken
@@ -53,8 +54,6 @@ def _fraction(k: int, n: int) -> tuple[float, float]:
 
 
 def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
-    from scipy import stats
-
     rows = []
     base_n = min(frames) if frames else None
     for n_particles, df in sorted(frames.items()):
@@ -103,6 +102,7 @@ def power_law(n, q, q_err) -> dict:
     keep = np.isfinite(q) & (q > 0) & np.isfinite(n) & np.isfinite(q_err) & (q_err > 0)
     n, q, q_err = n[keep], q[keep], q_err[keep]
     out = {"exponent": nan, "exponent_err": nan, "prefactor": nan, "points": len(n), "chi2": nan, "dof": len(n) - 2,
+           "chi2_p": nan,
            "ln_n_centre": nan, "ln_q_centre": nan, "ln_q_centre_err": nan}
     if len(n) < 2:
         return out
@@ -116,7 +116,8 @@ def power_law(n, q, q_err) -> dict:
     dof = len(n) - 2
     scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
     out.update(exponent=slope, exponent_err=math.sqrt(var_slope * scale), prefactor=math.exp(level - slope * xc),
-               chi2=chi2 if dof > 0 else nan, ln_n_centre=xc, ln_q_centre=level,
+               chi2=chi2 if dof > 0 else nan, chi2_p=float(stats.chi2.sf(chi2, dof)) if dof > 0 else nan,
+               ln_n_centre=xc, ln_q_centre=level,
                ln_q_centre_err=math.sqrt(var_level * scale))
     return out
 
@@ -180,10 +181,24 @@ def lab_frame(table: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+POWER_LAW_P = 0.01  # below this chi^2 p the sizes are not on a power law, and it is not extrapolated
+
+
+def _crossings(n, q, q_err, target) -> tuple[str, str]:
+    """From the measured sizes alone: between which neighbouring sizes the model passes the experiment,
+    and each size's difference from it in standard errors of the model (the experiment's error is
+    in lab_frame's combined figures)."""
+    n, q, q_err = (np.asarray(v, float) for v in (n, q, q_err))
+    side = np.sign(q - target)
+    between = [f"{int(n[i])}–{int(n[i + 1])}" for i in range(len(n) - 1) if side[i] * side[i + 1] < 0]
+    return " and ".join(between) or "none", ", ".join(f"{int(k)}: {(v - target) / e:+.1f}" for k, v, e in zip(n, q, q_err))
+
+
 def where_model_meets_experiments(table: pd.DataFrame, lab: pd.DataFrame) -> pd.DataFrame:
-    """Per experiment distance: the power law in N of the model's mean T/tau and of its laboratory-frame
-    L/D (at both ends of the V0 T range), and the N where it reaches the experiment (extrapolated where
-    beyond the sizes run), or that it moves away from it as N grows."""
+    """Per experiment distance: the model's mean T/tau and its laboratory-frame L/D (at both ends of the
+    V0 T range) against N.  First what the sizes run show: between which sizes the model passes the
+    experiment.  Then the power law in N and, only where the sizes lie on one (chi^2 p >= POWER_LAW_P),
+    the N at which it reaches the experiment, extrapolated where beyond the sizes run."""
     exp = experiments().set_index("h_over_d")
     rows = []
     for h, e in exp.iterrows():
@@ -197,14 +212,21 @@ def where_model_meets_experiments(table: pd.DataFrame, lab: pd.DataFrame) -> pd.
         n = g["n_particles"].to_numpy(float)
         for what, q, q_err, target in series:
             law = power_law(n, q, q_err)
+            p_fit = law["chi2_p"]
+            between, sigmas = _crossings(n, q, q_err, target)
             row = {"h_over_d": h, "h_mm": e["h_mm"], "quantity": what, "experiment": target,
                    "model_at_largest_n": float(np.asarray(q, float)[-1]), "largest_n": int(n.max()),
-                   "exponent": law["exponent"], "exponent_err": law["exponent_err"], **meets_experiment(law, target)}
+                   "passes_between_sizes": between, "model_minus_experiment_in_model_sem": sigmas,
+                   "exponent": law["exponent"], "exponent_err": law["exponent_err"], "power_law_p": p_fit,
+                   **meets_experiment(law, target)}
             ns = row["n_star"]
-            if not np.isfinite(ns):
+            if np.isfinite(p_fit) and p_fit < POWER_LAW_P:
+                row.update(n_star=float("nan"), n_star_lo=float("nan"), n_star_hi=float("nan"))
+                row["reading"] = f"not a power law in N (chi^2 p {p_fit:.1g}): nothing extrapolated"
+            elif not np.isfinite(ns):
                 row["reading"] = "too few sizes"
             elif n.min() <= ns <= n.max():
-                row["reading"] = "crosses it within the sizes run"
+                row["reading"] = "the power law crosses it within the sizes run"
             elif ns > n.max():
                 row["reading"] = "approaches it: reaches it only by extrapolation beyond the largest N"
             else:
@@ -291,7 +313,8 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
     for _, r in laws.iterrows():
         if np.isfinite(r["exponent"]):
             err = f" ± {r['exponent_err']:.2g}" if np.isfinite(r["exponent_err"]) else ""
-            err += f", χ² {r['chi2']:.1f} / {int(r['dof'])}" if np.isfinite(r["chi2"]) else ", no test of the form"
+            err += (f", χ² {r['chi2']:.1f} / {int(r['dof'])} (p {r['chi2_p']:.2g})" if np.isfinite(r["chi2"])
+                    else ", no test of the form")
             what = {"km_median_time": "the median T (censoring-free)", "time": "mean T (broken)",
                     "length": "mean (L − V0 T)/D (broken)", "lost_fraction": "the fraction lost to the tail"}[
                 r["quantity"]]
@@ -314,8 +337,12 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         where = ("" if not np.isfinite(r["n_star"]) else
                  f"; the power law equals it at N ≈ {r['n_star']:.3g} (one σ: {r['n_star_lo']:.3g} … "
                  f"{r['n_star_hi']:.3g})")
-        lines.append(f"- The model's {r['quantity']} (exponent {r['exponent']:.3f} ± {r['exponent_err']:.2g}) against "
-                     f"the experiment at h = {r['h_mm']:g} mm ({r['experiment']:.0f}): {r['reading']}{where}.")
+        passes = ("does not pass it between the sizes run" if r["passes_between_sizes"] == "none"
+                  else f"passes it between N = {r['passes_between_sizes']}")
+        lines.append(f"- The model's {r['quantity']} against the experiment at h = {r['h_mm']:g} mm "
+                     f"({r['experiment']:.0f}): {passes} (model minus experiment in model SEMs, by N: "
+                     f"{r['model_minus_experiment_in_model_sem']}); power-law exponent {r['exponent']:.3f} ± "
+                     f"{r['exponent_err']:.2g}: {r['reading']}{where}.")
     return "\n".join(lines)
 
 
