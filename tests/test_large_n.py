@@ -26,7 +26,9 @@ def synthetic(n_particles: int, rng, drops: int = 40, scale: float = 1.0) -> pd.
                          "n_fragments": 3 if k % 4 == 0 else 2, "orientation_deg": 10.0 if k % 3 == 0 else 60.0,
                          "z_at_time": 2.4 if math.isfinite(h) else 0.0, "t_max": 3920.0,
                          "nfev": 4000 if broke else 20000, "t_final": 600.0 if broke else 3920.0})
-    return pd.DataFrame(rows)
+    df = pd.DataFrame(rows)
+    df["split_time"] = df["time"] + 24.0  # the split 24 tau after the bending onset
+    return df
 
 
 def test_table_counts_censoring_and_means():
@@ -41,6 +43,7 @@ def test_table_counts_censoring_and_means():
     assert t[t["h_over_d"] == "inf"]["along_wall"].isna().all()  # no wall, no "along the wall"
     assert (t["time_err"] > 0).all() and (t["length_err"] > 0).all()
     assert np.allclose(t["nfev_per_tau_median"], 4000 / 600.0)
+    assert np.allclose(t["split_after_T_median"], 24.0)
 
 
 def test_censoring_free_statistics_median_and_logrank_against_the_smallest_n():

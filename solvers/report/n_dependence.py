@@ -68,6 +68,10 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
                                  ("h_at_T", b["z_at_time"] if "z_at_time" in b and math.isfinite(h) else [])):
                 row[name], row[f"{name}_err"] = _mean_sem(values)
             frags = b["n_fragments"].astype(int).to_numpy()
+            # the detector's two clocks: if the bending onset T moved with N while the split did not, the
+            # bending criterion (not the dynamics) would be what N changes
+            lag = (b["split_time"].astype(float) - b["time"].astype(float)) if "split_time" in b else pd.Series([])
+            row["split_after_T_median"] = float(lag.median()) if len(lag) else float("nan")
             row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = km_median(lifetimes(g))
             # a standard error read off the 95 % interval, for the power-law weights
             row["km_median_time_err"] = (row["km_median_time_hi"] - row["km_median_time_lo"]) / (2 * 1.96)
@@ -305,6 +309,7 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         "≥ 3 fragments": [pm(r["three_or_more"], r["three_or_more_err"], ".2f") for _, r in table.iterrows()],
         "along the wall": [pm(r["along_wall"], r["along_wall_err"], ".2f") for _, r in table.iterrows()],
         "h at T / D": [pm(r["h_at_T"], r["h_at_T_err"], ".2f") for _, r in table.iterrows()],
+        "split − T (median)": table["split_after_T_median"],
         "nfev per τ": table["nfev_per_tau_median"]})
     from .markdown import markdown_table
 
