@@ -77,8 +77,7 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
 def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE,
            readme: Path | None = None) -> dict:
     """n_dependence.csv/.md, power_laws.csv, lab_frame.csv, meets_experiments.csv, n_dependence.png and
-    survival_by_n.png in root;
-    with readme, also its generated block on the N dependence."""
+    survival_by_n.png in root; with readme, also the README's generated block on the N dependence."""
     from .provenance import markdown_footer
     from .report import n_dependence as nd
     from .report.markdown import markdown_table
@@ -109,8 +108,9 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           "by sqrt(chi^2/dof) where the sizes scatter more; chi^2 needs three sizes)", "", markdown_table(laws), "",
           "## Laboratory frame beside the experiments (paper Table II; V0 T/D taken as 1 % and 3 % of T/tau)", "",
           markdown_table(lab), "",
-          "## Where the model meets the experiments (the power law in N reaching the experiment; n_star_lo/hi at "
-          "one standard error; beyond the largest N only by extrapolation)", "", markdown_table(meet), "",
+          "## Where the model meets the experiments (between which sizes run it passes each; the power law's "
+          "crossing n_star, with n_star_lo/hi at one standard error, only where the sizes lie on a power law)",
+          "", markdown_table(meet), "",
           markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     nd.figure(table, root, command)

@@ -72,15 +72,16 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             # bending criterion (not the dynamics) would be what N changes
             lag = (b["split_time"].astype(float) - b["time"].astype(float)) if "split_time" in b else pd.Series([])
             row["split_after_T_median"] = float(lag.median()) if len(lag) else float("nan")
-            row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = km_median(lifetimes(g))
+            life = lifetimes(g)
+            row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = km_median(life)
             # a standard error read off the 95 % interval, for the power-law weights
             row["km_median_time_err"] = (row["km_median_time_hi"] - row["km_median_time_lo"]) / (2 * 1.96)
             # the spread of T without the censoring's bias: the quartiles of the Kaplan-Meier estimate
-            row["km_q25_time"], row["km_q75_time"] = km_quantile(lifetimes(g), 0.25), km_quantile(lifetimes(g), 0.75)
+            row["km_q25_time"], row["km_q75_time"] = km_quantile(life, 0.25), km_quantile(life, 0.75)
             row["ln_time_iqr"] = math.log(row["km_q75_time"] / row["km_q25_time"])
             base = frames[base_n]
             base = base[base["h_over_d"] == h]
-            row["logrank_p_vs_smallest_n"] = (float(stats.logrank(lifetimes(g), lifetimes(base)).pvalue)
+            row["logrank_p_vs_smallest_n"] = (float(stats.logrank(life, lifetimes(base)).pvalue)
                                               if n_particles != base_n and len(base) else float("nan"))
             row["three_or_more"], row["three_or_more_err"] = _fraction(int((frags >= 3).sum()), len(frags))
             ang = b["orientation_deg"].astype(float).to_numpy() if math.isfinite(h) else np.empty(0)
