@@ -60,16 +60,17 @@ def test_censoring_free_statistics_median_and_logrank_against_the_smallest_n():
 def test_kaplan_meier_median_by_hand():
     from scipy import stats
 
-    from solvers.report.statistics import km_median, km_quantile
+    from solvers.report.statistics import km_times
 
     # no censoring: S falls to 1/2 at the 5th of 9 ordered times, to 3/4 at the 3rd, to 1/4 at the 7th
-    nine = stats.CensoredData(uncensored=np.arange(1.0, 10.0))
-    assert km_median(nine)[0] == 5.0 and km_quantile(nine, 0.25) == 3.0 and km_quantile(nine, 0.75) == 7.0
+    nine = km_times(stats.CensoredData(uncensored=np.arange(1.0, 10.0)))
+    assert nine["median"] == 5.0 and nine["q25"] == 3.0 and nine["q75"] == 7.0
+    assert nine["median_lo"] <= 5.0 <= nine["median_hi"]
     # 1, 2, 3 events, 3.5 censored, 4, 5 events: S = 5/6, 4/6, 3/6 at 3
-    assert km_median(stats.CensoredData(uncensored=[1.0, 2.0, 3.0, 4.0, 5.0], right=[3.5]))[0] == 3.0
+    assert km_times(stats.CensoredData(uncensored=[1.0, 2.0, 3.0, 4.0, 5.0], right=[3.5]))["median"] == 3.0
     # more than half censored: no median, and no time by which three quarters broke
-    few = stats.CensoredData(uncensored=[1.0], right=[2.0, 2.0, 2.0])
-    assert math.isnan(km_median(few)[0]) and math.isnan(km_quantile(few, 0.75)) and km_quantile(few, 0.25) == 1.0
+    few = km_times(stats.CensoredData(uncensored=[1.0], right=[2.0, 2.0, 2.0]))
+    assert math.isnan(few["median"]) and math.isnan(few["q75"]) and few["q25"] == 1.0
 
 
 def test_power_law_recovers_an_exact_exponent_with_its_error_from_the_sems():

@@ -88,9 +88,26 @@ def migration_figure(df, out_dir, command):
     save_figure(plt, fig, out_dir, "migration.png", command)
 
 
+def survival_curve(ax, g, colour, label: str) -> None:
+    """One Kaplan-Meier step curve of a survival_frame's rows (censored at T_k), held flat to the last time."""
+    from .statistics import kaplan_meier
+
+    t, s = kaplan_meier(g["t"], g["event"])
+    ax.step(np.append(t, g["t"].max()), np.append(s, s[-1]), where="post", color=colour, label=label)
+
+
+def survival_axes(ax) -> None:
+    """The axes every survival figure shares."""
+    ax.set_xscale("log")
+    ax.set_xlabel("t / tau")
+    ax.set_ylabel("fraction not yet destabilized (Kaplan-Meier)")
+    ax.set_ylim(0, 1.02)
+
+
 def survival_figure(df, out_dir, command):
     """Kaplan-Meier: fraction of drops not yet destabilized against t, per h/D (censored at T_k)."""
-    from .statistics import kaplan_meier, survival_frame
+    from .markdown import h_key
+    from .statistics import survival_frame
 
     sf = survival_frame(df)
     hs = sorted(set(sf["h_over_d"]), reverse=True)
@@ -100,14 +117,8 @@ def survival_figure(df, out_dir, command):
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for k, h in enumerate(hs):
         g = sf[sf["h_over_d"] == h]
-        t, s = kaplan_meier(g["t"], g["event"])
-        colour = plt.cm.viridis(k / max(1, len(hs) - 1))
-        ax.step(np.append(t, g["t"].max()), np.append(s, s[-1]), where="post", color=colour,
-                label=f"h/D = {'inf' if not math.isfinite(h) else f'{h:g}'} ({len(g)})")
-    ax.set_xscale("log")
-    ax.set_xlabel("t / tau")
-    ax.set_ylabel("fraction not yet destabilized (Kaplan-Meier)")
-    ax.set_ylim(0, 1.02)
+        survival_curve(ax, g, plt.cm.viridis(k / max(1, len(hs) - 1)), f"h/D = {h_key(h)} ({len(g)})")
+    survival_axes(ax)
     ax.legend(fontsize=7, ncol=2)
     save_figure(plt, fig, out_dir, "survival.png", command)
 

@@ -35,7 +35,7 @@ from . import paper
 from .comparison import ALONG_WALL_DEG, broken
 from .figures import save_figure
 from .markdown import h_key
-from .statistics import km_median, km_quantile, lifetimes
+from .statistics import km_times, lifetimes
 
 V0T_OVER_T = (0.01, 0.03)  # V0 T / D as a fraction of T / tau (paper, models I and II)
 EXPERIMENT_MM = {1.77: 2, math.inf: 100}  # h/D of the model row -> the experiment's h in mm (100 mm: far)
@@ -73,12 +73,13 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             lag = (b["split_time"].astype(float) - b["time"].astype(float)) if "split_time" in b else pd.Series([])
             row["split_after_T_median"] = float(lag.median()) if len(lag) else float("nan")
             life = lifetimes(g)
-            row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = km_median(life)
+            # the median and the spread of T without the censoring's bias
+            km = km_times(life)
+            row["km_median_time"], row["km_median_time_lo"], row["km_median_time_hi"] = (
+                km["median"], km["median_lo"], km["median_hi"])
             # a standard error read off the 95 % interval, for the power-law weights
-            row["km_median_time_err"] = (row["km_median_time_hi"] - row["km_median_time_lo"]) / (2 * 1.96)
-            # the spread of T without the censoring's bias: the quartiles of the Kaplan-Meier estimate
-            row["km_q25_time"], row["km_q75_time"] = km_quantile(life, 0.25), km_quantile(life, 0.75)
-            row["ln_time_iqr"] = math.log(row["km_q75_time"] / row["km_q25_time"])
+            row["km_median_time_err"] = (km["median_hi"] - km["median_lo"]) / (2 * 1.96)
+            row["km_q25_time"], row["km_q75_time"] = km["q25"], km["q75"]
             base = frames[base_n]
             base = base[base["h_over_d"] == h]
             row["logrank_p_vs_smallest_n"] = (float(stats.logrank(life, lifetimes(base)).pvalue)
@@ -355,28 +356,19 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
 def survival_by_n(frames: dict[int, pd.DataFrame], out_dir, command: str) -> None:
     """Kaplan-Meier survival of the drops against t, one curve per N, one panel per h/D
     (survival_by_n.png): the censoring at T_k and the shift of T with N in one picture."""
-    import matplotlib
+    from .figures import _plt, survival_axes, survival_curve
+    from .statistics import survival_frame
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .statistics import kaplan_meier, survival_frame
-
+    plt = _plt()
     sfs = {n: survival_frame(df) for n, df in sorted(frames.items())}
     hs = sorted({h for sf in sfs.values() for h in sf["h_over_d"]}, reverse=True)
     fig, axes = plt.subplots(1, len(hs), figsize=(6.5 * len(hs), 4.5), squeeze=False)
     for ax, h in zip(axes[0], hs):
         for k, (n, sf) in enumerate(sfs.items()):
             g = sf[sf["h_over_d"] == h]
-            if g.empty:
-                continue
-            t, surv = kaplan_meier(g["t"], g["event"])
-            ax.step(np.append(t, g["t"].max()), np.append(surv, surv[-1]), where="post", color=f"C{k}",
-                    label=f"N = {n} ({len(g)} drops, {int((~g['event']).sum())} censored)")
-        ax.set_xscale("log")
-        ax.set_xlabel("t / tau")
-        ax.set_ylabel("fraction not yet destabilized (Kaplan-Meier)")
-        ax.set_ylim(0, 1.02)
+            if not g.empty:
+                survival_curve(ax, g, f"C{k}", f"N = {n} ({len(g)} drops, {int((~g['event']).sum())} censored)")
+        survival_axes(ax)
         ax.set_title(f"h/D = {h_key(h)}", fontsize=9)
         ax.legend(fontsize=7)
     save_figure(plt, fig, out_dir, "survival_by_n.png", command)

@@ -44,27 +44,21 @@ def kaplan_meier(times, events):
     return np.array(out_t), np.array(out_s)
 
 
-def km_quantile(data: "stats.CensoredData", fraction_broken: float) -> float:
-    """The first time by which the Kaplan-Meier estimate has this fraction of the drops broken (S falls to
-    1 - fraction); nan where censoring stops S above that level."""
-    sf = stats.ecdf(data).sf
-    return _first_below(sf, 1.0 - fraction_broken)
-
-
 def _first_below(curve, level: float) -> float:
     below = np.flatnonzero(curve.probabilities <= level)
     return float(curve.quantiles[below[0]]) if len(below) else float("nan")
 
 
-def km_median(data: "stats.CensoredData", confidence: float = 0.95) -> tuple[float, float, float]:
-    """The Kaplan-Meier median lifetime and its interval (where the pointwise band of S crosses 1/2, as
-    Brookmeyer and Crowley do); nan where S never falls to 1/2 (more than half censored)."""
+def km_times(data: "stats.CensoredData", confidence: float = 0.95) -> dict:
+    """From one Kaplan-Meier estimate: the median lifetime with its interval (where the pointwise band of
+    S crosses 1/2, as Brookmeyer and Crowley do) and the quartiles (S falls to 3/4 and to 1/4).  Each is
+    nan where censoring stops S above its level (the median: more than half censored)."""
     sf = stats.ecdf(data).sf
     with warnings.catch_warnings():  # the band is undefined where S is 0 or 1 (log-log form); not where it crosses 1/2
         warnings.simplefilter("ignore", RuntimeWarning)
         band = sf.confidence_interval(confidence)
-    # the lower band of S crosses first
-    return _first_below(sf, 0.5), _first_below(band.low, 0.5), _first_below(band.high, 0.5)
+    return {"median": _first_below(sf, 0.5), "median_lo": _first_below(band.low, 0.5),  # the lower band crosses first
+            "median_hi": _first_below(band.high, 0.5), "q25": _first_below(sf, 0.75), "q75": _first_below(sf, 0.25)}
 
 
 def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
