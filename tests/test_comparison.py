@@ -83,7 +83,9 @@ def test_linearity_of_an_exact_line_holds_and_of_a_parabola_fails():
 
 def test_kaplan_meier_and_logrank_trend():
     t, s = statistics.kaplan_meier([1, 2, 2, 3, 4], [True, True, False, True, False])
-    assert np.allclose(s, [1.0, 0.8, 0.6, 0.3])  # 4/5, then 3/4 of that, then 1/2 (one censored at 2)
+    assert np.allclose(t, [0, 1, 2, 3, 4])  # the censored time 4 is a flat step
+    assert np.allclose(s, [1.0, 0.8, 0.6, 0.3, 0.3])  # 4/5, then 3/4 of that, then 1/2 (one censored at 2)
+    assert np.allclose(statistics.kaplan_meier([1, 2], [False, False])[1], [1.0])  # nothing broke: S stays 1
     rng = np.random.default_rng(RNG_SEED)
     same = pd.DataFrame({"h_over_d": np.repeat([np.inf, 5.0, 1.0], 200), "t": rng.exponential(500, 600),
                          "event": True})

@@ -29,19 +29,14 @@ def lifetimes(g: pd.DataFrame):
 
 
 def kaplan_meier(times, events):
-    """Survival S(t) just after each distinct event time: (t, S)."""
-    t = np.asarray(times, float)
+    """Survival S(t) from 0 and just after each distinct event time, (t, S), by scipy's estimate (the one
+    km_times reads), for step plots."""
     e = np.asarray(events, bool)
-    order = np.argsort(t, kind="stable")
-    t, e = t[order], e[order]
-    out_t, out_s, s = [0.0], [1.0], 1.0
-    for u in np.unique(t[e]):
-        at_risk = np.sum(t >= u)
-        d = np.sum((t == u) & e)
-        s *= 1.0 - d / at_risk
-        out_t.append(float(u))
-        out_s.append(s)
-    return np.array(out_t), np.array(out_s)
+    t = np.asarray(times, float)
+    if not e.any():
+        return np.array([0.0]), np.array([1.0])
+    sf = stats.ecdf(stats.CensoredData(uncensored=t[e], right=t[~e])).sf
+    return np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities]
 
 
 def _first_below(curve, level: float) -> float:
