@@ -29,10 +29,15 @@ H_OVER_D = 1.77  # the wall: its kernel holds the image terms' work arrays as we
 _ROWS: dict = {}
 
 
+@pytest.fixture(scope="module")
+def compiled():
+    """One small drop first, so that JIT compilation happens once and outside every trace."""
+    run_drop(make_specs(64, [H_OVER_D], 1, t_max=4.0, precision="mixed")[0])
+
+
 @pytest.mark.parametrize("n", SIZES)
-def test_drop_memory(n):
+def test_drop_memory(n, compiled):
     (spec,) = make_specs(n, [H_OVER_D], 1, t_max=T_RUN, precision="mixed", snapshot_seeds=1)
-    run_drop(make_specs(64, [H_OVER_D], 1, t_max=4.0, precision="mixed")[0])  # compile outside the trace
     tracemalloc.start()
     try:
         rec = run_drop(spec)
