@@ -46,11 +46,13 @@ def specs(size: Size, seeds: int | None = None, t_max: float = PAPER_T_MAX, back
 
 
 def run(sizes, executor, root: Path = ROOT, seeds: int | None = None, progress: bool = True, **spec_kw) -> dict:
-    """Run or extend each size's store (resumable); returns {N: counts}."""
-    from .ensemble import run_into
+    """Run or extend each size's store (resumable), the sizes in turn as one stream of drops; returns
+    {N: counts}."""
+    from .ensemble import run_plan
 
-    return {size.n_particles: run_into(size.path(root), specs(size, seeds, **spec_kw), executor, progress)
-            for size in sizes}
+    counts = run_plan([(size.path(root), s) for size in sizes for s in specs(size, seeds, **spec_kw)],
+                      executor, progress)
+    return {size.n_particles: counts[str(size.path(root))] for size in sizes}
 
 
 def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:

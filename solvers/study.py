@@ -24,6 +24,7 @@ from .protocol import PAPER_N, PAPER_T_MAX
 
 STUDY_H = (math.inf, 1.0)
 STUDY_SEEDS = 300
+STUDY_ROUND = 25  # seeds per round of the interleaved run (plan)
 ROOT = Path("results") / "statistics"
 PAPER_CELL = "ode113_rtol1e-3_float64"  # the paper's setting (MATLAB ode113 at RelTol 1e-3, double precision)
 
@@ -68,12 +69,23 @@ def specs(cell: Cell, seeds: int, n_particles: int = PAPER_N, t_max: float = PAP
                       sensitivity=cell.sensitivity, precision=cell.precision, snapshot_seeds=0)
 
 
-def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
-    """Run or extend each cell's store; returns {cell: counts}.  Resumable: finished drops are kept."""
-    from .ensemble import run_into
+def plan(cells, seeds: int, root: Path = ROOT, **spec_kw) -> list:
+    """(store, spec) pairs of every cell, interleaved by rounds of STUDY_ROUND seeds: every cell has the
+    round's seeds at both h/D before any cell starts the next round.  The study takes many sessions; a run cut
+    short (or drained) then leaves every cell at about the same power, not the first cells full and
+    the last empty.  Within a round the cells go in registry order, the reference first."""
+    per_cell = [(cell.path(root), specs(cell, seeds, **spec_kw)) for cell in cells]
+    return [(path, s) for lo in range(0, seeds, STUDY_ROUND) for path, cell_specs in per_cell
+            for s in cell_specs if lo <= s.scene.seed < lo + STUDY_ROUND]
 
-    return {cell.name: run_into(cell.path(root), specs(cell, seeds, **spec_kw), executor, progress)
-            for cell in cells}
+
+def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
+    """Run or extend each cell's store as one stream of drops (see plan); returns {cell: counts}.
+    Resumable: finished drops are kept."""
+    from .ensemble import run_plan
+
+    counts = run_plan(plan(cells, seeds, root, **spec_kw), executor, progress)
+    return {cell.name: counts[str(cell.path(root))] for cell in cells}
 
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:

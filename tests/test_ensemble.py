@@ -16,7 +16,7 @@ import pytest
 from processes import HAVE_PROC, descendants, wait_gone
 from solvers.__main__ import main
 from solvers import FixedStep, Tolerance
-from solvers.ensemble import DropRecord, DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble
+from solvers.ensemble import DropRecord, DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble, run_plan
 from solvers.scene import Scene, ball_points
 from solvers.ensemble.store import Store
 
@@ -75,6 +75,21 @@ def test_resume_neither_recomputes_nor_duplicates(tmp_path):
     after = {r.key: comparable(r) for r in store.records()}
     assert after == before  # the re-run drop is bit-identical
     assert len(list(store.drops.glob("*.json"))) == len(specs)
+
+
+def test_a_plan_over_two_stores_puts_each_drop_in_its_own_and_resumes(tmp_path):
+    a = small_specs(n_seeds=1)
+    b = make_specs(60, [math.inf], 1, "ode113", Tolerance(1e-2, 1e-5), 60.0, snapshot_dt=4.0)
+    plan = [(tmp_path / "a", a[0]), (tmp_path / "b", b[0]), (tmp_path / "a", a[1])]
+    counts = run_plan(plan, InProcess(), progress=False)
+    assert counts[str(tmp_path / "a")]["ran"] == 2 and counts[str(tmp_path / "b")]["ran"] == 1
+    assert {r.key for r in Store(tmp_path / "a").records()} == {s.key for s in a}
+    assert {r.key for r in Store(tmp_path / "b").records()} == {b[0].key}
+    again = run_plan(plan, InProcess(), progress=False)
+    assert all(c["ran"] == 0 and c["left"] == 0 for c in again.values())
+    assert again[str(tmp_path / "a")]["already"] == 2
+    with pytest.raises(ValueError, match="settings"):  # a store refuses drops of another setting
+        run_plan([(tmp_path / "a", b[0])], InProcess(), progress=False)
 
 
 def test_corrupt_record_is_set_aside_and_rerun(tmp_path, capsys):

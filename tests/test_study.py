@@ -59,3 +59,17 @@ def test_only_complete_cells_get_a_verdict():
     assert (ver["cheapest_indistinguishable"] == "not yet: cells still filling").all()
     block = study.readme_block(table, ver, 300)
     assert "Complete cells: ode113_rtol1e-3_float64" in block and study.REFERENCE + ": 200 of 600" in block
+
+
+def test_the_plan_interleaves_the_cells_by_rounds_of_seeds(tmp_path):
+    cells = [study.BY_NAME[n] for n in CELLS.split(",")]
+    seeds = study.STUDY_ROUND + 3  # a full round and a short one
+    plan = [(str(r), s) for r, s in study.plan(cells, seeds, tmp_path, n_particles=40, t_max=60.0)]
+    per_cell = {str(c.path(tmp_path)): study.specs(c, seeds, n_particles=40, t_max=60.0) for c in cells}
+    assert sorted((r, s.key) for r, s in plan) == sorted((r, s.key) for r, ss in per_cell.items() for s in ss)
+    rounds = [s.scene.seed // study.STUDY_ROUND for _, s in plan]
+    assert rounds == sorted(rounds)  # no drop of round 2 before every drop of round 1
+    first_round = [r for (r, s), k in zip(plan, rounds) if k == 0]
+    order = list(dict.fromkeys(first_round))
+    assert order == [str(c.path(tmp_path)) for c in cells]  # the reference first, then registry order
+    assert len(first_round) == len(cells) * study.STUDY_ROUND * len(study.STUDY_H)

@@ -3,14 +3,14 @@
     spec.py       DropSpec (scene, method, control, detector, precision, backend) and make_specs
     run.py        run_drop: one drop, never raises, always a DropRecord
     record.py     DropRecord: typed, its JSON form, the one reader of older stores, the schema
-    executors.py  LocalExecutor, DaskExecutor, run_ensemble (claims, runs, stores; interrupt-safe)
+    executors.py  LocalExecutor, DaskExecutor, run_ensemble, run_plan (claims, runs, stores; interrupt-safe)
     store.py      Store: one JSON file per drop, written atomically; the settings guards
 """
-from .executors import DaskExecutor, LocalExecutor, counts_line, run_ensemble, run_into
+from .executors import DaskExecutor, LocalExecutor, counts_line, run_ensemble, run_into, run_plan
 from .record import DropRecord
 from .run import code_version, run_drop
 from .spec import SNAPSHOT_SEEDS, DropSpec, make_specs
 from .store import Store
 
 __all__ = ["DropSpec", "DropRecord", "make_specs", "run_drop", "run_ensemble", "LocalExecutor", "DaskExecutor",
-           "counts_line", "Store", "SNAPSHOT_SEEDS", "code_version", "run_into"]
+           "counts_line", "Store", "SNAPSHOT_SEEDS", "code_version", "run_into", "run_plan"]

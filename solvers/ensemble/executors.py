@@ -164,51 +164,79 @@ def run_into(root, specs, executor=None, progress: bool = True) -> dict:
 
     store = Store(root)
     refuse_new_settings(store, specs)
-    return run_ensemble(specs, store, executor, progress=progress)
+    return run_ensemble(specs, store, executor, progress)
+
+
+def run_plan(plan, executor=None, progress: bool = True) -> dict:
+    """Run (store root, spec) pairs as one stream of drops in the order given, each into its own store
+    (refusing settings other than those it holds); returns counts per root, as str.  One pool for the
+    whole plan: many stores neither pay a pool start each nor idle a worker at each store's last drop,
+    and the caller's order decides what a run cut short leaves behind (the study interleaves its cells
+    by rounds of seeds)."""
+    from .store import Store, refuse_new_settings
+
+    plan = [(str(root), spec) for root, spec in plan]
+    stores = {root: Store(root) for root, _ in plan}
+    for root, store in stores.items():
+        refuse_new_settings(store, [s for r, s in plan if r == root])
+    return _run_stores(stores, plan, executor, progress)
 
 
 def run_ensemble(specs, store, executor=None, progress: bool = True) -> dict:
     """Run every spec not yet in the store; returns counts.  Interrupt-safe: finished drops are kept."""
+    return _run_stores({"": store}, [("", s) for s in specs], executor, progress)[""]
+
+
+def _run_stores(stores: dict, plan: list, executor, progress: bool) -> dict:
     from tqdm.auto import tqdm
 
-    done_keys = store.finished_keys()
-    todo = [s for s in specs if s.key not in done_keys]
-    counts = {"total": len(specs), "already": len(specs) - len(todo), "ran": 0, "broke": 0, "failed": 0,
-              "elsewhere": 0}
+    done_keys = {root: store.finished_keys() for root, store in stores.items()}
+    counts = {root: {"total": 0, "already": 0, "ran": 0, "broke": 0, "failed": 0, "elsewhere": 0, "left": 0}
+              for root in stores}
+    todo = []
+    for root, s in plan:
+        counts[root]["total"] += 1
+        if s.key in done_keys[root]:
+            counts[root]["already"] += 1
+        else:
+            todo.append((root, s))
     if not todo:
         return counts
-    held: set[str] = set()
+    held: dict[str, str] = {}  # key -> root of each drop this process holds
 
     def claimed():
         """The drops this process takes, claimed as they start: a concurrent run takes the others."""
-        for s in todo:
-            if store.claim(s.key):
-                held.add(s.key)
+        for root, s in todo:
+            if stores[root].claim(s.key):
+                held[s.key] = root
                 yield s
             else:
-                counts["elsewhere"] += 1
+                counts[root]["elsewhere"] += 1
                 bar.update(1)
     executor = executor or LocalExecutor()
-    bar = tqdm(total=len(specs), initial=counts["already"], unit="drop", disable=not progress,
+    bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="drop", disable=not progress,
                dynamic_ncols=True, desc="drops")
+    seen = {"broke": 0, "failed": 0}
 
     def on_done(rec):
-        store.write(rec)
-        store.release(rec.key)
-        held.discard(rec.key)
-        counts["ran"] += 1
-        counts["broke"] += rec.broke
-        counts["failed"] += rec.failed
-        bar.set_postfix(breakups=counts["broke"], failed=counts["failed"], refresh=False)
+        root = held.pop(rec.key)
+        stores[root].write(rec)
+        stores[root].release(rec.key)
+        for c in (counts[root], seen):
+            c["broke"] += rec.broke
+            c["failed"] += rec.failed
+        counts[root]["ran"] += 1
+        bar.set_postfix(breakups=seen["broke"], failed=seen["failed"], refresh=False)
         bar.update(1)
 
     try:
         executor.run(claimed(), on_done)
     finally:
-        for key in held:  # interrupted: the drops in flight are free for the next run
-            store.release(key)
+        for key, root in held.items():  # interrupted: the drops in flight are free for the next run
+            stores[root].release(key)
         bar.close()
-    counts["left"] = len(todo) - counts["ran"] - counts["elsewhere"]  # not started: the run was drained
+    for c in counts.values():  # not started: the run was drained
+        c["left"] = c["total"] - c["already"] - c["ran"] - c["elsewhere"]
     return counts
 
 
