@@ -10,7 +10,7 @@ kernel differently, so only drops made on this kind of machine can be rerun):
 - stored drops: the --per-store cheapest drops of each store are rerun from
   their records' settings and written to a scratch store; every field of the
   new record and every stored position (npz) must equal the old one exactly,
-  apart from the wall-clock fields and the code version (VOLATILE);
+  apart from the timing fields and the code version (VOLATILE);
 - fingerprints: every registered method integrates a small wall scene with
   dense samples; the SHA-256 of the sample times, the samples, the final state
   and the counters, per method, is written (--fingerprint-out) or compared with
@@ -31,8 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from solvers.ensemble.record import VOLATILE_FIELDS as VOLATILE  # the fields a rerun may change
+
 RESULTS = Path(__file__).resolve().parent.parent / "results"
-VOLATILE = ("integrate_seconds", "wall_seconds", "finished_unix", "code")
 # one small wall scene, every method, samples every 2 tau: a cheap trace of each method's arithmetic
 FINGERPRINT_SCENE = {"n_particles": 40, "h_over_d": 1.5, "seed": 3, "t_max": 60.0}
 FINGERPRINT_RUNS = (

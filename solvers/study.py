@@ -167,7 +167,10 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
         "detectable L / T %": [f"{r['min_detectable_length_pct']:.1f} / {r['min_detectable_time_pct']:.1f}"
                                if pd.notna(r["min_detectable_length_pct"]) else "" for _, r in table.iterrows()],
         "log-rank p": table["logrank_p"], "AD p (L)": table["anderson_darling_L_p"],
-        "median nfev": table["nfev_median"], "median CPU s": table["cpu_seconds_median"]})
+        "median nfev": table["nfev_median"],
+        "median CPU s (drops timed)": [f"{r['cpu_seconds_median']:.3g} ({int(r['cpu_seconds_drops'])})"
+                                       if r["cpu_seconds_drops"] else "" for _, r in table.iterrows()],
+        "median wall s": table["wall_seconds_median"]})
     lines = [f"Seeds planned: 0–{seeds - 1} at h/D = " + " and ".join(f"{h:g}" for h in STUDY_H)
              + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
              + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict.",
@@ -199,10 +202,12 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
             "logrank_p", "anderson_darling_L_p", "fraction_broken", "fraction_three_or_more", "nfev_median",
-            "nfev_p90", "cpu_seconds_median"]
+            "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1. Shifts in % with 95 % intervals; "
-             "the minimum detectable shift is 2 sigma of the difference from the measured spreads.", "",
+             "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
+             "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
+             "measured it; older records hold only the wall time, which includes waiting for a core).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference at every h/D (both shift intervals "
              "contain 0; log-rank and Anderson-Darling p >= 0.05), cost as median nfev against the paper's "

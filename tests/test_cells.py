@@ -41,3 +41,14 @@ def test_a_real_twenty_percent_shift_in_t_is_seen_and_a_replica_is_not():
     assert slow["time_shift_ci_low_pct"] > 5.0 and not indistinguishable(slow)
     assert slow["logrank_p"] < 0.01
     assert out.loc["replica", "nfev_p90"] >= out.loc["replica", "nfev_median"]
+
+
+def test_cpu_seconds_come_only_from_records_that_measured_them():
+    rng = np.random.default_rng(RNG_SEED)
+    cell = ensemble(rng, 40)
+    cell["cpu_seconds"] = np.where(cell["seed"] < 10, np.nan, 3.0)  # ten older drops measured wall time only
+    out = compare_cells({"ref": cell}, "ref").iloc[0]
+    assert out["cpu_seconds_median"] == 3.0 and out["cpu_seconds_drops"] == 30
+    assert 10.0 <= out["wall_seconds_median"] <= 20.0
+    old = compare_cells({"ref": ensemble(rng, 40)}, "ref").iloc[0]  # no record has it: none is made up
+    assert math.isnan(old["cpu_seconds_median"]) and old["cpu_seconds_drops"] == 0

@@ -18,10 +18,11 @@ from solvers.__main__ import main
 from solvers import FixedStep, Tolerance
 from solvers.ensemble import DropRecord, DropSpec, LocalExecutor, make_specs, run_drop, run_ensemble, run_plan
 from solvers.scene import Scene, ball_points
+from solvers.ensemble.record import VOLATILE_FIELDS
 from solvers.ensemble.store import Store
 
 # fields that depend on the machine's speed, not on the computation
-TIMING = {"wall_seconds", "integrate_seconds", "code", "finished_unix"}
+TIMING = set(VOLATILE_FIELDS)
 # how the stored positions are held: in memory as arrays, in the store as a file beside the record
 SNAPSHOT_FIELDS = {"_snapshots", "snapshots_file", "snapshot_times"}
 
@@ -90,6 +91,15 @@ def test_a_plan_over_two_stores_puts_each_drop_in_its_own_and_resumes(tmp_path):
     assert again[str(tmp_path / "a")]["already"] == 2
     with pytest.raises(ValueError, match="settings"):  # a store refuses drops of another setting
         run_plan([(tmp_path / "a", b[0])], InProcess(), progress=False)
+
+
+def test_a_record_carries_the_workers_cpu_time_and_an_older_one_reads_without_it(tmp_path):
+    rec = run_drop(small_specs(n_seeds=1, h=(math.inf,))[0])
+    assert rec.cpu_seconds > 0 and rec.wall_seconds > 0
+    stored = rec.to_json()
+    assert DropRecord.from_json(stored).cpu_seconds == rec.cpu_seconds
+    del stored["cpu_seconds"]  # a store written before the field
+    assert DropRecord.from_json(stored).cpu_seconds is None and "cpu_seconds" not in DropRecord.from_json(stored).to_json()
 
 
 def test_corrupt_record_is_set_aside_and_rerun(tmp_path, capsys):

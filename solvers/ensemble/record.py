@@ -29,6 +29,8 @@ SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", 
                   "sensitivity", "precision", "max_nfev", "backend")
 RUN_FIELDS = ("t_final", "nfev", "nsteps", "nfailed", "integrate_seconds", "failure_time", "failure_particle")
 OUTCOME_FIELDS = tuple(f.name for f in fields(Outcome))
+# fields that say how and when a drop ran, not what it computed: a rerun of the same spec differs only here
+VOLATILE_FIELDS = ("code", "wall_seconds", "cpu_seconds", "finished_unix", "integrate_seconds")
 # what a record of an older store lacks, and what that meant (the code then did not measure it)
 FIELDS_ADDED = {"z_at_time": None, "fragment_sizes": None, "z_path": None}
 
@@ -51,6 +53,7 @@ class DropRecord:
     variants: dict[str, Outcome] | None = None
     traceback: str | None = None
     wall_seconds: float | None = None
+    cpu_seconds: float | None = None  # the worker's CPU time for the drop (all its threads); older stores lack it
     finished_unix: float | None = None
     snapshot_times: dict | None = None
     snapshots_file: str | None = None
@@ -107,6 +110,8 @@ class DropRecord:
             if self.variants is not None:
                 d["variants"] = {name: o.as_dict() for name, o in self.variants.items()}
         d["wall_seconds"] = self.wall_seconds
+        if self.cpu_seconds is not None:
+            d["cpu_seconds"] = self.cpu_seconds
         d["finished_unix"] = self.finished_unix
         if self.snapshots_file is not None:
             d["snapshot_times"] = self.snapshot_times
@@ -127,7 +132,7 @@ class DropRecord:
             outcome=_outcome(d), z_path=d.get("z_path", FIELDS_ADDED["z_path"]) if has_run else None,
             variants=None if d.get("variants") is None else {n: _outcome(v) for n, v in d["variants"].items()},
             traceback=d.get("traceback"), wall_seconds=d.get("wall_seconds"),
-            finished_unix=d.get("finished_unix"), snapshot_times=d.get("snapshot_times"),
+            cpu_seconds=d.get("cpu_seconds"), finished_unix=d.get("finished_unix"), snapshot_times=d.get("snapshot_times"),
             snapshots_file=d.get("snapshots_file"))
 
 def _outcome(d: dict) -> Outcome:

@@ -27,7 +27,7 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
     beside it); with keep_history, `history` (the detector's per-snapshot
     measurements, for analysis in memory; never stored).
     """
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     scene = spec.scene
     head = {"key": spec.key, "settings": spec.settings(), "code": code_version()}
     try:
@@ -51,5 +51,6 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
         record = DropRecord(**head, status=-1, reason=RERUN_REASON, message=f"{exc.__class__.__name__}: {exc}",
                             traceback=traceback.format_exc(limit=5))
     record.wall_seconds = time.perf_counter() - started
+    record.cpu_seconds = time.process_time() - cpu_started
     record.finished_unix = time.time()
     return record

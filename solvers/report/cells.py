@@ -23,6 +23,13 @@ from .statistics import lifetimes
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 
 
+def _measured(df: pd.DataFrame, column: str) -> np.ndarray:
+    """The column's values where a record holds them (a store older than the field has no column)."""
+    if column not in df:
+        return np.empty(0)
+    return pd.to_numeric(df[column], errors="coerce").dropna().to_numpy(float)
+
+
 def _mean_sem(a: np.ndarray) -> tuple[float, float]:
     if len(a) < 2:
         return (float(a.mean()) if len(a) else float("nan")), float("nan")
@@ -43,8 +50,10 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     dL = mL / rmL - 1.0
     sdL = abs(mL / rmL) * math.hypot(sL / mL, rsL / rmL) if mL and rmL else float("nan")
     dlt, sdlt = mt - rmt, math.hypot(st, rst)
-    nfev = pd.to_numeric(cell.get("nfev"), errors="coerce").dropna().to_numpy(float)
-    cpu = pd.to_numeric(cell.get("wall_seconds"), errors="coerce").dropna().to_numpy(float)
+    nfev = _measured(cell, "nfev")
+    # the worker's CPU time where the record has it (older drops only have their wall time, which on a
+    # busy machine includes waiting for a core, so the two are never pooled)
+    cpu, wall = _measured(cell, "cpu_seconds"), _measured(cell, "wall_seconds")
     row = {
         "drops": len(cell), "failed": int((cell["status"] < 0).sum()),
         "breakup_2": int((b["n_fragments"] == 2).sum()), "breakup_3": int((b["n_fragments"] >= 3).sum()),
@@ -62,6 +71,8 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "nfev_median": float(np.median(nfev)) if len(nfev) else float("nan"),
         "nfev_p90": float(np.percentile(nfev, 90)) if len(nfev) else float("nan"),
         "cpu_seconds_median": float(np.median(cpu)) if len(cpu) else float("nan"),
+        "cpu_seconds_drops": len(cpu),
+        "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
     try:
         row["logrank_p"] = float(stats.logrank(lifetimes(cell), lifetimes(ref)).pvalue)
