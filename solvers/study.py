@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .report.cells import compare_cells, indistinguishable
+from .report.cells import COST_THREADS, compare_cells, indistinguishable
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
@@ -207,7 +207,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1. Shifts in % with 95 % intervals; "
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
-             "measured it; older records hold only the wall time, which includes waiting for a core).", "",
+             f"measured it on {COST_THREADS} Numba thread; older records hold only the wall time, which "
+             "includes waiting for a core).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference at every h/D (both shift intervals "
              "contain 0; log-rank and Anderson-Darling p >= 0.05), cost as median nfev against the paper's "

@@ -47,8 +47,10 @@ def test_cpu_seconds_come_only_from_records_that_measured_them():
     rng = np.random.default_rng(RNG_SEED)
     cell = ensemble(rng, 40)
     cell["cpu_seconds"] = np.where(cell["seed"] < 10, np.nan, 3.0)  # ten older drops measured wall time only
+    cell["threads"] = np.where(cell["seed"] < 10, np.nan, 1)
+    cell.loc[cell["seed"] >= 35, ["cpu_seconds", "threads"]] = (7.0, 2)  # five on two threads: not pooled
     out = compare_cells({"ref": cell}, "ref").iloc[0]
-    assert out["cpu_seconds_median"] == 3.0 and out["cpu_seconds_drops"] == 30
+    assert out["cpu_seconds_median"] == 3.0 and out["cpu_seconds_drops"] == 25
     assert 10.0 <= out["wall_seconds_median"] <= 20.0
     old = compare_cells({"ref": ensemble(rng, 40)}, "ref").iloc[0]  # no record has it: none is made up
     assert math.isnan(old["cpu_seconds_median"]) and old["cpu_seconds_drops"] == 0

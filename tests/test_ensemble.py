@@ -95,10 +95,10 @@ def test_a_plan_over_two_stores_puts_each_drop_in_its_own_and_resumes(tmp_path):
 
 def test_a_record_carries_the_workers_cpu_time_and_an_older_one_reads_without_it(tmp_path):
     rec = run_drop(small_specs(n_seeds=1, h=(math.inf,))[0])
-    assert rec.cpu_seconds > 0 and rec.wall_seconds > 0
+    assert rec.cpu_seconds > 0 and rec.wall_seconds > 0 and rec.threads >= 1
     stored = rec.to_json()
     assert DropRecord.from_json(stored).cpu_seconds == rec.cpu_seconds
-    del stored["cpu_seconds"]  # a store written before the field
+    del stored["cpu_seconds"], stored["threads"]  # a store written before the fields
     assert DropRecord.from_json(stored).cpu_seconds is None and "cpu_seconds" not in DropRecord.from_json(stored).to_json()
 
 

@@ -5,6 +5,7 @@ import functools
 import time
 import traceback
 
+import numba
 import numpy as np
 
 from ..breakup import BreakupDetector, DetectorBank
@@ -52,5 +53,6 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
                             traceback=traceback.format_exc(limit=5))
     record.wall_seconds = time.perf_counter() - started
     record.cpu_seconds = time.process_time() - cpu_started
+    record.threads = numba.get_num_threads()
     record.finished_unix = time.time()
     return record

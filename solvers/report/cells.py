@@ -21,6 +21,16 @@ from .comparison import broken
 from .statistics import lifetimes
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+# cells are costed alike: CPU seconds per drop only from drops run on one Numba thread (one worker per
+# core, the study's run condition), since with more threads a drop's CPU time includes their waiting
+COST_THREADS = 1
+
+
+def _at_cost_threads(df: pd.DataFrame) -> pd.Series:
+    """The drops that ran on COST_THREADS Numba threads (False where the record does not say)."""
+    if "threads" not in df:
+        return pd.Series(False, index=df.index)
+    return pd.to_numeric(df["threads"], errors="coerce") == COST_THREADS
 
 
 def _measured(df: pd.DataFrame, column: str) -> np.ndarray:
@@ -51,9 +61,10 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     sdL = abs(mL / rmL) * math.hypot(sL / mL, rsL / rmL) if mL and rmL else float("nan")
     dlt, sdlt = mt - rmt, math.hypot(st, rst)
     nfev = _measured(cell, "nfev")
-    # the worker's CPU time where the record has it (older drops only have their wall time, which on a
-    # busy machine includes waiting for a core, so the two are never pooled)
-    cpu, wall = _measured(cell, "cpu_seconds"), _measured(cell, "wall_seconds")
+    # the worker's CPU time where the record has it at COST_THREADS (older drops only have their wall
+    # time, which on a busy machine includes waiting for a core: the two are never pooled)
+    cpu = _measured(cell[_at_cost_threads(cell)], "cpu_seconds")
+    wall = _measured(cell, "wall_seconds")
     row = {
         "drops": len(cell), "failed": int((cell["status"] < 0).sum()),
         "breakup_2": int((b["n_fragments"] == 2).sum()), "breakup_3": int((b["n_fragments"] >= 3).sum()),
