@@ -271,6 +271,9 @@ def figure(table: pd.DataFrame, out_dir, command: str) -> None:
                 ax.axhspan(v - err, v + err, color=f"C{k}", alpha=0.15,
                            label=f"experiment, h = {e['h_mm']:g} mm" + (" (lab frame)" if q == "length" else ""))
         ax.set_xscale("log")
+        sizes = sorted(table["n_particles"].unique())  # ticks at the sizes run, not the log axis's crowded minors
+        ax.set_xticks(sizes, [f"{n:g}" for n in sizes])
+        ax.minorticks_off()
         if loglog:
             ax.set_yscale("log")
         ax.set_xlabel("N")
