@@ -84,9 +84,12 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             base = base[base["h_over_d"] == h]
             row["logrank_p_vs_smallest_n"] = (float(stats.logrank(life, lifetimes(base)).pvalue)
                                               if n_particles != base_n and len(base) else float("nan"))
-            row["three_or_more"], row["three_or_more_err"] = _fraction(int((frags >= 3).sum()), len(frags))
+            # rates with their counts: at 0 of 10 the binomial standard error is 0, which says nothing
             ang = b["orientation_deg"].astype(float).to_numpy() if math.isfinite(h) else np.empty(0)
-            row["along_wall"], row["along_wall_err"] = _fraction(int((ang <= ALONG_WALL_DEG).sum()), len(ang))
+            for name, k, of in (("three_or_more", int((frags >= 3).sum()), len(frags)),
+                                ("along_wall", int((ang <= ALONG_WALL_DEG).sum()), len(ang))):
+                row[name], row[f"{name}_err"] = _fraction(k, of)
+                row[f"{name}_count"], row[f"{name}_of"] = k, of
             # the integrator's effort: evaluations per tau (do the steps shrink as N grows?)
             per_tau = pd.to_numeric(ok["nfev"], errors="coerce") / ok["t_final"].astype(float)
             row["nfev_per_tau_median"] = float(per_tau.median()) if len(per_tau) else float("nan")
@@ -300,6 +303,11 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
             return "(over half censored)"
         return f"{v:.0f} [{lo:.0f}, {'—' if not np.isfinite(hi) else f'{hi:.0f}'}]"
 
+    def rate(r, name):
+        if not r[f"{name}_of"]:
+            return ""
+        return f"{pm(r[name], r[f'{name}_err'], '.2f')} ({int(r[f'{name}_count'])} of {int(r[f'{name}_of'])})"
+
     rows = pd.DataFrame({
         "N": table["n_particles"], "h/D": table["h_over_d"], "drops": table["drops"],
         "censored by T_k": table["censored"],
@@ -311,8 +319,8 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         "mean T/τ (broken)": [pm(r["time"], r["time_err"], ".0f") for _, r in table.iterrows()],
         "(L − V0 T)/D (broken)": [pm(r["length"], r["length_err"], ".0f") for _, r in table.iterrows()],
         "fraction kept": [pm(r["retained_fraction"], r["retained_fraction_err"], ".2f") for _, r in table.iterrows()],
-        "≥ 3 fragments": [pm(r["three_or_more"], r["three_or_more_err"], ".2f") for _, r in table.iterrows()],
-        "along the wall": [pm(r["along_wall"], r["along_wall_err"], ".2f") for _, r in table.iterrows()],
+        "≥ 3 fragments": [rate(r, "three_or_more") for _, r in table.iterrows()],
+        "along the wall": [rate(r, "along_wall") for _, r in table.iterrows()],
         "h at T / D": [pm(r["h_at_T"], r["h_at_T_err"], ".2f") for _, r in table.iterrows()],
         "split − T (median)": table["split_after_T_median"],
         "nfev per τ": table["nfev_per_tau_median"]})
