@@ -44,6 +44,9 @@ def test_table_counts_censoring_and_means():
     assert (t["time_err"] > 0).all() and (t["length_err"] > 0).all()
     assert np.allclose(t["nfev_per_tau_median"], 4000 / 600.0)
     assert np.allclose(t["split_after_T_median"], 24.0)
+    # seeds 4, 8, 12, 16, 24, 28, 32, 36 break into three (0 and 20 are censored): the count beside the rate
+    assert (t["three_or_more_count"] == 8).all() and (t["three_or_more_of"] == 36).all()
+    assert np.allclose(t["three_or_more"], 8 / 36)
 
 
 def test_censoring_free_statistics_median_and_logrank_against_the_smallest_n():
