@@ -71,9 +71,9 @@ def specs(cell: Cell, seeds: int, n_particles: int = PAPER_N, t_max: float = PAP
 
 def plan(cells, seeds: int, root: Path = ROOT, **spec_kw) -> list:
     """(store, spec) pairs of every cell, interleaved by rounds of STUDY_ROUND seeds: every cell has the
-    round's seeds at both h/D before any cell starts the next round.  The study takes many sessions; a run cut
-    short (or drained) then leaves every cell at about the same power, not the first cells full and
-    the last empty.  Within a round the cells go in registry order, the reference first."""
+    round's seeds at both h/D before any cell starts the next round.  The study takes many sessions; a
+    run cut short (or drained) then leaves every cell at about the same power, not the first cells full
+    and the last empty.  Within a round the cells go in registry order, the reference first."""
     per_cell = [(cell.path(root), specs(cell, seeds, **spec_kw)) for cell in cells]
     return [(path, s) for lo in range(0, seeds, STUDY_ROUND) for path, cell_specs in per_cell
             for s in cell_specs if lo <= s.scene.seed < lo + STUDY_ROUND]

@@ -134,8 +134,8 @@ class DropRecord:
             outcome=_outcome(d), z_path=d.get("z_path", FIELDS_ADDED["z_path"]) if has_run else None,
             variants=None if d.get("variants") is None else {n: _outcome(v) for n, v in d["variants"].items()},
             traceback=d.get("traceback"), wall_seconds=d.get("wall_seconds"),
-            cpu_seconds=d.get("cpu_seconds"), threads=d.get("threads"), finished_unix=d.get("finished_unix"), snapshot_times=d.get("snapshot_times"),
-            snapshots_file=d.get("snapshots_file"))
+            cpu_seconds=d.get("cpu_seconds"), threads=d.get("threads"), finished_unix=d.get("finished_unix"),
+            snapshot_times=d.get("snapshot_times"), snapshots_file=d.get("snapshots_file"))
 
 def _outcome(d: dict) -> Outcome:
     """The detector's outcome in a stored record (or variant); an error record has none."""
