@@ -246,3 +246,12 @@ def test_a_pipe_inside_a_markdown_cell_is_escaped():
 
     row = markdown_table(pd.DataFrame({"test": ["|skew ln T| < |skew T|"], "n": [1]})).splitlines()[-1]
     assert row == "| \\|skew ln T\\| < \\|skew T\\| | 1 |"
+
+
+def test_equal_slopes_is_undefined_not_failed_when_every_line_is_exact():
+    """Exact lines have no slope error to weigh by: the chi2 claim says it cannot tell rather than 'fails'."""
+    rows = pd.DataFrame({"h_over_d": ["inf", "1"], "slope": [0.01, 0.02], "slope_err": [0.0, 0.0]})
+    eq = claims._equal_slopes(rows)
+    assert np.isnan(eq["p"]) and np.isnan(eq["mean_slope"])
+    noisy = claims._equal_slopes(rows.assign(slope_err=[0.001, 0.001]))
+    assert noisy["p"] < 1e-6 and noisy["mean_slope"] == pytest.approx(0.015)

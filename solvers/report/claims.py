@@ -204,6 +204,10 @@ FAR_FROM_WALL = 1.5  # h/D from which the paper calls the ln T - L relation univ
 
 
 def _equal_slopes(rows: pd.DataFrame) -> dict:
+    err = rows["slope_err"].to_numpy(float)
+    if not (np.isfinite(err).all() and (err > 0).all()):
+        # an exact line (error 0) gives no weight to compare against: the chi2 is undefined, not infinite
+        return {"mean_slope": math.nan, "chi2": math.nan, "dof": len(rows) - 1, "p": math.nan, "rows": len(rows)}
     w = 1.0 / rows["slope_err"] ** 2
     mean = float(np.sum(w * rows["slope"]) / np.sum(w))
     chi2 = float(np.sum(((rows["slope"] - mean) / rows["slope_err"]) ** 2))
@@ -302,7 +306,8 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
             out.append({"claim": name, "test": "chi2 of per-h slopes about their weighted mean",
                         "value": f"chi2 {eq['chi2']:.1f} / {eq['dof']} (p {eq['p']:.2g}); mean slope "
                                  f"{eq['mean_slope']:.4f}",
-                        "verdict": "holds" if eq["p"] >= ALPHA else "fails"})
+                        "verdict": ("cannot tell" if not math.isfinite(eq["p"])
+                                    else "holds" if eq["p"] >= ALPHA else "fails")})
     sp = spread(df)
     if len(sp) >= 4:
         for col, name in (("sd_length", "SD of L"), ("sd_ln_time", "SD of ln T")):
@@ -343,8 +348,8 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
 def _retained_raw(df: pd.DataFrame) -> dict | None:
     """The retention claim without holding ln T fixed: rank correlation of each drop's retained/N with D/h."""
     b = broken(df)
-    if len(b) < 8 or b["h_over_d"].nunique() < 3:
-        return None
+    if len(b) < 8 or b["h_over_d"].nunique() < 3 or b["retained"].nunique() < 2:
+        return None  # a rank correlation needs a spread of retained counts
     r = stats.spearmanr(b["h_over_d"].map(_inv_h), b["retained"].astype(float) / b["n_particles"].astype(float))
     return {"claim": "more particles lost near the wall, raw", "test": "Spearman rho of retained/N with D/h, per drop",
             "value": f"rho {r.statistic:+.3f} (p {r.pvalue:.2g}, {len(b)} drops)",
