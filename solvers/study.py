@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .report.cells import COST_THREADS, compare_cells, indistinguishable
+from .report.cells import COST_THREADS, FAMILY_ALPHA, VERDICT_TESTS, compare_cells, indistinguishable
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
@@ -118,8 +118,7 @@ def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.
     cost against the paper's setting (median nfev summed over the h/D).  Nothing is judged before the
     reference itself is complete."""
     cost = table.groupby("cell")["nfev_median"].sum()
-    same = table.groupby("cell").apply(lambda g: all(indistinguishable(r) for _, r in g.iterrows()),
-                                       include_groups=False)
+    same = table.groupby("cell").apply(indistinguishable, include_groups=False)  # all its h/D as one family
     full = complete(table, seeds)
     ref_full = bool(full.get(reference, False))
     rows = []
@@ -201,7 +200,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     ver.to_csv(root / "verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
-            "logrank_p", "anderson_darling_L_p", "fraction_broken", "fraction_three_or_more", "nfev_median",
+            "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "fraction_broken", "fraction_three_or_more", "nfev_median",
             "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1. Shifts in % with 95 % intervals; "
@@ -210,10 +209,13 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"measured it on {COST_THREADS} Numba thread; older records hold only the wall time, which "
              "includes waiting for a core).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
-             "Cheapest setting per method indistinguishable from the reference at every h/D (both shift intervals "
-             "contain 0; log-rank and Anderson-Darling p >= 0.05), cost as median nfev against the paper's "
-             "setting. Only cells holding every planned drop are judged, and none before the reference is "
-             "complete.", "", _markdown(ver), markdown_footer(command)]
+             "Cheapest setting per method indistinguishable from the reference: no test of the cell's family "
+             f"rejects ({', '.join(VERDICT_TESTS)} at each h/D; family-wise error {FAMILY_ALPHA:g}, Bonferroni, "
+             f"so each of the {len(VERDICT_TESTS) * len(STUDY_H)} p values is held to {FAMILY_ALPHA:g}/"
+             f"{len(VERDICT_TESTS) * len(STUDY_H)}: a shift whose 95 % interval above excludes 0 does not by itself "
+             "make a cell distinguishable). Cost as median nfev against the paper's setting. Only cells holding "
+             "every planned drop are judged, and none before the reference is complete.", "",
+             _markdown(ver), markdown_footer(command)]
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
     if readme is not None:

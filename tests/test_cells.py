@@ -54,3 +54,27 @@ def test_cpu_seconds_come_only_from_records_that_measured_them():
     assert 10.0 <= out["wall_seconds_median"] <= 20.0
     old = compare_cells({"ref": ensemble(rng, 40)}, "ref").iloc[0]  # no record has it: none is made up
     assert math.isnan(old["cpu_seconds_median"]) and old["cpu_seconds_drops"] == 0
+
+
+def test_the_shift_p_values_agree_with_the_95_percent_intervals():
+    rng = np.random.default_rng(RNG_SEED)
+    cells = {"ref": ensemble(rng, 300), "slow": ensemble(rng, 300, t_scale=1.2), "long": ensemble(rng, 300, l_shift=15)}
+    for _, r in compare_cells(cells, "ref").iterrows():
+        excludes_0 = not (r["time_shift_ci_low_pct"] <= 0.0 <= r["time_shift_ci_high_pct"])
+        assert (r["time_shift_p"] < 0.05) == excludes_0
+        assert (r["length_shift_p"] < 0.05) == (abs(r["length_shift_pct"]) > r["length_shift_ci_pct"])
+
+
+def test_the_verdict_holds_the_whole_family_of_tests_to_one_error_rate():
+    """Eight p values per cell (four tests at two h/D): one p of 0.02 is what chance gives a replica
+    about one time in seven, so it does not make the cell distinguishable; 0.001 does (below 0.05/8)."""
+    calm = {"length_shift_p": 0.6, "time_shift_p": 0.4, "logrank_p": 0.5, "anderson_darling_L_p": 0.3}
+    rows = pd.DataFrame([calm, calm])
+    assert indistinguishable(rows)
+    assert indistinguishable(rows.assign(logrank_p=[0.02, 0.5]))
+    assert not indistinguishable(rows.assign(logrank_p=[0.001, 0.5]))
+    # one h/D alone is a family of four: 0.02 is above 0.05/4, 0.01 below
+    assert indistinguishable(rows.iloc[0].copy().replace(0.5, 0.02))
+    assert not indistinguishable(rows.iloc[0].copy().replace(0.5, 0.01))
+    # a test not measured (too few drops) is left out of the family, not counted as passed
+    assert not indistinguishable(rows.assign(anderson_darling_L_p=np.nan, logrank_p=[0.0078, 0.5]))

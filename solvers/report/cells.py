@@ -40,6 +40,13 @@ def _measured(df: pd.DataFrame, column: str) -> np.ndarray:
     return pd.to_numeric(df[column], errors="coerce").dropna().to_numpy(float)
 
 
+def _two_sided_p(shift: float, sem: float) -> float:
+    """Normal two-sided p of a shift with this standard error (nan where the error is not measured)."""
+    if not (math.isfinite(shift) and math.isfinite(sem) and sem > 0):
+        return float("nan")
+    return float(2 * stats.norm.sf(abs(shift) / sem))
+
+
 def _mean_sem(a: np.ndarray) -> tuple[float, float]:
     if len(a) < 2:
         return (float(a.mean()) if len(a) else float("nan")), float("nan")
@@ -76,6 +83,9 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "time_shift_pct": 100 * (math.exp(dlt) - 1.0),
         "time_shift_ci_low_pct": 100 * (math.exp(dlt - Z95 * sdlt) - 1.0),
         "time_shift_ci_high_pct": 100 * (math.exp(dlt + Z95 * sdlt) - 1.0),
+        # the same two shifts as two-sided z tests, for the verdict's family of tests
+        "length_shift_p": _two_sided_p(dL, sdL),
+        "time_shift_p": _two_sided_p(dlt, sdlt),
         # 2 sigma of the difference, from the measured spreads: the smallest shift these sizes can see
         "min_detectable_length_pct": 100 * 2 * math.hypot(sL / rmL, rsL / rmL) if rmL else float("nan"),
         "min_detectable_time_pct": 100 * (math.exp(2 * sdlt) - 1.0),
@@ -109,10 +119,22 @@ def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
-def indistinguishable(row: pd.Series, alpha: float = 0.05) -> bool:
-    """A cell's h/D row is indistinguishable from the reference at this power: both shifts' 95 % intervals
-    contain zero and neither whole-distribution test rejects at alpha."""
-    ci_L = abs(row["length_shift_pct"]) <= row["length_shift_ci_pct"]
-    ci_T = row["time_shift_ci_low_pct"] <= 0.0 <= row["time_shift_ci_high_pct"]
-    tests = [row.get("logrank_p"), row.get("anderson_darling_L_p")]
-    return bool(ci_L and ci_T and all(p is None or not (p < alpha) for p in tests if p == p))
+# The verdict's family: per h/D both shifts and both whole-distribution tests.  A cell is judged on
+# all of them at once (two h/D: eight tests), so each is held to FAMILY_ALPHA / (their number):
+# at 0.05 each, a cell identical to the reference would be called different up to one time in three.
+VERDICT_TESTS = ("length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p")
+FAMILY_ALPHA = 0.05
+
+
+def family_p_values(rows: pd.DataFrame | pd.Series) -> np.ndarray:
+    """The verdict tests' p values over one cell's rows (one row, or every h/D of the cell); unmeasured left out."""
+    frame = rows.to_frame().T if isinstance(rows, pd.Series) else rows
+    p = frame[[c for c in VERDICT_TESTS if c in frame]].to_numpy(float).ravel()
+    return p[np.isfinite(p)]
+
+
+def indistinguishable(rows: pd.DataFrame | pd.Series, alpha: float = FAMILY_ALPHA) -> bool:
+    """A cell is indistinguishable from the reference at this power when no test of its family rejects
+    at family-wise error alpha (Bonferroni; Holm's procedure rejects nothing exactly when it does not)."""
+    p = family_p_values(rows)
+    return bool(len(p) == 0 or p.min() >= alpha / len(p))
