@@ -200,14 +200,17 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     ver.to_csv(root / "verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
-            "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "fraction_broken", "fraction_three_or_more", "nfev_median",
-            "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median"]
+            "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "fraction_broken",
+            "fraction_three_or_more", "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops",
+            "wall_seconds_median", "seed_rho", "seed_rho_p"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1. Shifts in % with 95 % intervals; "
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
              f"measured it on {COST_THREADS} Numba thread; older records hold only the wall time, which "
-             "includes waiting for a core).", "",
+             "includes waiting for a core). seed_rho: Spearman rho of min(T, T_k) between the cell and the reference "
+             "over the seeds both hold (they start from the same clouds); near 0, chaos has made them independent "
+             "samples, as the two-sample tests assume (were it positive, they would be conservative).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference: no test of the cell's family "
              f"rejects ({', '.join(VERDICT_TESTS)} at each h/D; family-wise error {FAMILY_ALPHA:g}, Bonferroni, "

@@ -17,7 +17,8 @@ def ensemble(rng, n, h=math.inf, t_scale=1.0, l_shift=0.0):
     length = 190.0 + 60.0 * (lnt - lnt.mean()) / 0.4 + l_shift + rng.normal(0, 5, n)
     broke = lnt < 7.5  # the slow ones do not break by T_k
     return pd.DataFrame({"h_over_d": h, "seed": np.arange(n), "status": 0, "broke": broke,
-                         "time": np.where(broke, np.exp(lnt), np.nan), "t_final": np.where(broke, np.exp(lnt) + 20, 3920.0),
+                         "time": np.where(broke, np.exp(lnt), np.nan), "t_max": 3920.0,
+                         "t_final": np.where(broke, np.exp(lnt) + 20, 3920.0),
                          "length": np.where(broke, length, np.nan), "n_fragments": np.where(broke, 2, 1),
                          "nfev": rng.integers(3000, 6000, n), "wall_seconds": rng.uniform(10, 20, n)})
 
@@ -78,3 +79,13 @@ def test_the_verdict_holds_the_whole_family_of_tests_to_one_error_rate():
     assert not indistinguishable(rows.iloc[0].copy().replace(0.5, 0.01))
     # a test not measured (too few drops) is left out of the family, not counted as passed
     assert not indistinguishable(rows.assign(anderson_darling_L_p=np.nan, logrank_p=[0.0078, 0.5]))
+
+
+def test_a_cell_that_remembers_its_seeds_shows_it_and_an_independent_one_does_not():
+    rng = np.random.default_rng(RNG_SEED)
+    ref = ensemble(rng, 200)
+    echo = ref.copy()  # the same clouds break at nearly the same times: the start carried over
+    echo["time"] = echo["time"] * rng.lognormal(0.0, 0.05, len(echo))
+    out = compare_cells({"ref": ref, "echo": echo, "fresh": ensemble(rng, 200)}, "ref").set_index("cell")
+    assert out.loc["echo", "seed_rho"] > 0.9 and out.loc["echo", "seed_rho_p"] < 1e-6
+    assert abs(out.loc["fresh", "seed_rho"]) < 0.2

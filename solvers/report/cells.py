@@ -18,7 +18,7 @@ import pandas as pd
 from scipy import stats
 
 from .comparison import broken
-from .statistics import lifetimes
+from .statistics import lifetimes, seed_carry_over
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 # cells are costed alike: CPU seconds per drop only from drops run on one Numba thread (one worker per
@@ -95,6 +95,9 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "cpu_seconds_drops": len(cpu),
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
+    # the cells share their seeds: the two-sample tests assume chaos has erased the common start
+    carry = seed_carry_over(cell, ref)
+    row["seed_rho"], row["seed_rho_p"] = carry["spearman_rho"], carry["p"]
     try:
         row["logrank_p"] = float(stats.logrank(lifetimes(cell), lifetimes(ref)).pvalue)
     except ValueError:

@@ -18,7 +18,7 @@ from . import comparison
 from .comparison import broken
 from .markdown import h_key as _h_key
 from .statistics import inv_h as _inv_h
-from .statistics import logrank_trend, survival_frame
+from .statistics import logrank_trend, seed_carry_over, survival_frame
 
 BLOCK = 30  # drops per block: the paper's ensemble size
 ALPHA = 0.05
@@ -185,18 +185,14 @@ def row_independence(df: pd.DataFrame) -> pd.DataFrame:
     Near zero means chaos has erased the start by break-up, so the rows are independent samples
     and the fits over h may weight them as such.
     """
-    ok = df[df["status"] >= 0]
-    t = np.where(ok["broke"].astype(bool), ok["time"].astype(float), ok["t_max"].astype(float))
-    wide = ok.assign(t_or_censor=t).pivot_table(index="seed", columns="h_over_d", values="t_or_censor")
-    hs = sorted(wide.columns, reverse=True)
+    h = df["h_over_d"].astype(float)
+    hs = sorted(set(h), reverse=True)
     rows = []
     for a, b in zip(hs, hs[1:]):
-        pair = wide[[a, b]].dropna()
-        if len(pair) < 8:
+        r = seed_carry_over(df[h == a], df[h == b])
+        if r["seeds"] < 8:
             continue
-        r = stats.spearmanr(pair[a], pair[b])
-        rows.append({"h_over_d": _h_key(a), "next_h_over_d": _h_key(b), "seeds": len(pair),
-                     "spearman_rho": float(r.statistic), "p": float(r.pvalue)})
+        rows.append({"h_over_d": _h_key(a), "next_h_over_d": _h_key(b), **r})
     return pd.DataFrame(rows)
 
 

@@ -57,11 +57,27 @@ def km_times(data: "stats.CensoredData", confidence: float = 0.95) -> dict:
 
 
 def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
-    """Per drop (failed runs left out): time to break-up, or T_k if it never broke (censored)."""
+    """Per drop (failed runs left out): time to break-up, or T_k if it never broke (censored); with its
+    seed where the frame has one, for pairing drops that started from the same cloud."""
     ok = df[df["status"] >= 0]
     broke = ok["broke"].astype(bool)
     t = np.where(broke, ok["time"].astype(float), ok["t_max"].astype(float))
-    return pd.DataFrame({"h_over_d": ok["h_over_d"].to_numpy(float), "t": t, "event": broke.to_numpy()})
+    out = pd.DataFrame({"h_over_d": ok["h_over_d"].to_numpy(float), "t": t, "event": broke.to_numpy()})
+    if "seed" in ok:
+        out["seed"] = ok["seed"].to_numpy()
+    return out
+
+
+def seed_carry_over(a: pd.DataFrame, b: pd.DataFrame, min_pairs: int = 8) -> dict:
+    """Does the starting cloud carry over from one run of a seed to another (another h/D, another setting)?
+    Spearman rho of min(T, T_k) over the seeds both hold.  Near zero, chaos has erased the start by
+    break-up and the two are independent samples, as the two-sample tests assume."""
+    pa, pb = survival_frame(a), survival_frame(b)
+    pair = pa[["seed", "t"]].merge(pb[["seed", "t"]], on="seed")
+    if len(pair) < min_pairs or pair["t_x"].nunique() < 2 or pair["t_y"].nunique() < 2:
+        return {"seeds": len(pair), "spearman_rho": float("nan"), "p": float("nan")}
+    r = stats.spearmanr(pair["t_x"], pair["t_y"])
+    return {"seeds": len(pair), "spearman_rho": float(r.statistic), "p": float(r.pvalue)}
 
 
 def logrank_trend(sf: pd.DataFrame) -> dict:
