@@ -26,6 +26,10 @@ STUDY_H = (math.inf, 1.0)
 STUDY_SEEDS = 300
 STUDY_ROUND = 25  # seeds per round of the interleaved run (plan)
 ROOT = Path("results") / "statistics"
+# the single-trajectory work-precision sweep (pytest bench/test_work_precision.py), charted beside the
+# study for contrast: errors of whole D by 50 tau at the paper's tolerance, where the statistics may agree
+TRAJECTORY_WORK_PRECISION = Path("results") / "work_precision.json"
+TRAJECTORY_SCENES = {"inf": "free", "1": "h1"}  # the study's h/D -> that sweep's scene
 PAPER_CELL = "ode113_rtol1e-3_float64"  # the paper's setting (MATLAB ode113 at RelTol 1e-3, double precision)
 
 
@@ -42,6 +46,11 @@ class Cell:
     def level(self) -> float:
         """The cell's accuracy knob: rtol, or dt for a fixed-step method."""
         return self.control.dt if isinstance(self.control, FixedStep) else self.control.rtol
+
+    @property
+    def label(self) -> str:
+        """The knob as the charts print it."""
+        return f"dt {self.level:g}" if isinstance(self.control, FixedStep) else f"rtol {self.level:g}"
 
     def path(self, root: Path = ROOT) -> Path:
         return Path(self.store) if self.store else Path(root) / self.name
@@ -228,6 +237,16 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     return {"cells": table, "verdicts": ver}
 
 
+def _trajectory_rows(path: Path = TRAJECTORY_WORK_PRECISION) -> pd.DataFrame:
+    """The trajectory sweep's rows for the study's methods (empty where the sweep has not been published)."""
+    import json
+
+    if not Path(path).exists():
+        return pd.DataFrame()
+    rows = pd.DataFrame(json.loads(Path(path).read_text())["rows"])
+    return rows[rows["method"].isin({c.method for c in CELLS}) & (rows["status"] >= 0)]
+
+
 def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     import matplotlib
 
@@ -235,7 +254,9 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     import matplotlib.pyplot as plt
 
     hs = list(dict.fromkeys(table["h_over_d"]))
-    fig, axes = plt.subplots(2, len(hs), figsize=(6 * len(hs), 8), squeeze=False)
+    traj = _trajectory_rows()
+    columns = len(hs) + (1 if not traj.empty else 0)
+    fig, axes = plt.subplots(2, columns, figsize=(6 * columns, 8), squeeze=False)
     methods = sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME})
     for j, h in enumerate(hs):
         t = table[(table["h_over_d"] == h) & (table["cell"] != REFERENCE)]
@@ -253,6 +274,9 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
                     err = ([g[q] - g[lo], g[hi] - g[q]] if lo else g["length_shift_ci_pct"])
                     ax.errorbar(g["nfev_median"], g[q], err, fmt=style, color=f"C{k}", capsize=3,
                                 label=f"{m} ({prec})")
+                    for x, y, c in zip(g["nfev_median"], g[q], g["cell"]):
+                        ax.annotate(BY_NAME[c].label, (x, y), xytext=(4, 3), textcoords="offset points",
+                                    fontsize=6, color=f"C{k}")
             ref_band = float(table[(table["h_over_d"] == h)][band].median())
             ax.axhspan(-ref_band, ref_band, color="0.9", label="minimum detectable shift")
             ax.axhline(0, color="k", lw=0.8)
@@ -262,7 +286,35 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
             ax.set_title(f"h/D = {h}", fontsize=9)
             if i == 0 and j == 0:
                 ax.legend(fontsize=7)
+    if not traj.empty:
+        _trajectory_panels(axes[:, -1], traj, methods)
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _trajectory_panels(axes, traj: pd.DataFrame, methods: list[str]) -> None:
+    """For contrast: one trajectory's position error against cost, at the study's two distances."""
+    from matplotlib.ticker import NullFormatter
+
+    levels = {(c.method, c.level) for c in CELLS}
+    for ax, (h, where) in zip(axes, TRAJECTORY_SCENES.items()):
+        for k, m in enumerate(methods):
+            g = traj[(traj["method"] == m) & (traj["scene"] == where)].sort_values("nfev")
+            if g.empty:
+                continue
+            ax.plot(g["nfev"], g["error_50"], "o-", color=f"C{k}", label=f"{m}: at 50 tau")
+            ax.plot(g["nfev"], g["error_10"], "^:", color=f"C{k}", ms=4, label=f"{m}: at 10 tau")
+            for x, y, lv in zip(g["nfev"], g["error_50"], g["level"]):
+                if (m, lv) in levels:  # the settings the study runs
+                    ax.annotate(f"{lv:g}", (x, y), xytext=(4, 3), textcoords="offset points", fontsize=6,
+                                color=f"C{k}")
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")  # one drop diameter: the trajectory is lost
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())  # a span under a decade labels its minor ticks, overlapping
+        ax.set_yscale("log")
+        ax.set_xlabel("velocity evaluations to 50 tau (one trajectory, seed 0)")
+        ax.set_ylabel("max position error against DOP853 rtol 1e-12 [D]")
+        ax.set_title(f"for contrast, one trajectory: h/D = {h} (pytest bench/test_work_precision.py)", fontsize=9)
+        ax.legend(fontsize=6)

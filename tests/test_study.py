@@ -75,3 +75,15 @@ def test_the_plan_interleaves_the_cells_by_rounds_of_seeds(tmp_path):
     order = list(dict.fromkeys(first_round))
     assert order == [str(c.path(tmp_path)) for c in cells]  # the reference first, then registry order
     assert len(first_round) == len(cells) * study.STUDY_ROUND * len(study.STUDY_H)
+
+
+def test_the_trajectory_contrast_reads_the_study_methods_and_is_skipped_without_the_sweep(tmp_path):
+    import json
+
+    rows = [{"method": m, "scene": "free", "level": 1e-3, "status": s, "nfev": 500, "error_10": 1e-3, "error_50": 5.0}
+            for m, s in (("ode113", 0), ("dop853", 0), ("abm4", -1))]
+    path = tmp_path / "work_precision.json"
+    path.write_text(json.dumps({"rows": rows}))
+    assert list(study._trajectory_rows(path)["method"]) == ["ode113"]  # not the reference method, not a failure
+    assert study._trajectory_rows(tmp_path / "absent.json").empty
+    assert study.BY_NAME["abm4_dt0.2_mixed"].label == "dt 0.2" and study.BY_NAME[study.REFERENCE].label == "rtol 1e-05"
