@@ -147,8 +147,27 @@ def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.
     return pd.DataFrame(rows)
 
 
+def _left_sentence(left: dict) -> str:
+    if not left["drops"]:
+        return ""
+    out = (f" Left to run: {left['drops']} drops, about {left['worker_hours']:.1f} worker-hours at each cell's "
+           f"mean CPU seconds per drop so far")
+    return out + (f" ({left['drops_uncosted']} of them in rows with no measured cost yet, not counted)."
+                  if left["drops_uncosted"] else ".")
+
+
 README_MARKERS = ("<!-- study:begin (written by python -m solvers study --report-only --readme README.md) -->",
                   "<!-- study:end -->")
+
+
+def still_to_run(table: pd.DataFrame, seeds: int) -> dict:
+    """What the study has left, from the records: drops missing per cell and h/D, and their CPU time at
+    each row's measured mean (rows with no one-thread drop yet are counted apart, not guessed)."""
+    left = (seeds - table["drops"]).clip(lower=0)
+    cpu = table["cpu_seconds_mean"] if "cpu_seconds_mean" in table else pd.Series(float("nan"), table.index)
+    known = cpu.notna()
+    hours = float((left[known] * cpu[known]).sum() / 3600)
+    return {"drops": int(left.sum()), "worker_hours": hours, "drops_uncosted": int(left[~known].sum())}
 
 
 def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
@@ -181,7 +200,8 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
         "median wall s": table["wall_seconds_median"]})
     lines = [f"Seeds planned: 0–{seeds - 1} at h/D = " + " and ".join(f"{h:g}" for h in STUDY_H)
              + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
-             + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict.",
+             + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict."
+             + _left_sentence(still_to_run(table, seeds)),
              "", markdown_table(ver).rstrip("\n"), "", markdown_table(rows).rstrip("\n")]
     return "\n".join(lines)
 
@@ -213,7 +233,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
             "fraction_three_or_more", "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops",
             "wall_seconds_median", "seed_rho", "seed_rho_p"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
-             f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1. Shifts in % with 95 % intervals; "
+             f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1.{_left_sentence(still_to_run(table, seeds))} "
+             "Shifts in % with 95 % intervals; "
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
              f"measured it on {COST_THREADS} Numba thread; older records hold only the wall time, which "

@@ -87,3 +87,17 @@ def test_the_trajectory_contrast_reads_the_study_methods_and_is_skipped_without_
     assert list(study._trajectory_rows(path)["method"]) == ["ode113"]  # not the reference method, not a failure
     assert study._trajectory_rows(tmp_path / "absent.json").empty
     assert study.BY_NAME["abm4_dt0.2_mixed"].label == "dt 0.2" and study.BY_NAME[study.REFERENCE].label == "rtol 1e-05"
+
+
+def test_what_is_left_is_costed_from_the_records_and_an_uncosted_row_is_not_guessed():
+    import math
+
+    import pandas as pd
+
+    table = pd.DataFrame([_row(study.REFERENCE, "inf", 100, 8000), _row(study.REFERENCE, "1", 300, 6000),
+                          _row("abm4_dt0.1_mixed", "inf", 40, 14000)])
+    table["cpu_seconds_mean"] = [36.0, 50.0, math.nan]  # the abm4 row has no one-thread drop yet
+    left = study.still_to_run(table, seeds=300)
+    assert left == {"drops": 200 + 260, "worker_hours": 200 * 36.0 / 3600, "drops_uncosted": 260}
+    assert "460 drops, about 2.0 worker-hours" in study._left_sentence(left)
+    assert study._left_sentence(study.still_to_run(table.assign(drops=300), seeds=300)) == ""

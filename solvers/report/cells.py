@@ -92,6 +92,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "nfev_median": float(np.median(nfev)) if len(nfev) else float("nan"),
         "nfev_p90": float(np.percentile(nfev, 90)) if len(nfev) else float("nan"),
         "cpu_seconds_median": float(np.median(cpu)) if len(cpu) else float("nan"),
+        "cpu_seconds_mean": float(cpu.mean()) if len(cpu) else float("nan"),  # for totals: what is left to run
         "cpu_seconds_drops": len(cpu),
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
