@@ -233,8 +233,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
             "fraction_three_or_more", "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops",
             "wall_seconds_median", "seed_rho", "seed_rho_p"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
-             f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1.{_left_sentence(still_to_run(table, seeds))} "
-             "Shifts in % with 95 % intervals; "
+             f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1."
+             f"{_left_sentence(still_to_run(table, seeds))} Shifts in % with 95 % intervals; "
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
              f"measured it on {COST_THREADS} Numba thread; older records hold only the wall time, which "
