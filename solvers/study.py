@@ -5,7 +5,9 @@ seeds 0..S-1 into its own resumable store under results/statistics/, except
 where another store already holds the same drops (the ode113 rtol 1e-3 mixed
 cell is the 300-seed ensemble's rows: computed once).  `run` runs or extends
 every cell; `report` compares each with the reference (cells.compare_cells),
-draws the statistical work-precision chart and writes the verdict table.
+draws the statistical work-precision chart (with one trajectory's error against
+cost beside it, for contrast), writes the verdict table (each cell's tests as
+one family) and says what is left to run.
 
     python -m solvers study [--seeds 300] [--cells NAME,...] [--workers 2 | --scheduler ADDR]
     python -m solvers study --report-only
