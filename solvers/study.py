@@ -149,15 +149,6 @@ def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.
     return pd.DataFrame(rows)
 
 
-def _left_sentence(left: dict) -> str:
-    if not left["drops"]:
-        return ""
-    out = (f" Left to run: {left['drops']} drops, about {left['worker_hours']:.1f} worker-hours at each cell's "
-           f"mean CPU seconds per drop so far")
-    return out + (f" ({left['drops_uncosted']} of them in rows with no measured cost yet, not counted)."
-                  if left["drops_uncosted"] else ".")
-
-
 README_MARKERS = ("<!-- study:begin (written by python -m solvers study --report-only --readme README.md) -->",
                   "<!-- study:end -->")
 
@@ -170,6 +161,15 @@ def still_to_run(table: pd.DataFrame, seeds: int) -> dict:
     known = cpu.notna()
     hours = float((left[known] * cpu[known]).sum() / 3600)
     return {"drops": int(left.sum()), "worker_hours": hours, "drops_uncosted": int(left[~known].sum())}
+
+
+def _left_sentence(left: dict) -> str:
+    if not left["drops"]:
+        return ""
+    out = (f" Left to run: {left['drops']} drops, about {left['worker_hours']:.1f} worker-hours at each cell's "
+           f"mean CPU seconds per drop so far")
+    return out + (f" ({left['drops_uncosted']} of them in rows with no measured cost yet, not counted)."
+                  if left["drops_uncosted"] else ".")
 
 
 def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
