@@ -196,6 +196,8 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
         "detectable L / T %": [f"{r['min_detectable_length_pct']:.1f} / {r['min_detectable_time_pct']:.1f}"
                                if pd.notna(r["min_detectable_length_pct"]) else "" for _, r in table.iterrows()],
         "log-rank p": table["logrank_p"], "AD p (L)": table["anderson_darling_L_p"],
+        "failed (Fisher p)": [f"{int(r['failed'])} ({r['failed_p']:.2g})"
+                              if "failed_p" in r and pd.notna(r["failed_p"]) else "" for _, r in table.iterrows()],
         "median nfev": table["nfev_median"],
         "median CPU s (drops timed)": [f"{r['cpu_seconds_median']:.3g} ({int(r['cpu_seconds_drops'])})"
                                        if r["cpu_seconds_drops"] else "" for _, r in table.iterrows()],
@@ -231,9 +233,9 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     ver.to_csv(root / "verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
-            "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "fraction_broken",
-            "fraction_three_or_more", "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops",
-            "wall_seconds_median", "seed_rho", "seed_rho_p"]
+            "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
+            "fraction_broken", "fraction_three_or_more", "nfev_median", "nfev_p90", "cpu_seconds_median",
+            "cpu_seconds_drops", "wall_seconds_median", "seed_rho", "seed_rho_p"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1."
              f"{_left_sentence(still_to_run(table, seeds))} Shifts in % with 95 % intervals; "

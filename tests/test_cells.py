@@ -67,18 +67,30 @@ def test_the_shift_p_values_agree_with_the_95_percent_intervals():
 
 
 def test_the_verdict_holds_the_whole_family_of_tests_to_one_error_rate():
-    """Eight p values per cell (four tests at two h/D): one p of 0.02 is what chance gives a replica
-    about one time in seven, so it does not make the cell distinguishable; 0.001 does (below 0.05/8)."""
-    calm = {"length_shift_p": 0.6, "time_shift_p": 0.4, "logrank_p": 0.5, "anderson_darling_L_p": 0.3}
+    """Ten p values per cell (five tests at two h/D): one p of 0.02 is what chance gives a replica
+    about one time in six, so it does not make the cell distinguishable; 0.001 does (below 0.05/10)."""
+    calm = {"length_shift_p": 0.6, "time_shift_p": 0.4, "logrank_p": 0.5, "anderson_darling_L_p": 0.3,
+            "failed_p": 1.0}
     rows = pd.DataFrame([calm, calm])
     assert indistinguishable(rows)
     assert indistinguishable(rows.assign(logrank_p=[0.02, 0.5]))
     assert not indistinguishable(rows.assign(logrank_p=[0.001, 0.5]))
-    # one h/D alone is a family of four: 0.02 is above 0.05/4, 0.01 below
+    # one h/D alone is a family of five: 0.02 is above 0.05/5, 0.005 below
     assert indistinguishable(rows.iloc[0].copy().replace(0.5, 0.02))
-    assert not indistinguishable(rows.iloc[0].copy().replace(0.5, 0.01))
-    # a test not measured (too few drops) is left out of the family, not counted as passed
-    assert not indistinguishable(rows.assign(anderson_darling_L_p=np.nan, logrank_p=[0.0078, 0.5]))
+    assert not indistinguishable(rows.iloc[0].copy().replace(0.5, 0.005))
+    # a test not measured (too few drops) is left out of the family, not counted as passed:
+    # 0.0055 passes among ten (0.005) but not among the eight left (0.00625)
+    assert indistinguishable(rows.assign(logrank_p=[0.0055, 0.5]))
+    assert not indistinguishable(rows.assign(anderson_darling_L_p=np.nan, logrank_p=[0.0055, 0.5]))
+
+
+def test_a_setting_that_loses_drops_to_failures_is_not_indistinguishable():
+    rng = np.random.default_rng(RNG_SEED)
+    ref, cell = ensemble(rng, 100), ensemble(rng, 100)
+    cell.loc[cell.index[:12], ["status", "broke"]] = (-1, False)  # 12 of 100 stopped by a wall crossing
+    out = compare_cells({"ref": ref, "lossy": cell, "replica": ensemble(rng, 100)}, "ref").set_index("cell")
+    assert out.loc["lossy", "failed_p"] < 0.001 and not indistinguishable(out.loc["lossy"])
+    assert out.loc["replica", "failed_p"] == 1.0
 
 
 def test_a_cell_that_remembers_its_seeds_shows_it_and_an_independent_one_does_not():

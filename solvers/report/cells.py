@@ -96,6 +96,12 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "cpu_seconds_drops": len(cpu),
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
+    # a setting that loses drops to a numerical failure (a pair through the wall) does not reproduce the
+    # ensemble even where its other drops agree: the failure counts are a test of their own
+    failed, ref_failed = int((cell["status"] < 0).sum()), int((ref["status"] < 0).sum())
+    row["failed_p"] = (float(stats.fisher_exact([[failed, len(cell) - failed],
+                                                 [ref_failed, len(ref) - ref_failed]]).pvalue)
+                       if len(cell) and len(ref) else float("nan"))
     # the cells share their seeds: the two-sample tests assume chaos has erased the common start
     carry = seed_carry_over(cell, ref)
     row["seed_rho"], row["seed_rho_p"] = carry["spearman_rho"], carry["p"]
@@ -123,10 +129,10 @@ def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
-# The verdict's family: per h/D both shifts and both whole-distribution tests.  A cell is judged on
-# all of them at once (two h/D: eight tests), so each is held to FAMILY_ALPHA / (their number):
-# at 0.05 each, a cell identical to the reference would be called different up to one time in three.
-VERDICT_TESTS = ("length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p")
+# The verdict's family: per h/D both shifts, both whole-distribution tests and the failure counts.  A
+# cell is judged on all of them at once (two h/D: ten tests), so each is held to FAMILY_ALPHA / (their
+# number): at 0.05 each, a cell identical to the reference would be called different up to 40 % of the time.
+VERDICT_TESTS = ("length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "failed_p")
 FAMILY_ALPHA = 0.05
 
 
