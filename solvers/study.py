@@ -197,7 +197,7 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
                                if pd.notna(r["min_detectable_length_pct"]) else "" for _, r in table.iterrows()],
         "log-rank p": table["logrank_p"], "AD p (L)": table["anderson_darling_L_p"],
         "failed (Fisher p)": [f"{int(r['failed'])} ({r['failed_p']:.2g})"
-                              if "failed_p" in r and pd.notna(r["failed_p"]) else "" for _, r in table.iterrows()],
+                              if pd.notna(r["failed_p"]) else "" for _, r in table.iterrows()],
         "median nfev": table["nfev_median"],
         "median CPU s (drops timed)": [f"{r['cpu_seconds_median']:.3g} ({int(r['cpu_seconds_drops'])})"
                                        if r["cpu_seconds_drops"] else "" for _, r in table.iterrows()],

@@ -98,7 +98,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     }
     # a setting that loses drops to a numerical failure (a pair through the wall) does not reproduce the
     # ensemble even where its other drops agree: the failure counts are a test of their own
-    failed, ref_failed = int((cell["status"] < 0).sum()), int((ref["status"] < 0).sum())
+    failed, ref_failed = row["failed"], int((ref["status"] < 0).sum())
     row["failed_p"] = (float(stats.fisher_exact([[failed, len(cell) - failed],
                                                  [ref_failed, len(ref) - ref_failed]]).pvalue)
                        if len(cell) and len(ref) else float("nan"))
