@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .report.cells import COST_THREADS, FAMILY_ALPHA, VERDICT_TESTS, compare_cells, indistinguishable
+from .report.cells import COST_THREADS, FAMILY_ALPHA, VERDICT_TESTS, compare_cells, deciding_test, indistinguishable
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
@@ -124,19 +124,44 @@ def complete(table: pd.DataFrame, seeds: int) -> pd.Series:
     return table.groupby("cell")["drops"].agg(lambda d: len(d) == len(STUDY_H) and bool((d >= seeds).all()))
 
 
-def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
-    """Per method: the cheapest complete cell indistinguishable from the reference at every h/D, and its
-    cost against the paper's setting (median nfev summed over the h/D).  Nothing is judged before the
-    reference itself is complete."""
-    cost = table.groupby("cell")["nfev_median"].sum()
-    same = table.groupby("cell").apply(indistinguishable, include_groups=False)  # all its h/D as one family
+SAME, DIFFERENT = "indistinguishable", "distinguishable"
+NOT_JUDGED = "not judged: "  # the verdict column's prefix for a cell that has none yet
+
+
+def cell_verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
+    """Per cell (the reference left out): the test of its family closest to rejecting, with its p and the
+    family-adjusted p, and the verdict.  Nothing is judged before the reference is complete, nor a cell
+    still filling; their closest test is shown all the same, as where a verdict may fall, not as one."""
     full = complete(table, seeds)
     ref_full = bool(full.get(reference, False))
     rows = []
+    for name, g in table.groupby("cell", sort=False):
+        if name == reference:
+            continue
+        d = deciding_test(g)
+        if not ref_full:
+            verdict = NOT_JUDGED + "reference still filling"
+        elif not full.get(name, False):
+            verdict = NOT_JUDGED + "cell still filling"
+        else:
+            verdict = SAME if indistinguishable(g) else DIFFERENT
+        rows.append({"cell": name, "drops": int(g["drops"].sum()),
+                     "closest_test": f"{d['test']} at h/D {d['h_over_d']}" if d["test"] else "",
+                     "p": d["p"], "family_adjusted_p": d["adjusted_p"], "verdict": verdict})
+    return pd.DataFrame(rows, columns=["cell", "drops", "closest_test", "p", "family_adjusted_p", "verdict"])
+
+
+def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
+    """Per method: the cheapest complete cell indistinguishable from the reference at every h/D, and its
+    cost against the paper's setting (median nfev summed over the h/D).  Nothing is judged before the
+    reference itself is complete (cell_verdicts)."""
+    cost = table.groupby("cell")["nfev_median"].sum()
+    per_cell = cell_verdicts(table, seeds, reference).set_index("cell")["verdict"]
+    rows = []
     for method in sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME}):
         names = [c for c in cost.index if c in BY_NAME and BY_NAME[c].method == method and c != reference]
-        judged = [c for c in names if ref_full and full.get(c, False)]
-        ok = [c for c in judged if same.get(c, False)]
+        judged = [c for c in names if not per_cell[c].startswith(NOT_JUDGED)]
+        ok = [c for c in judged if per_cell[c] == SAME]
         best = min(ok, key=lambda c: cost[c]) if ok else None
         if best is None:
             verdict = "none" if len(judged) == len(names) else "not yet: cells still filling"
@@ -206,8 +231,18 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
              + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
              + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict."
              + _left_sentence(still_to_run(table, seeds)),
-             "", markdown_table(ver).rstrip("\n"), "", markdown_table(rows).rstrip("\n")]
+             "", markdown_table(ver).rstrip("\n"), "", _cell_verdict_markdown(table, seeds), "",
+             markdown_table(rows).rstrip("\n")]
     return "\n".join(lines)
+
+
+def _cell_verdict_markdown(table: pd.DataFrame, seeds: int) -> str:
+    from .report.markdown import markdown_table
+
+    per_cell = cell_verdicts(table, seeds)
+    return markdown_table(per_cell.assign(p=per_cell["p"].map(lambda v: f"{v:.2g}" if pd.notna(v) else ""),
+                                          family_adjusted_p=per_cell["family_adjusted_p"].map(lambda v: f"{v:.2g}"))
+                          ).rstrip("\n")
 
 
 def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme: Path | None = None) -> dict:
@@ -231,6 +266,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     table.to_csv(root / "cells.csv", index=False)
     ver = verdicts(table, seeds)
     ver.to_csv(root / "verdicts.csv", index=False)
+    cell_verdicts(table, seeds).to_csv(root / "cell_verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
             "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
@@ -252,7 +288,10 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"{len(VERDICT_TESTS) * len(STUDY_H)}: a shift whose 95 % interval above excludes 0 does not by itself "
              "make a cell distinguishable). Cost as median nfev against the paper's setting. Only cells holding "
              "every planned drop are judged, and none before the reference is complete.", "",
-             _markdown(ver), markdown_footer(command)]
+             _markdown(ver), "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the "
+             f"m tests measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still "
+             "filling it says where a verdict may fall, not what it is.", "", _cell_verdict_markdown(table, seeds),
+             markdown_footer(command)]
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
     if readme is not None:

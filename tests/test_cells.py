@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from solvers.report.cells import compare_cells, indistinguishable
+from solvers.report.cells import compare_cells, deciding_test, indistinguishable
 
 RNG_SEED = 20261213
 
@@ -82,6 +82,11 @@ def test_the_verdict_holds_the_whole_family_of_tests_to_one_error_rate():
     # 0.0055 passes among ten (0.005) but not among the eight left (0.00625)
     assert indistinguishable(rows.assign(logrank_p=[0.0055, 0.5]))
     assert not indistinguishable(rows.assign(anderson_darling_L_p=np.nan, logrank_p=[0.0055, 0.5]))
+    # the verdict names the test that decides it, at its h/D, with the family-adjusted p
+    named = rows.assign(h_over_d=["inf", "1"], failed_p=[1.0, 0.003])
+    assert deciding_test(named) == {"test": "failed_p", "h_over_d": "1", "p": 0.003, "adjusted_p": 0.03}
+    assert deciding_test(named.assign(failed_p=np.nan))["adjusted_p"] == 1.0  # 0.3 x 8, capped
+    assert deciding_test(named[[]].assign(h_over_d=["inf", "1"]))["test"] == ""  # nothing measured: no test, no reject
 
 
 def test_a_setting_that_loses_drops_to_failures_is_not_indistinguishable():

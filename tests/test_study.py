@@ -15,7 +15,7 @@ def test_the_study_runs_resumes_and_reports(tmp_path, capsys):
     assert err.count("ran 6 drops") == 4  # 3 seeds x 2 h/D per cell
     assert main(argv) == 0
     assert capsys.readouterr().err.count("ran 0 drops (6 already") == 4  # resumed, nothing recomputed
-    for name in ("cells.csv", "cells.md", "verdicts.csv", "statistical_work_precision.png"):
+    for name in ("cells.csv", "cells.md", "verdicts.csv", "cell_verdicts.csv", "statistical_work_precision.png"):
         assert (tmp_path / name).exists(), name
     assert main(argv[:5] + ["--seeds", "3", "--report-only"]) == 0
 
@@ -42,6 +42,8 @@ def _row(cell, h, drops, nfev, shift=0.0):
 
 
 def test_only_complete_cells_get_a_verdict():
+    import math
+
     import pandas as pd
 
     rows = []
@@ -55,12 +57,21 @@ def test_only_complete_cells_get_a_verdict():
     assert ver.loc["ode113", "cheapest_indistinguishable"] == "ode113_rtol1e-3_float64 (cheaper cells still filling)"
     assert ver.loc["ode113", "cells_complete"] == 2 and ver.loc["ode113", "cost_vs_paper_setting"] == 1.0
     assert ver.loc["vode-adams", "cheapest_indistinguishable"] == "none"
+    per_cell = study.cell_verdicts(pd.DataFrame(rows), seeds=300).set_index("cell")
+    assert study.REFERENCE not in per_cell.index
+    assert per_cell.loc["vode-adams_rtol1e-2_mixed", "verdict"] == study.DIFFERENT
+    assert per_cell.loc["vode-adams_rtol1e-2_mixed", "closest_test"] == "length_shift_p at h/D inf"
+    assert math.isclose(per_cell.loc["vode-adams_rtol1e-2_mixed", "family_adjusted_p"], 1e-5)  # ten tests measured
+    assert per_cell.loc["ode113_rtol1e-4_mixed", "verdict"] == study.SAME
+    assert per_cell.loc["ode113_rtol1e-2_mixed", "verdict"] == study.NOT_JUDGED + "cell still filling"
     table = pd.DataFrame(rows)
     table.loc[table["cell"] == study.REFERENCE, "drops"] = 100  # the reference still filling: nothing is judged
     ver = study.verdicts(table, seeds=300)
     assert (ver["cheapest_indistinguishable"] == "not yet: cells still filling").all()
+    assert (study.cell_verdicts(table, seeds=300)["verdict"] == study.NOT_JUDGED + "reference still filling").all()
     block = study.readme_block(table, ver, 300)
     assert "Complete cells: ode113_rtol1e-3_float64" in block and study.REFERENCE + ": 200 of 600" in block
+    assert "| vode-adams_rtol1e-2_mixed | 600 | length_shift_p at h/D inf | 1e-06 | 1e-05 | not judged" in block
 
 
 def test_the_plan_interleaves_the_cells_by_rounds_of_seeds(tmp_path):

@@ -136,15 +136,23 @@ VERDICT_TESTS = ("length_shift_p", "time_shift_p", "logrank_p", "anderson_darlin
 FAMILY_ALPHA = 0.05
 
 
-def family_p_values(rows: pd.DataFrame | pd.Series) -> np.ndarray:
-    """The verdict tests' p values over one cell's rows (one row, or every h/D of the cell); unmeasured left out."""
+def deciding_test(rows: pd.DataFrame | pd.Series) -> dict:
+    """The test of a cell's family closest to rejecting: its name, h/D and p, and the family's
+    Bonferroni-adjusted p (min(1, m p) over the m tests measured), which is what the verdict compares
+    with FAMILY_ALPHA.  A user whose cell is called different sees which test said so."""
     frame = rows.to_frame().T if isinstance(rows, pd.Series) else rows
-    p = frame[[c for c in VERDICT_TESTS if c in frame]].to_numpy(float).ravel()
-    return p[np.isfinite(p)]
+    tests = [c for c in VERDICT_TESTS if c in frame]
+    p = frame[tests].to_numpy(float)
+    ok = np.isfinite(p)
+    if not ok.any():
+        return {"test": "", "h_over_d": "", "p": math.nan, "adjusted_p": 1.0}
+    i, j = np.unravel_index(np.argmin(np.where(ok, p, np.inf)), p.shape)
+    h = frame["h_over_d"].iloc[i] if "h_over_d" in frame else ""
+    return {"test": tests[j], "h_over_d": h, "p": float(p[i, j]),
+            "adjusted_p": float(min(1.0, ok.sum() * p[i, j]))}
 
 
 def indistinguishable(rows: pd.DataFrame | pd.Series, alpha: float = FAMILY_ALPHA) -> bool:
     """A cell is indistinguishable from the reference at this power when no test of its family rejects
     at family-wise error alpha (Bonferroni; Holm's procedure rejects nothing exactly when it does not)."""
-    p = family_p_values(rows)
-    return bool(len(p) == 0 or p.min() >= alpha / len(p))
+    return deciding_test(rows)["adjusted_p"] >= alpha
