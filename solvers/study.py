@@ -270,8 +270,10 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
             "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
-            "fraction_broken", "fraction_three_or_more", "nfev_median", "nfev_p90", "cpu_seconds_median",
-            "cpu_seconds_drops", "wall_seconds_median", "seed_rho", "seed_rho_p"]
+            "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median",
+            "seed_rho", "seed_rho_p"]
+    counts = ["cell", "h_over_d", "drops", "failed", "breakup_2", "breakup_3", "no_breakup", "fraction_broken",
+              "fraction_three_or_more", "length", "length_err", "ln_time", "ln_time_err"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1."
              f"{_left_sentence(still_to_run(table, seeds))} Shifts in % with 95 % intervals; "
@@ -281,7 +283,11 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              "includes waiting for a core). seed_rho: Spearman rho of min(T, T_k) between the cell and the reference "
              "over the seeds both hold (they start from the same clouds); near 0, chaos has made them independent "
              "samples, as the two-sample tests assume (were it positive, they would be conservative).", "",
-             _markdown(table[[c for c in cols if c in table]]), "", "## Verdicts", "",
+             _markdown(table[[c for c in cols if c in table]]), "", "## Counts and means", "",
+             "Per cell and h/D, as Tables III and IV of the paper: the drops failed, broken into two and into three "
+             "or more fragments, and not broken by T_k; the fractions broken and with three or more fragments "
+             "(of the drops broken); mean (L - V0 T)/D and mean ln(T/tau) with their SEMs (broken drops).", "",
+             _markdown(table[[c for c in counts if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference: no test of the cell's family "
              f"rejects ({', '.join(VERDICT_TESTS)} at each h/D; family-wise error {FAMILY_ALPHA:g}, Bonferroni, "
              f"so each of the {len(VERDICT_TESTS) * len(STUDY_H)} p values is held to {FAMILY_ALPHA:g}/"
