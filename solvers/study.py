@@ -347,6 +347,10 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
                     for x, y, c in zip(g["nfev_median"], g[q], g["cell"]):
                         ax.annotate(BY_NAME[c].label, (x, y), xytext=(4, 3), textcoords="offset points",
                                     fontsize=6, color=f"C{k}")
+            ref = table[(table["h_over_d"] == h) & (table["cell"] == REFERENCE)]
+            if not ref.empty:  # where the reference sits: the cost a cheaper setting is weighed against
+                ax.plot(ref["nfev_median"], [0.0], "k*", ms=10, label=f"reference ({BY_NAME[REFERENCE].method} "
+                        f"{BY_NAME[REFERENCE].label}, {BY_NAME[REFERENCE].precision})")
             ref_band = float(table[(table["h_over_d"] == h)][band].median())
             ax.axhspan(-ref_band, ref_band, color="0.9", label="minimum detectable shift")
             ax.axhline(0, color="k", lw=0.8)
