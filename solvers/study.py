@@ -47,12 +47,16 @@ class Cell:
     @property
     def level(self) -> float:
         """The cell's accuracy knob: rtol, or dt for a fixed-step method."""
-        return self.control.dt if isinstance(self.control, FixedStep) else self.control.rtol
+        return self.control.dt if self.fixed_step else self.control.rtol
+
+    @property
+    def fixed_step(self) -> bool:
+        return isinstance(self.control, FixedStep)
 
     @property
     def label(self) -> str:
         """The knob as the charts print it."""
-        return f"dt {self.level:g}" if isinstance(self.control, FixedStep) else f"rtol {self.level:g}"
+        return f"dt {self.level:g}" if self.fixed_step else f"rtol {self.level:g}"
 
     def path(self, root: Path = ROOT) -> Path:
         return Path(self.store) if self.store else Path(root) / self.name
@@ -84,10 +88,19 @@ def plan(cells, seeds: int, root: Path = ROOT, **spec_kw) -> list:
     """(store, spec) pairs of every cell, interleaved by rounds of STUDY_ROUND seeds: every cell has the
     round's seeds at both h/D before any cell starts the next round.  The study takes many sessions; a
     run cut short (or drained) then leaves every cell at about the same power, not the first cells full
-    and the last empty.  Within a round the cells go in registry order, the reference first."""
-    per_cell = [(cell.path(root), specs(cell, seeds, **spec_kw)) for cell in cells]
-    return [(path, s) for lo in range(0, seeds, STUDY_ROUND) for path, cell_specs in per_cell
-            for s in cell_specs if lo <= s.scene.seed < lo + STUDY_ROUND]
+    and the last empty.  Within a round the cells go in registry order, the reference first.
+
+    The fixed-step cells fill after the adaptive ones (their own interleaved rounds, once the adaptive
+    cells hold every seed): a drop that does not break runs to T_k at its full step count, so they cost
+    more than half the study, and the adaptive cells answer the questions users ask first (rtol 1e-2,
+    VODE-Adams, mixed precision).  Every cell still gets every seed; only the order changes."""
+    stages = ([c for c in cells if not c.fixed_step], [c for c in cells if c.fixed_step])
+    out = []
+    for stage in stages:
+        per_cell = [(cell.path(root), specs(cell, seeds, **spec_kw)) for cell in stage]
+        out += [(path, s) for lo in range(0, seeds, STUDY_ROUND) for path, cell_specs in per_cell
+                for s in cell_specs if lo <= s.scene.seed < lo + STUDY_ROUND]
+    return out
 
 
 def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:

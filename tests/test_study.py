@@ -74,18 +74,23 @@ def test_only_complete_cells_get_a_verdict():
     assert "| vode-adams_rtol1e-2_mixed | 600 | length_shift_p at h/D inf | 1e-06 | 1e-05 | not judged" in block
 
 
-def test_the_plan_interleaves_the_cells_by_rounds_of_seeds(tmp_path):
+def test_the_plan_interleaves_the_cells_by_rounds_of_seeds_and_fills_the_fixed_step_cells_last(tmp_path):
     cells = [study.BY_NAME[n] for n in CELLS.split(",")]
     seeds = study.STUDY_ROUND + 3  # a full round and a short one
     plan = [(str(r), s) for r, s in study.plan(cells, seeds, tmp_path, n_particles=40, t_max=60.0)]
     per_cell = {str(c.path(tmp_path)): study.specs(c, seeds, n_particles=40, t_max=60.0) for c in cells}
     assert sorted((r, s.key) for r, s in plan) == sorted((r, s.key) for r, ss in per_cell.items() for s in ss)
-    rounds = [s.scene.seed // study.STUDY_ROUND for _, s in plan]
+    fixed = [c.fixed_step for c in cells]
+    assert fixed == [False, False, True, False]  # abm4 sits between adaptive cells in the list given
+    stage = [str(study.BY_NAME["abm4_dt0.2_mixed"].path(tmp_path)) == r for r, _ in plan]
+    assert stage == sorted(stage)  # every adaptive drop before any fixed-step one
+    adaptive = [(r, s) for (r, s), late in zip(plan, stage) if not late]
+    rounds = [s.scene.seed // study.STUDY_ROUND for _, s in adaptive]
     assert rounds == sorted(rounds)  # no drop of round 2 before every drop of round 1
-    first_round = [r for (r, s), k in zip(plan, rounds) if k == 0]
+    first_round = [r for (r, s), k in zip(adaptive, rounds) if k == 0]
     order = list(dict.fromkeys(first_round))
-    assert order == [str(c.path(tmp_path)) for c in cells]  # the reference first, then registry order
-    assert len(first_round) == len(cells) * study.STUDY_ROUND * len(study.STUDY_H)
+    assert order == [str(c.path(tmp_path)) for c in cells if not c.fixed_step]  # the reference first, then registry order
+    assert len(first_round) == 3 * study.STUDY_ROUND * len(study.STUDY_H)
 
 
 def test_the_trajectory_contrast_reads_the_study_methods_and_is_skipped_without_the_sweep(tmp_path):
