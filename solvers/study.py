@@ -20,12 +20,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from .report.cells import COST_THREADS, FAMILY_ALPHA, VERDICT_TESTS, compare_cells, deciding_test, indistinguishable
+from .report.cells import (COST_THREADS, FAMILY_ALPHA, VERDICT_TESTS, compare_cells, deciding_test, family_z,
+                           indistinguishable, with_family_detectable)
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
 STUDY_H = (math.inf, 1.0)
 STUDY_SEEDS = 300
+FAMILY_SIZE = len(VERDICT_TESTS) * len(STUDY_H)  # the tests one verdict weighs together (every h/D)
 STUDY_ROUND = 25  # seeds per round of the interleaved run (plan)
 ROOT = Path("results") / "statistics"
 # the single-trajectory work-precision sweep (pytest bench/test_work_precision.py), charted beside the
@@ -231,8 +233,10 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
         "L shift % (95 %)": [pct(r["length_shift_pct"], half=r["length_shift_ci_pct"]) for _, r in table.iterrows()],
         "T shift % (95 %)": [pct(r["time_shift_pct"], r["time_shift_ci_low_pct"], r["time_shift_ci_high_pct"])
                              for _, r in table.iterrows()],
-        "detectable L / T %": [f"{r['min_detectable_length_pct']:.1f} / {r['min_detectable_time_pct']:.1f}"
-                               if pd.notna(r["min_detectable_length_pct"]) else "" for _, r in table.iterrows()],
+        "detectable L / T % (2σ; verdict)": [
+            f"{r['min_detectable_length_pct']:.1f} / {r['min_detectable_time_pct']:.1f} "
+            f"({r['family_detectable_length_pct']:.1f} / {r['family_detectable_time_pct']:.1f})"
+            if pd.notna(r["min_detectable_length_pct"]) else "" for _, r in table.iterrows()],
         "log-rank p": table["logrank_p"], "AD p (L)": table["anderson_darling_L_p"],
         "failed (Fisher p)": [f"{int(r['failed'])} ({r['failed_p']:.2g})"
                               if pd.notna(r["failed_p"]) else "" for _, r in table.iterrows()],
@@ -273,7 +277,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
         data[name] = df[(df["n_particles"] == ref["n_particles"].iloc[0]) & (df["t_max"] == ref["t_max"].iloc[0])]
         if data[name].empty:
             del data[name]
-    table = compare_cells(data, REFERENCE)
+    table = with_family_detectable(compare_cells(data, REFERENCE), FAMILY_SIZE)
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     table.to_csv(root / "cells.csv", index=False)
@@ -282,7 +286,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     cell_verdicts(table, seeds).to_csv(root / "cell_verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
-            "length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
+            "family_detectable_length_pct", "family_detectable_time_pct", "length_shift_p", "time_shift_p",
+            "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
             "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median",
             "seed_rho", "seed_rho_p"]
     counts = ["cell", "h_over_d", "drops", "failed", "breakup_2", "breakup_3", "no_breakup", "fraction_broken",
@@ -303,9 +308,10 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              _markdown(table[[c for c in counts if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference: no test of the cell's family "
              f"rejects ({', '.join(VERDICT_TESTS)} at each h/D; family-wise error {FAMILY_ALPHA:g}, Bonferroni, "
-             f"so each of the {len(VERDICT_TESTS) * len(STUDY_H)} p values is held to {FAMILY_ALPHA:g}/"
-             f"{len(VERDICT_TESTS) * len(STUDY_H)}: a shift whose 95 % interval above excludes 0 does not by itself "
-             "make a cell distinguishable). Cost as median nfev against the paper's setting. Only cells holding "
+             f"so each of the {FAMILY_SIZE} p values is held to {FAMILY_ALPHA:g}/{FAMILY_SIZE}: a shift whose 95 % "
+             "interval above excludes 0 does not by itself make a cell distinguishable; the shift the verdict sees "
+             f"about half the time is family_detectable, {family_z(FAMILY_SIZE):.2f} spreads of the difference, "
+             "beside min_detectable at 2). Cost as median nfev against the paper's setting. Only cells holding "
              "every planned drop are judged, and none before the reference is complete.", "",
              _markdown(ver), "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the "
              f"m tests measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still "
@@ -344,9 +350,9 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     for j, h in enumerate(hs):
         t = table[(table["h_over_d"] == h) & (table["cell"] != REFERENCE)]
         for i, (q, lo, hi, band, label) in enumerate((
-                ("time_shift_pct", "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_time_pct",
+                ("time_shift_pct", "time_shift_ci_low_pct", "time_shift_ci_high_pct", "_detectable_time_pct",
                  "shift of T (exp mean ln T) [%]"),
-                ("length_shift_pct", None, None, "min_detectable_length_pct", "shift of mean (L - V0 T)/D [%]"))):
+                ("length_shift_pct", None, None, "_detectable_length_pct", "shift of mean (L - V0 T)/D [%]"))):
             ax = axes[i, j]
             for k, m in enumerate(methods):
                 for prec, style in (("mixed", "o-"), ("float64", "s--")):
@@ -364,8 +370,10 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
             if not ref.empty:  # where the reference sits: the cost a cheaper setting is weighed against
                 ax.plot(ref["nfev_median"], [0.0], "k*", ms=10, label=f"reference ({BY_NAME[REFERENCE].method} "
                         f"{BY_NAME[REFERENCE].label}, {BY_NAME[REFERENCE].precision})")
-            ref_band = float(table[(table["h_over_d"] == h)][band].median())
-            ax.axhspan(-ref_band, ref_band, color="0.9", label="minimum detectable shift")
+            for kind, shade, what in (("family", "0.95", "seen by the verdict half the time"),
+                                      ("min", "0.88", "minimum detectable shift (2 sigma)")):
+                width = float(table[(table["h_over_d"] == h)][kind + band].median())
+                ax.axhspan(-width, width, color=shade, label=what)
             ax.axhline(0, color="k", lw=0.8)
             ax.set_xscale("log")
             ax.set_xlabel("cost per drop: median velocity evaluations")

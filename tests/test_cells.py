@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from solvers.report.cells import compare_cells, deciding_test, indistinguishable
 
@@ -106,3 +107,20 @@ def test_a_cell_that_remembers_its_seeds_shows_it_and_an_independent_one_does_no
     out = compare_cells({"ref": ref, "echo": echo, "fresh": ensemble(rng, 200)}, "ref").set_index("cell")
     assert out.loc["echo", "seed_rho"] > 0.9 and out.loc["echo", "seed_rho_p"] < 1e-6
     assert abs(out.loc["fresh", "seed_rho"]) < 0.2
+
+
+def test_the_verdict_sees_a_larger_shift_than_two_sigma_and_says_how_much_larger():
+    """Ten tests held to one 5 % error: a shift test must pass |z| = 2.81, not 2, so the shift the verdict
+    sees half the time is 2.81/2 of the issue's minimum detectable shift (in L; in ln T likewise)."""
+    from solvers.report.cells import DETECTABLE_SIGMAS, Z95, family_z, with_family_detectable
+
+    assert math.isclose(family_z(1), Z95) and math.isclose(family_z(10), 2.807033768343811)
+    rng = np.random.default_rng(RNG_SEED)
+    out = with_family_detectable(compare_cells({"ref": ensemble(rng, 300), "cell": ensemble(rng, 300)}, "ref"), 10)
+    r = out.set_index("cell").loc["cell"]
+    ratio = family_z(10) / DETECTABLE_SIGMAS
+    assert math.isclose(r["family_detectable_length_pct"], ratio * r["min_detectable_length_pct"])
+    assert math.isclose(math.log1p(r["family_detectable_time_pct"] / 100),
+                        ratio * math.log1p(r["min_detectable_time_pct"] / 100))
+    # a shift of that size, tested alone, sits exactly at the family's per-test threshold 0.05/10
+    assert math.isclose(2 * stats.norm.sf(r["family_detectable_length_pct"] / r["length_shift_sd_pct"]), 0.005)

@@ -37,7 +37,8 @@ def _row(cell, h, drops, nfev, shift=0.0):
             "length_shift_ci_pct": 5.0, "time_shift_pct": shift, "time_shift_ci_low_pct": shift - 5.0,
             "time_shift_ci_high_pct": shift + 5.0, "length_shift_p": 1e-6 if shift else 1.0,
             "time_shift_p": 1e-6 if shift else 1.0, "logrank_p": 0.5, "failed": 0, "failed_p": 1.0, "anderson_darling_L_p": 0.5,
-            "min_detectable_length_pct": 6.5, "min_detectable_time_pct": 11.0, "cpu_seconds_median": nfev / 400,
+            "min_detectable_length_pct": 6.5, "min_detectable_time_pct": 11.0, "family_detectable_length_pct": 9.1,
+            "family_detectable_time_pct": 16.0, "cpu_seconds_median": nfev / 400,
             "cpu_seconds_drops": drops, "wall_seconds_median": nfev / 350}
 
 

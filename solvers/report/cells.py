@@ -26,6 +26,16 @@ Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 COST_THREADS = 1
 
 
+# the issue's minimum detectable shift: 2 sigma of the difference (a shift of that size is seen by a
+# single test at about 5 % about half the time)
+DETECTABLE_SIGMAS = 2.0
+
+
+def detectable_shift(length_sd_pct, ln_time_sd, sigmas):
+    """The shifts of mean L and of T (in %) that lie `sigmas` spreads of the difference from zero."""
+    return sigmas * length_sd_pct, 100 * (np.exp(sigmas * np.asarray(ln_time_sd, float)) - 1.0)
+
+
 def _at_cost_threads(df: pd.DataFrame) -> pd.Series:
     """The drops that ran on COST_THREADS Numba threads (False where the record does not say)."""
     if "threads" not in df:
@@ -86,9 +96,9 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         # the same two shifts as two-sided z tests, for the verdict's family of tests
         "length_shift_p": _two_sided_p(dL, sdL),
         "time_shift_p": _two_sided_p(dlt, sdlt),
-        # 2 sigma of the difference, from the measured spreads: the smallest shift these sizes can see
-        "min_detectable_length_pct": 100 * 2 * math.hypot(sL / rmL, rsL / rmL) if rmL else float("nan"),
-        "min_detectable_time_pct": 100 * (math.exp(2 * sdlt) - 1.0),
+        # the spread of each difference under no shift, from the measured spreads: what can be seen
+        "length_shift_sd_pct": 100 * math.hypot(sL / rmL, rsL / rmL) if rmL else float("nan"),
+        "ln_time_shift_sd": sdlt,
         "nfev_median": float(np.median(nfev)) if len(nfev) else float("nan"),
         "nfev_p90": float(np.percentile(nfev, 90)) if len(nfev) else float("nan"),
         "cpu_seconds_median": float(np.median(cpu)) if len(cpu) else float("nan"),
@@ -96,6 +106,8 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "cpu_seconds_drops": len(cpu),
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
+    row["min_detectable_length_pct"], row["min_detectable_time_pct"] = detectable_shift(
+        row["length_shift_sd_pct"], sdlt, DETECTABLE_SIGMAS)
     # a setting that loses drops to a numerical failure (a pair through the wall) does not reproduce the
     # ensemble even where its other drops agree: the failure counts are a test of their own
     failed, ref_failed = row["failed"], int((ref["status"] < 0).sum())
@@ -134,6 +146,18 @@ def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFram
 # number): at 0.05 each, a cell identical to the reference would be called different up to 40 % of the time.
 VERDICT_TESTS = ("length_shift_p", "time_shift_p", "logrank_p", "anderson_darling_L_p", "failed_p")
 FAMILY_ALPHA = 0.05
+
+
+def family_z(family_size: int, alpha: float = FAMILY_ALPHA) -> float:
+    """The |z| one shift test must exceed for the verdict to reject (two-sided, Bonferroni over the family)."""
+    return float(stats.norm.isf(alpha / (2 * family_size)))
+
+
+def with_family_detectable(table: pd.DataFrame, family_size: int) -> pd.DataFrame:
+    """The table with the shifts the verdict itself sees about half the time: family_z spreads of the
+    difference, not DETECTABLE_SIGMAS.  Holding ten tests to one error rate costs power; this says how much."""
+    L, T = detectable_shift(table["length_shift_sd_pct"], table["ln_time_shift_sd"], family_z(family_size))
+    return table.assign(family_detectable_length_pct=L, family_detectable_time_pct=T)
 
 
 def deciding_test(rows: pd.DataFrame | pd.Series) -> dict:
