@@ -168,9 +168,10 @@ def cell_verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -
 
 def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
     """Per method: the cheapest complete cell indistinguishable from the reference at every h/D, and its
-    cost against the paper's setting (median nfev summed over the h/D).  Nothing is judged before the
+    cost against the paper's setting (median nfev, and median CPU seconds, each summed over the h/D).  Nothing is judged before the
     reference itself is complete (cell_verdicts)."""
     cost = table.groupby("cell")["nfev_median"].sum()
+    cpu = table.groupby("cell")["cpu_seconds_median"].sum(min_count=len(STUDY_H))  # NaN unless every h/D has it
     per_cell = cell_verdicts(table, seeds, reference).set_index("cell")["verdict"]
     rows = []
     for method in sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME}):
@@ -185,6 +186,9 @@ def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.
         rows.append({"method": method, "cells": len(names), "cells_complete": len(judged),
                      "cheapest_indistinguishable": verdict,
                      "cost_vs_paper_setting": (cost[best] / cost[PAPER_CELL]) if best and PAPER_CELL in cost
+                     else float("nan"),
+                     # per evaluation a mixed-precision cell is cheaper than the float64 paper setting: nfev hides it
+                     "cpu_vs_paper_setting": (cpu[best] / cpu[PAPER_CELL]) if best and PAPER_CELL in cpu
                      else float("nan")})
     return pd.DataFrame(rows)
 
@@ -311,7 +315,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"so each of the {FAMILY_SIZE} p values is held to {FAMILY_ALPHA:g}/{FAMILY_SIZE}: a shift whose 95 % "
              "interval above excludes 0 does not by itself make a cell distinguishable; the shift the verdict sees "
              f"about half the time is family_detectable, {family_z(FAMILY_SIZE):.2f} spreads of the difference, "
-             "beside min_detectable at 2). Cost as median nfev against the paper's setting. Only cells holding "
+             "beside min_detectable at 2). Cost as median nfev, and as median CPU seconds, against the paper's "
+             "setting. Only cells holding "
              "every planned drop are judged, and none before the reference is complete.", "",
              _markdown(ver), "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the "
              f"m tests measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still "

@@ -57,6 +57,11 @@ def test_only_complete_cells_get_a_verdict():
     ver = study.verdicts(pd.DataFrame(rows), seeds=300).set_index("method")
     assert ver.loc["ode113", "cheapest_indistinguishable"] == "ode113_rtol1e-3_float64 (cheaper cells still filling)"
     assert ver.loc["ode113", "cells_complete"] == 2 and ver.loc["ode113", "cost_vs_paper_setting"] == 1.0
+    assert ver.loc["ode113", "cpu_vs_paper_setting"] == 1.0
+    calm = pd.DataFrame(rows).replace({"length_shift_p": {1e-6: 1.0}, "time_shift_p": {1e-6: 1.0}})
+    costs = study.verdicts(calm, seeds=300).set_index("method").loc["vode-adams"]
+    assert costs["cheapest_indistinguishable"] == "vode-adams_rtol1e-2_mixed"
+    assert costs["cost_vs_paper_setting"] == 1000 / 4000 and costs["cpu_vs_paper_setting"] == 1000 / 4000
     assert ver.loc["vode-adams", "cheapest_indistinguishable"] == "none"
     per_cell = study.cell_verdicts(pd.DataFrame(rows), seeds=300).set_index("cell")
     assert study.REFERENCE not in per_cell.index
