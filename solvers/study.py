@@ -252,9 +252,34 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
              + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
              + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict."
              + _left_sentence(still_to_run(table, seeds)),
-             "", markdown_table(ver).rstrip("\n"), "", _cell_verdict_markdown(table, seeds), "",
+             "", markdown_table(ver).rstrip("\n"), "", verdict_sentences(table, ver, seeds),
+             _cell_verdict_markdown(table, seeds), "",
              markdown_table(rows).rstrip("\n")]
     return "\n".join(lines)
+
+
+def verdict_sentences(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
+    """The verdicts in words, from the tables (empty until some cell is judged): per method the cheapest
+    setting that reproduces the reference statistics and its cost, and every judged cell that does not,
+    with the test that tells it apart.  Ends with a blank line when not empty."""
+    per_cell = cell_verdicts(table, seeds).set_index("cell")
+    out = []
+    for _, r in ver.iterrows():
+        best = r["cheapest_indistinguishable"].split(" ")[0]
+        if best in BY_NAME:
+            c = BY_NAME[best]
+            cost = f"{r['cost_vs_paper_setting']:.2g}× the paper setting's velocity evaluations"
+            if pd.notna(r["cpu_vs_paper_setting"]):
+                cost += f" and {r['cpu_vs_paper_setting']:.2g}× its CPU time"
+            out.append(f"- {r['method']}: the cheapest setting indistinguishable from the reference is {c.label} "
+                       f"({c.precision}), at {cost}"
+                       + (" (cheaper cells still filling)." if r["cheapest_indistinguishable"] != best else "."))
+        elif r["cheapest_indistinguishable"] == "none":
+            out.append(f"- {r['method']}: no setting is indistinguishable from the reference.")
+    for name, v in per_cell[per_cell["verdict"] == DIFFERENT].iterrows():
+        out.append(f"- {name} is distinguishable: {v['closest_test']}, p {v['p']:.2g} "
+                   f"(family-adjusted {v['family_adjusted_p']:.2g}).")
+    return "\n".join(out) + "\n" if out else ""
 
 
 def _cell_verdict_markdown(table: pd.DataFrame, seeds: int) -> str:
@@ -318,7 +343,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              "beside min_detectable at 2). Cost as median nfev, and as median CPU seconds, against the paper's "
              "setting. Only cells holding "
              "every planned drop are judged, and none before the reference is complete.", "",
-             _markdown(ver), "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the "
+             _markdown(ver), verdict_sentences(table, ver, seeds) + "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the "
              f"m tests measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still "
              "filling it says where a verdict may fall, not what it is.", "", _cell_verdict_markdown(table, seeds),
              markdown_footer(command)]
