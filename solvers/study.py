@@ -94,7 +94,7 @@ def plan(cells, seeds: int, root: Path = ROOT, **spec_kw) -> list:
 
     The fixed-step cells fill after the adaptive ones (their own interleaved rounds, once the adaptive
     cells hold every seed): a drop that does not break runs to T_k at its full step count, so they cost
-    more than half the study, and the adaptive cells answer the questions users ask first (rtol 1e-2,
+    the most per drop, and the adaptive cells answer the questions users ask first (rtol 1e-2,
     VODE-Adams, mixed precision).  Every cell still gets every seed; only the order changes."""
     stages = ([c for c in cells if not c.fixed_step], [c for c in cells if c.fixed_step])
     out = []
@@ -168,8 +168,8 @@ def cell_verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -
 
 def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
     """Per method: the cheapest complete cell indistinguishable from the reference at every h/D, and its
-    cost against the paper's setting (median nfev, and median CPU seconds, each summed over the h/D).  Nothing is judged before the
-    reference itself is complete (cell_verdicts)."""
+    cost against the paper's setting (median nfev, and median CPU seconds, each summed over the h/D).
+    Nothing is judged before the reference itself is complete (cell_verdicts)."""
     cost = table.groupby("cell")["nfev_median"].sum()
     cpu = table.groupby("cell")["cpu_seconds_median"].sum(min_count=len(STUDY_H))  # NaN unless every h/D has it
     per_cell = cell_verdicts(table, seeds, reference).set_index("cell")["verdict"]
@@ -341,11 +341,11 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              "interval above excludes 0 does not by itself make a cell distinguishable; the shift the verdict sees "
              f"about half the time is family_detectable, {family_z(FAMILY_SIZE):.2f} spreads of the difference, "
              "beside min_detectable at 2). Cost as median nfev, and as median CPU seconds, against the paper's "
-             "setting. Only cells holding "
-             "every planned drop are judged, and none before the reference is complete.", "",
-             _markdown(ver), verdict_sentences(table, ver, seeds) + "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the "
-             f"m tests measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still "
-             "filling it says where a verdict may fall, not what it is.", "", _cell_verdict_markdown(table, seeds),
+             "setting. Only cells holding every planned drop are judged, and none before the reference is complete.",
+             "", _markdown(ver), verdict_sentences(table, ver, seeds)
+             + "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the m tests "
+             f"measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still filling it "
+             "says where a verdict may fall, not what it is.", "", _cell_verdict_markdown(table, seeds),
              markdown_footer(command)]
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
@@ -380,9 +380,9 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     for j, h in enumerate(hs):
         t = table[(table["h_over_d"] == h) & (table["cell"] != REFERENCE)]
         for i, (q, lo, hi, band, label) in enumerate((
-                ("time_shift_pct", "time_shift_ci_low_pct", "time_shift_ci_high_pct", "_detectable_time_pct",
+                ("time_shift_pct", "time_shift_ci_low_pct", "time_shift_ci_high_pct", "detectable_time_pct",
                  "shift of T (exp mean ln T) [%]"),
-                ("length_shift_pct", None, None, "_detectable_length_pct", "shift of mean (L - V0 T)/D [%]"))):
+                ("length_shift_pct", None, None, "detectable_length_pct", "shift of mean (L - V0 T)/D [%]"))):
             ax = axes[i, j]
             for k, m in enumerate(methods):
                 for prec, style in (("mixed", "o-"), ("float64", "s--")):
@@ -400,9 +400,9 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
             if not ref.empty:  # where the reference sits: the cost a cheaper setting is weighed against
                 ax.plot(ref["nfev_median"], [0.0], "k*", ms=10, label=f"reference ({BY_NAME[REFERENCE].method} "
                         f"{BY_NAME[REFERENCE].label}, {BY_NAME[REFERENCE].precision})")
-            for kind, shade, what in (("family", "0.95", "seen by the verdict half the time"),
-                                      ("min", "0.88", "minimum detectable shift (2 sigma)")):
-                width = float(table[(table["h_over_d"] == h)][kind + band].median())
+            for column, shade, what in ((f"family_{band}", "0.95", "seen by the verdict half the time"),
+                                        (f"min_{band}", "0.88", "minimum detectable shift (2 sigma)")):
+                width = float(table[(table["h_over_d"] == h)][column].median())
                 ax.axhspan(-width, width, color=shade, label=what)
             ax.axhline(0, color="k", lw=0.8)
             ax.set_xscale("log")
