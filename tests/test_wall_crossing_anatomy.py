@@ -1,0 +1,34 @@
+"""The wall-crossing anatomy measures a step's local error per component (bench/wall_crossing_anatomy.py)."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+
+import wall_crossing_anatomy as anatomy  # noqa: E402
+from solvers.scene import Scene  # noqa: E402
+
+RNG_SEED = 20261214
+
+
+def test_the_local_error_finds_the_one_component_that_errs_and_weighs_it_in_both_norms():
+    scene = Scene(6, 1.0, seed=3, t_max=10.0)
+    rhs = scene.rhs("float64")
+    y0 = scene.y0()
+    exact = solve_ivp(rhs, (0.0, 0.5), y0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    rtol, atol = 1e-3, 1e-6
+    k = 3 * 4 + 2  # particle 4, z
+    w = rtol * abs(y0[k]) + atol
+    y1 = exact.copy()
+    y1[k] += 50 * w  # one component 50 tolerances off, the rest exact
+    e = anatomy._local_error(rhs, 0.0, y0, 0.5, y1, rtol, atol)
+    assert (e["max_component"], e["max_particle"], e["max_axis"]) == (k, 4, "z")
+    assert math.isclose(e["max"], 50, rel_tol=1e-6)
+    assert math.isclose(e["rms"], 50 / math.sqrt(y0.size), rel_tol=1e-6)  # the RMS norm sees it sqrt(3N) smaller
+    noise = np.random.default_rng(RNG_SEED).normal(0.0, 1e-3, y0.size) * (rtol * np.abs(y0) + atol)
+    assert anatomy._local_error(rhs, 0.0, y0, 0.5, exact + noise, rtol, atol)["max"] < 0.01
