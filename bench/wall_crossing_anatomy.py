@@ -136,8 +136,8 @@ def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
         own = np.array([r["failing"][norm] for r in group])
         before = np.array([np.median([s[norm] for s in r["contrast"]]) for r in group])
         before_max = np.array([np.median([s["max"] for s in r["contrast"]]) for r in group])
-        lines.append(f"- {method} rtol {rtol:g} {precision} ({norm} norm, {len(group)} drop{"s" if len(group) > 1 else ""}): "
-                     f"failing step "
+        drops = f"{len(group)} drop" + ("s" if len(group) > 1 else "")
+        lines.append(f"- {method} rtol {rtol:g} {precision} ({norm} norm, {drops}): failing step "
                      f"{np.median(own):.3g} (median; {own.min():.3g} to {own.max():.3g}); the steps before "
                      f"{np.median(before):.3g}, whose largest single component is at {np.median(before_max):.3g} "
                      "(median over drops of each drop's median).")
