@@ -128,9 +128,11 @@ def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_p
             pytest.skip("the console script is not installed (pip install -e .)")
         head = [str(script)]
     # drops long enough (~seconds each), and enough of them, that the run cannot finish before the signal
-    # arrives even on a loaded machine (12 drops once finished first there)
+    # arrives even on a loaded machine (12 drops once finished first there; all 40 of a 40-drop plan once
+    # did beside a 2-worker ensemble).  The plan's length costs nothing: the run is stopped early.
+    seeds = 150
     argv = [*head, "tables", "--n-particles", "150", "--h-over-d", "inf,1",
-            "--seeds", "20", "--t-max", "1500", "--workers", "1", "--no-progress", "--out", str(out)]
+            "--seeds", str(seeds), "--t-max", "1500", "--workers", "1", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     drops = out / "drops"
     deadline = time.time() + 120
@@ -146,7 +148,7 @@ def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_p
     assert time.time() - started < 20, "waited for the drops in flight instead of stopping them"
     assert "interrupted" in err and "Traceback" not in err
     assert not wait_gone(workers), "worker processes outlived the run"
-    assert 1 <= len(kept) < 40
+    assert 1 <= len(kept) < 2 * seeds
     for path in kept:
         assert json.loads(path.read_text())["key"] == path.stem
 
