@@ -124,3 +124,19 @@ def test_the_verdict_sees_a_larger_shift_than_two_sigma_and_says_how_much_larger
                         ratio * math.log1p(r["min_detectable_time_pct"] / 100))
     # a shift of that size, tested alone, sits exactly at the family's per-test threshold 0.05/10
     assert math.isclose(2 * stats.norm.sf(r["family_detectable_length_pct"] / r["length_shift_sd_pct"]), 0.005)
+
+
+def test_failures_that_take_long_lived_drops_bias_mean_ln_t_low_and_the_report_says_by_how_much():
+    """A drop fails only while unbroken: late failures remove the long-lived drops, early ones (before any
+    break-up) remove drops at random and bias nothing.  No failures, no bias."""
+    from solvers.report.cells import failure_censoring_shift
+
+    rng = np.random.default_rng(RNG_SEED)
+    ref = ensemble(rng, 300)
+    late = ref.copy()
+    t_late = float(np.quantile(ref.loc[ref["broke"].astype(bool), "time"], 0.7))
+    late.loc[late.index[:30], ["status", "broke", "t_final"]] = (-1, False, t_late)
+    early = late.assign(t_final=np.where(late["status"] < 0, 1e-3, late["t_final"]))
+    assert failure_censoring_shift(ref, ref) == 0.0
+    assert failure_censoring_shift(late, ref) < -2.0
+    assert abs(failure_censoring_shift(early, ref)) < 1.0

@@ -114,6 +114,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     row["failed_p"] = (float(stats.fisher_exact([[failed, len(cell) - failed],
                                                  [ref_failed, len(ref) - ref_failed]]).pvalue)
                        if len(cell) and len(ref) else float("nan"))
+    row["failure_bias_time_pct"] = failure_censoring_shift(cell, ref)
     # the cells share their seeds: the two-sample tests assume chaos has erased the common start
     carry = seed_carry_over(cell, ref)
     row["seed_rho"], row["seed_rho_p"] = carry["spearman_rho"], carry["p"]
@@ -128,6 +129,40 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
             n_resamples=999, random_state=np.random.default_rng(12))).pvalue)
         row["ks_L_p"] = float(stats.ks_2samp(L, rL).pvalue)
     return row
+
+
+FAILURE_DRAWS = 2000  # Monte Carlo draws of failure_censoring_shift (seeded: the table is reproducible)
+
+
+def failure_censoring_shift(cell: pd.DataFrame, ref: pd.DataFrame, draws: int = FAILURE_DRAWS) -> float:
+    """The shift of T (in %, as time_shift_pct) that the cell's failures alone would make in the reference.
+
+    Mean ln T is taken over the drops that broke, and a drop can fail only while it has not yet broken:
+    a setting that loses drops loses long-lived ones, and its mean ln T falls although no drop's T moved
+    (the log-rank test, which censors a failed drop where it stopped, is not biased so).  Model: each
+    failure, at one of the cell's failure times, takes a drop at random among those the reference has
+    not yet seen break by then, as many failures in proportion as the cell had.  A measured shift much
+    larger than this is not explained by the lost drops."""
+    failed_at = cell.loc[cell["status"] < 0, "t_final"].to_numpy(float)
+    kept = ref[ref["status"] >= 0]
+    if not len(failed_at) or not len(kept):
+        return 0.0
+    T = np.where(kept["broke"].astype(bool), kept["time"].to_numpy(float), np.inf)  # never broke: always alive
+    lnT = np.log(T[np.isfinite(T)])
+    if not len(lnT):
+        return float("nan")
+    rng = np.random.default_rng(20261214)
+    rate = len(failed_at) / len(cell)
+    shifts = np.empty(draws)
+    for i in range(draws):
+        alive = np.ones(len(T), bool)
+        for t in rng.choice(failed_at, rng.binomial(len(T), rate)):
+            candidates = np.flatnonzero(alive & (T > t))
+            if len(candidates):
+                alive[rng.choice(candidates)] = False
+        left = T[alive & np.isfinite(T)]
+        shifts[i] = np.log(left).mean() - lnT.mean() if len(left) else np.nan
+    return float(100 * (math.exp(np.nanmean(shifts)) - 1.0))
 
 
 def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFrame:
