@@ -319,7 +319,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
             "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
             "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median",
             "seed_rho", "seed_rho_p"]
-    counts = ["cell", "h_over_d", "drops", "failed", "failure_bias_time_pct", "time_shift_pct", "breakup_2", "breakup_3", "no_breakup", "fraction_broken",
+    counts = ["cell", "h_over_d", "drops", "failed", "failure_bias_time_pct", "time_shift_pct", "failure_bias_length_pct",
+              "length_shift_pct", "breakup_2", "breakup_3", "no_breakup", "fraction_broken",
               "fraction_three_or_more", "length", "length_err", "ln_time", "ln_time_err"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1."
@@ -334,10 +335,10 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              "Per cell and h/D, as Tables III and IV of the paper: the drops failed, broken into two and into three "
              "or more fragments, and not broken by T_k; the fractions broken and with three or more fragments "
              "(of the drops broken); mean (L - V0 T)/D and mean ln(T/tau) with their SEMs (broken drops). "
-             "failure_bias_time_pct: the T shift the cell's failed drops alone would make in the reference, since "
-             "a drop fails only while unbroken and so the lost drops are long-lived ones (a random-failure model, "
-             "solvers/report/cells.py failure_censoring_shift); beside time_shift_pct, it says how much of a "
-             "lossy cell's T shift its losses explain.", "",
+             "failure_bias_time_pct and failure_bias_length_pct: the shifts the cell's failed drops alone would make "
+             "in the reference, since a drop fails only while unbroken and so the lost drops are long-lived ones "
+             "(a random-failure model, failure_censoring_shift in solvers/report/cells.py); beside the measured "
+             "shifts, they say how much of a lossy cell's shift its losses explain.", "",
              _markdown(table[[c for c in counts if c in table]]), "", "## Verdicts", "",
              "Cheapest setting per method indistinguishable from the reference: no test of the cell's family "
              f"rejects ({', '.join(VERDICT_TESTS)} at each h/D; family-wise error {FAMILY_ALPHA:g}, Bonferroni, "

@@ -137,6 +137,7 @@ def test_failures_that_take_long_lived_drops_bias_mean_ln_t_low_and_the_report_s
     t_late = float(np.quantile(ref.loc[ref["broke"].astype(bool), "time"], 0.7))
     late.loc[late.index[:30], ["status", "broke", "t_final"]] = (-1, False, t_late)
     early = late.assign(t_final=np.where(late["status"] < 0, 1e-3, late["t_final"]))
-    assert failure_censoring_shift(ref, ref) == 0.0
-    assert failure_censoring_shift(late, ref) < -2.0
-    assert abs(failure_censoring_shift(early, ref)) < 1.0
+    assert failure_censoring_shift(ref, ref) == {"time_pct": 0.0, "length_pct": 0.0}
+    biased, unbiased = failure_censoring_shift(late, ref), failure_censoring_shift(early, ref)
+    assert biased["time_pct"] < -2.0 and biased["length_pct"] < -2.0  # long-lived drops travel further
+    assert abs(unbiased["time_pct"]) < 1.0 and abs(unbiased["length_pct"]) < 1.0

@@ -114,7 +114,8 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     row["failed_p"] = (float(stats.fisher_exact([[failed, len(cell) - failed],
                                                  [ref_failed, len(ref) - ref_failed]]).pvalue)
                        if len(cell) and len(ref) else float("nan"))
-    row["failure_bias_time_pct"] = failure_censoring_shift(cell, ref)
+    bias = failure_censoring_shift(cell, ref)
+    row["failure_bias_time_pct"], row["failure_bias_length_pct"] = bias["time_pct"], bias["length_pct"]
     # the cells share their seeds: the two-sample tests assume chaos has erased the common start
     carry = seed_carry_over(cell, ref)
     row["seed_rho"], row["seed_rho_p"] = carry["spearman_rho"], carry["p"]
@@ -134,35 +135,39 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
 FAILURE_DRAWS = 2000  # Monte Carlo draws of failure_censoring_shift (seeded: the table is reproducible)
 
 
-def failure_censoring_shift(cell: pd.DataFrame, ref: pd.DataFrame, draws: int = FAILURE_DRAWS) -> float:
-    """The shift of T (in %, as time_shift_pct) that the cell's failures alone would make in the reference.
+def failure_censoring_shift(cell: pd.DataFrame, ref: pd.DataFrame, draws: int = FAILURE_DRAWS) -> dict:
+    """The shifts of T and of mean L (in %, as time_shift_pct and length_shift_pct) that the cell's
+    failures alone would make in the reference.
 
-    Mean ln T is taken over the drops that broke, and a drop can fail only while it has not yet broken:
-    a setting that loses drops loses long-lived ones, and its mean ln T falls although no drop's T moved
-    (the log-rank test, which censors a failed drop where it stopped, is not biased so).  Model: each
+    The means are taken over the drops that broke, and a drop can fail only while it has not yet broken:
+    a setting that loses drops loses long-lived ones, and its means fall although no drop moved (the
+    log-rank test, which censors a failed drop where it stopped, is not biased so).  Model: each
     failure, at one of the cell's failure times, takes a drop at random among those the reference has
     not yet seen break by then, as many failures in proportion as the cell had.  A measured shift much
     larger than this is not explained by the lost drops."""
     failed_at = cell.loc[cell["status"] < 0, "t_final"].to_numpy(float)
     kept = ref[ref["status"] >= 0]
     if not len(failed_at) or not len(kept):
-        return 0.0
-    T = np.where(kept["broke"].astype(bool), kept["time"].to_numpy(float), np.inf)  # never broke: always alive
-    lnT = np.log(T[np.isfinite(T)])
-    if not len(lnT):
-        return float("nan")
+        return {"time_pct": 0.0, "length_pct": 0.0}
+    broke = kept["broke"].astype(bool).to_numpy()
+    T = np.where(broke, kept["time"].to_numpy(float), np.inf)  # never broke: alive to the end
+    L = kept["length"].to_numpy(float)
+    if not broke.any():
+        return {"time_pct": float("nan"), "length_pct": float("nan")}
+    lnT, mL = np.log(T[broke]).mean(), L[broke].mean()
     rng = np.random.default_rng(20261214)
     rate = len(failed_at) / len(cell)
-    shifts = np.empty(draws)
+    dt, dL = np.full(draws, np.nan), np.full(draws, np.nan)
     for i in range(draws):
         alive = np.ones(len(T), bool)
         for t in rng.choice(failed_at, rng.binomial(len(T), rate)):
             candidates = np.flatnonzero(alive & (T > t))
             if len(candidates):
                 alive[rng.choice(candidates)] = False
-        left = T[alive & np.isfinite(T)]
-        shifts[i] = np.log(left).mean() - lnT.mean() if len(left) else np.nan
-    return float(100 * (math.exp(np.nanmean(shifts)) - 1.0))
+        left = alive & broke
+        if left.any():
+            dt[i], dL[i] = np.log(T[left]).mean() - lnT, L[left].mean() / mL - 1.0
+    return {"time_pct": float(100 * (math.exp(np.nanmean(dt)) - 1.0)), "length_pct": float(100 * np.nanmean(dL))}
 
 
 def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFrame:
