@@ -24,6 +24,7 @@ import json
 import math
 import shlex
 import sys
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,6 @@ from solvers.integrators import get_method  # noqa: E402
 from solvers.integrators.base import WALL  # noqa: E402
 from solvers.ensemble.spec import DropSpec  # noqa: E402
 from solvers.provenance import markdown_footer, provenance  # noqa: E402
-from solvers.scene import Scene  # noqa: E402
 
 REFERENCE_RTOL = 1e-12  # the failing step redone by DOP853 from the same start: its local error
 CONTRAST_STEPS = 5  # earlier steps measured the same way
@@ -66,13 +66,15 @@ def anatomy(record) -> dict:
     rhs, rhs64 = scene.rhs(spec.precision), scene.rhs("float64")
     extra = {"first_output": spec.snapshot_dt} if getattr(method.solver, "USES_FIRST_OUTPUT", False) else {}
     solver = method.solver(rhs, 0.0, scene.y0(), scene.t_max, **spec.control.solver_options(), **extra)
-    history = []
+    history = deque(maxlen=CONTRAST_STEPS + 1)  # the failing step and those before it, not the whole run
+    steps = 0
     while solver.status == "running":
         t_old, y_old = solver.t, solver.y.copy()
         solver.step()
         if solver.status == "failed":
             break
         history.append((t_old, y_old, solver.t, solver.y.copy()))
+        steps += 1
         bad = rhs.check_state(solver.y)
         if bad is not None:
             break
@@ -89,11 +91,11 @@ def anatomy(record) -> dict:
         return out | {"why": f"the replay crossed at t = {t1:.6g} (particle {particle})"}
     pos = y0.reshape(-1, 3)
     failing = _local_error(rhs64, t0, y0, t1, y1, rtol, atol)
-    out |= {"step": len(history), "failing": failing,
+    out |= {"step": steps, "failing": failing,
             "max_at_crossing_particle_z": failing["max_component"] == 3 * particle + 2,
             "z_before": float(pos[particle, 2]), "z_after": float(y1[3 * particle + 2]),
             "nearest_neighbour_before": _neighbour(pos, particle),
-            "contrast": [_local_error(rhs64, *step, rtol, atol) for step in history[-1 - CONTRAST_STEPS:-1]]}
+            "contrast": [_local_error(rhs64, *step, rtol, atol) for step in list(history)[:-1]]}
     return out
 
 
@@ -106,13 +108,14 @@ def _by_setting(rows: list[dict]) -> dict:
 
 def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
     lines = ["# Anatomy of the wall crossings", "",
-             f"Stores {', '.join(f'`{s}`' for s in stores)}: each failed drop (reason `{WALL}`) replayed step by step to its failing step, "
+             f"Stores {', '.join(f'`{s}`' for s in stores)}: each failed drop (reason `{WALL}`) replayed step "
+             "by step to its failing step, "
              f"whose local error e is measured against DOP853 at rtol {REFERENCE_RTOL:g} from the same start "
              "(float64). Weighted by w = rtol |y| + atol at the step's start: the RMS of e/w is what VODE and "
              "LSODA accept when at most 1; the max of e/w is what ode113 accepts when at most 1. "
              f"'earlier steps' gives the median RMS and max over the {CONTRAST_STEPS} steps before.", "",
-             "| method | rtol | precision | seed | h/D | reproduced | t | step h | RMS e/w | max e/w | max at | crossing particle's z? "
-             "| z before [D] | nearest neighbour [D] | earlier steps: RMS / max |",
+             "| method | rtol | precision | seed | h/D | reproduced | t | step h | RMS e/w | max e/w | max at "
+             "| crossing particle's z? | z before [D] | nearest neighbour [D] | earlier steps: RMS / max |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if not r.get("reproduced"):
@@ -121,7 +124,8 @@ def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
             continue
         f, c = r["failing"], r["contrast"]
         lines.append(
-            f"| {r['method']} | {r['rtol']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | yes | {f['t0'] + f['h']:.6g} | {f['h']:.3g} | {f['rms']:.3g} | "
+            f"| {r['method']} | {r['rtol']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | yes | "
+            f"{f['t0'] + f['h']:.6g} | {f['h']:.3g} | {f['rms']:.3g} | "
             f"{f['max']:.3g} | particle {f['max_particle']} {f['max_axis']} | "
             f"{'yes' if r['max_at_crossing_particle_z'] else 'no'} | {r['z_before']:.3g} | "
             f"{r['nearest_neighbour_before']:.3g} | {np.median([s['rms'] for s in c]):.3g} / "
