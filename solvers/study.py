@@ -252,9 +252,8 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
              + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
              + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict."
              + _left_sentence(still_to_run(table, seeds)),
-             "", markdown_table(ver).rstrip("\n"), "", verdict_sentences(table, ver, seeds),
-             _cell_verdict_markdown(table, seeds), "",
-             markdown_table(rows).rstrip("\n")]
+             "", markdown_table(ver).rstrip("\n"), "", verdict_sentences(table, ver, seeds)
+             + _cell_verdict_markdown(table, seeds), "", markdown_table(rows).rstrip("\n")]
     return "\n".join(lines)
 
 
