@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -202,3 +203,19 @@ def test_every_stored_record_reads_as_a_drop_record_and_the_current_layout_round
         assert rec.z_path is None and rec.outcome.fragment_sizes is None
         assert rec.detector_parameters().max_gap == 0.0
         assert DropSpec.from_record(rec).key == rec.key
+
+
+def test_two_processes_exporting_the_csv_at_once_do_not_take_each_others_temporary_file(tmp_path, monkeypatch):
+    """Issue 15.4, seen again: the last step of two concurrent runs, both exporting drops.csv. A shared
+    temporary name let one process rename the other's file away (FileNotFoundError)."""
+    store = Store(tmp_path)
+    names = []
+    real_replace = os.replace
+
+    def spy(src, dst):
+        names.append(Path(src).name)
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", spy)
+    store.export_csv()
+    assert names == [f".drops.csv.{os.getpid()}.tmp"] and (tmp_path / "drops.csv").exists()

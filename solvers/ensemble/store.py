@@ -169,7 +169,9 @@ class Store:
 
     def export_csv(self) -> Path:
         path = self.root / "drops.csv"
-        tmp = path.with_suffix(".csv.tmp")
+        # one temporary name per process, as for the drops: two runs sharing the store may export at the
+        # same moment, and with a shared name one would rename the file the other is about to rename
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         self.frame().to_csv(tmp, index=False)
         os.replace(tmp, path)
         return path
