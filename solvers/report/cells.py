@@ -132,7 +132,8 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     return row
 
 
-FAILURE_DRAWS = 2000  # Monte Carlo draws of failure_censoring_shift (seeded: the table is reproducible)
+FAILURE_DRAWS = 2000  # Monte Carlo draws of failure_censoring_shift
+FAILURE_SEED = 20261214  # its seed: the table is reproducible
 
 
 def failure_censoring_shift(cell: pd.DataFrame, ref: pd.DataFrame, draws: int = FAILURE_DRAWS) -> dict:
@@ -155,7 +156,7 @@ def failure_censoring_shift(cell: pd.DataFrame, ref: pd.DataFrame, draws: int = 
     if not broke.any():
         return {"time_pct": float("nan"), "length_pct": float("nan")}
     lnT, mL = np.log(T[broke]).mean(), L[broke].mean()
-    rng = np.random.default_rng(20261214)
+    rng = np.random.default_rng(FAILURE_SEED)
     rate = len(failed_at) / len(cell)
     dt, dL = np.full(draws, np.nan), np.full(draws, np.nan)
     for i in range(draws):
