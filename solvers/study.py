@@ -184,7 +184,7 @@ def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.
         else:
             verdict = best + ("" if len(judged) == len(names) else " (cheaper cells still filling)")
         rows.append({"method": method, "cells": len(names), "cells_complete": len(judged),
-                     "cheapest_indistinguishable": verdict,
+                     "cheapest_indistinguishable": verdict, "cheapest_cell": best or "",
                      "cost_vs_paper_setting": (cost[best] / cost[PAPER_CELL]) if best and PAPER_CELL in cost
                      else float("nan"),
                      # per evaluation a mixed-precision cell is cheaper than the float64 paper setting: nfev hides it
@@ -231,6 +231,7 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
         return f"{v:+.1f}"
 
     full = complete(table, seeds)
+    per_cell = cell_verdicts(table, seeds)
     held = ", ".join(f"{c}: {int(g['drops'].sum())} of {seeds * len(STUDY_H)}" for c, g in table.groupby("cell", sort=False))
     rows = pd.DataFrame({
         "cell": table["cell"], "h/D": table["h_over_d"], "drops": table["drops"],
@@ -252,20 +253,20 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
              + f"; reference {REFERENCE}. Drops held: {held}. Complete cells: "
              + (", ".join(c for c, ok in full.items() if ok) or "none") + ". A cell still filling has no verdict."
              + _left_sentence(still_to_run(table, seeds)),
-             "", markdown_table(ver).rstrip("\n"), "", verdict_sentences(table, ver, seeds)
-             + _cell_verdict_markdown(table, seeds), "", markdown_table(rows).rstrip("\n")]
+             "", markdown_table(ver).rstrip("\n"), "", verdict_sentences(ver, per_cell)
+             + _cell_verdict_markdown(per_cell), "", markdown_table(rows).rstrip("\n")]
     return "\n".join(lines)
 
 
-def verdict_sentences(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
+def verdict_sentences(ver: pd.DataFrame, per_cell: pd.DataFrame) -> str:
     """The verdicts in words, from the tables (empty until some cell is judged): per method the cheapest
     setting that reproduces the reference statistics and its cost, and every judged cell that does not,
-    with the test that tells it apart.  Ends with a blank line when not empty."""
-    per_cell = cell_verdicts(table, seeds).set_index("cell")
+    with the test that tells it apart (ver: verdicts; per_cell: cell_verdicts).  Ends with a newline when
+    not empty."""
     out = []
     for _, r in ver.iterrows():
-        best = r["cheapest_indistinguishable"].split(" ")[0]
-        if best in BY_NAME:
+        best = r["cheapest_cell"]
+        if best:
             c = BY_NAME[best]
             cost = f"{r['cost_vs_paper_setting']:.2g}× the paper setting's velocity evaluations"
             if pd.notna(r["cpu_vs_paper_setting"]):
@@ -275,16 +276,15 @@ def verdict_sentences(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str
                        + (" (cheaper cells still filling)." if r["cheapest_indistinguishable"] != best else "."))
         elif r["cheapest_indistinguishable"] == "none":
             out.append(f"- {r['method']}: no setting is indistinguishable from the reference.")
-    for name, v in per_cell[per_cell["verdict"] == DIFFERENT].iterrows():
-        out.append(f"- {name} is distinguishable: {v['closest_test']}, p {v['p']:.2g} "
+    for _, v in per_cell[per_cell["verdict"] == DIFFERENT].iterrows():
+        out.append(f"- {v['cell']} is distinguishable: {v['closest_test']}, p {v['p']:.2g} "
                    f"(family-adjusted {v['family_adjusted_p']:.2g}).")
     return "\n".join(out) + "\n" if out else ""
 
 
-def _cell_verdict_markdown(table: pd.DataFrame, seeds: int) -> str:
+def _cell_verdict_markdown(per_cell: pd.DataFrame) -> str:
     from .report.markdown import markdown_table
 
-    per_cell = cell_verdicts(table, seeds)
     return markdown_table(per_cell.assign(p=per_cell["p"].map(lambda v: f"{v:.2g}" if pd.notna(v) else ""),
                                           family_adjusted_p=per_cell["family_adjusted_p"].map(lambda v: f"{v:.2g}"))
                           ).rstrip("\n")
@@ -311,15 +311,16 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     table.to_csv(root / "cells.csv", index=False)
     ver = verdicts(table, seeds)
     ver.to_csv(root / "verdicts.csv", index=False)
-    cell_verdicts(table, seeds).to_csv(root / "cell_verdicts.csv", index=False)
+    per_cell = cell_verdicts(table, seeds)
+    per_cell.to_csv(root / "cell_verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
             "family_detectable_length_pct", "family_detectable_time_pct", "length_shift_p", "time_shift_p",
             "logrank_p", "anderson_darling_L_p", "failed", "failed_p",
             "nfev_median", "nfev_p90", "cpu_seconds_median", "cpu_seconds_drops", "wall_seconds_median",
             "seed_rho", "seed_rho_p"]
-    counts = ["cell", "h_over_d", "drops", "failed", "failure_bias_time_pct", "time_shift_pct", "failure_bias_length_pct",
-              "length_shift_pct", "breakup_2", "breakup_3", "no_breakup", "fraction_broken",
+    counts = ["cell", "h_over_d", "drops", "failed", "failure_bias_time_pct", "time_shift_pct",
+              "failure_bias_length_pct", "length_shift_pct", "breakup_2", "breakup_3", "no_breakup", "fraction_broken",
               "fraction_three_or_more", "length", "length_err", "ln_time", "ln_time_err"]
     lines = ["# Statistical work-precision: every cell against the reference", "",
              f"Reference: {REFERENCE}; seeds below {seeds} at h/D = inf and 1."
@@ -346,10 +347,10 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"about half the time is family_detectable, {family_z(FAMILY_SIZE):.2f} spreads of the difference, "
              "beside min_detectable at 2). Cost as median nfev, and as median CPU seconds, against the paper's "
              "setting. Only cells holding every planned drop are judged, and none before the reference is complete.",
-             "", _markdown(ver), verdict_sentences(table, ver, seeds)
+             "", _markdown(ver), verdict_sentences(ver, per_cell)
              + "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the m tests "
              f"measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still filling it "
-             "says where a verdict may fall, not what it is.", "", _cell_verdict_markdown(table, seeds),
+             "says where a verdict may fall, not what it is.", "", _cell_verdict_markdown(per_cell),
              markdown_footer(command)]
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)

@@ -62,7 +62,7 @@ def test_only_complete_cells_get_a_verdict():
     costs = study.verdicts(calm, seeds=300).set_index("method").loc["vode-adams"]
     assert costs["cheapest_indistinguishable"] == "vode-adams_rtol1e-2_mixed"
     assert costs["cost_vs_paper_setting"] == 1000 / 4000 and costs["cpu_vs_paper_setting"] == 1000 / 4000
-    words = study.verdict_sentences(pd.DataFrame(rows), ver.reset_index(), seeds=300)
+    words = study.verdict_sentences(ver.reset_index(), study.cell_verdicts(pd.DataFrame(rows), seeds=300))
     assert "- ode113: the cheapest setting indistinguishable from the reference is rtol 0.001 (float64), at 1× the " \
            "paper setting's velocity evaluations and 1× its CPU time (cheaper cells still filling)." in words
     assert "- vode-adams: no setting is indistinguishable from the reference." in words
@@ -80,7 +80,7 @@ def test_only_complete_cells_get_a_verdict():
     ver = study.verdicts(table, seeds=300)
     assert (ver["cheapest_indistinguishable"] == "not yet: cells still filling").all()
     assert (study.cell_verdicts(table, seeds=300)["verdict"] == study.NOT_JUDGED + "reference still filling").all()
-    assert study.verdict_sentences(table, ver, seeds=300) == ""  # nothing judged, nothing said
+    assert study.verdict_sentences(ver, study.cell_verdicts(table, seeds=300)) == ""  # nothing judged, nothing said
     block = study.readme_block(table, ver, 300)
     assert "Complete cells: ode113_rtol1e-3_float64" in block and study.REFERENCE + ": 200 of 600" in block
     assert "| vode-adams_rtol1e-2_mixed | 600 | length_shift_p at h/D inf | 1e-06 | 1e-05 | not judged" in block
