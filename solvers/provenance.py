@@ -15,7 +15,8 @@ from ._jit import VECTOR_TUNING
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "pandas", "pystokes", "dask", "distributed")
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (a drop's CPU time is comparable only with drops run on the same model)."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -55,7 +56,7 @@ def provenance(command: str | None = None) -> dict:
         "command": command if command is not None else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "git_commit": _git_commit(),
         "machine": {
-            "cpu": _cpu_model(),
+            "cpu": cpu_model(),
             "logical_cores": os.cpu_count(),
             "numba_threads": numba.get_num_threads(),
             "vector_tuning": VECTOR_TUNING,

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from .report.cells import (COST_THREADS, FAMILY_ALPHA, VERDICT_TESTS, compare_cells, deciding_test, family_z,
-                           indistinguishable, with_family_detectable)
+from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
+                           family_z, indistinguishable, with_family_detectable)
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
@@ -207,6 +207,15 @@ def still_to_run(table: pd.DataFrame, seeds: int) -> dict:
     return {"drops": int(left.sum()), "worker_hours": hours, "drops_uncosted": int(left[~known].sum())}
 
 
+def _cost_cpu_words(table: pd.DataFrame) -> str:
+    """Which CPU model the cost columns come from (cells.cost_cpu), in words."""
+    cpu = table["cost_cpu"].iloc[0] if "cost_cpu" in table and len(table) else UNRECORDED_CPU
+    if cpu == UNRECORDED_CPU:
+        return ("the one that ran most of them: the records made before drops named their CPU (one machine "
+                "type, by the session notes of those runs); drops run on another CPU count in every column but this")
+    return f"the one that ran most of them: {cpu}; drops run on another CPU count in every column but this"
+
+
 def _left_sentence(left: dict) -> str:
     if not left["drops"]:
         return ""
@@ -327,8 +336,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"{_left_sentence(still_to_run(table, seeds))} Shifts in % with 95 % intervals; "
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
-             f"measured it on {COST_THREADS} Numba thread; older records hold only the wall time, which "
-             "includes waiting for a core). seed_rho: Spearman rho of min(T, T_k) between the cell and the reference "
+             f"measured it on {COST_THREADS} Numba thread on the cost CPU, {_cost_cpu_words(table)}; older records "
+             "hold only the wall time, which includes waiting for a core). seed_rho: Spearman rho of min(T, T_k) between the cell and the reference "
              "over the seeds both hold (they start from the same clouds); near 0, chaos has made them independent "
              "samples, as the two-sample tests assume (were it positive, they would be conservative).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Counts and means", "",

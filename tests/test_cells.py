@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from solvers.report.cells import compare_cells, deciding_test, indistinguishable
+from solvers.report.cells import UNRECORDED_CPU, compare_cells, cost_cpu, deciding_test, indistinguishable
 
 RNG_SEED = 20261213
 
@@ -56,6 +56,24 @@ def test_cpu_seconds_come_only_from_records_that_measured_them():
     assert 10.0 <= out["wall_seconds_median"] <= 20.0
     old = compare_cells({"ref": ensemble(rng, 40)}, "ref").iloc[0]  # no record has it: none is made up
     assert math.isnan(old["cpu_seconds_median"]) and old["cpu_seconds_drops"] == 0
+
+
+def test_every_cell_is_costed_on_the_one_cpu_that_ran_most_of_the_drops():
+    rng = np.random.default_rng(RNG_SEED)
+    ref, cell = ensemble(rng, 40), ensemble(rng, 40)
+    for df in (ref, cell):
+        df["threads"], df["cpu_seconds"] = 1, 3.0
+    ref["cpu"] = np.where(ref["seed"] < 30, None, "fast")  # 30 older records name no CPU
+    cell["cpu"] = np.where(cell["seed"] < 20, None, "fast")
+    cell.loc[cell["cpu"] == "fast", "cpu_seconds"] = 1.0  # the other model's seconds must not enter
+    assert cost_cpu({"ref": ref, "cell": cell}) == UNRECORDED_CPU  # 50 unrecorded against 30
+    out = compare_cells({"ref": ref, "cell": cell}, "ref").set_index("cell")
+    assert (out["cpu_seconds_median"] == 3.0).all() and list(out["cpu_seconds_drops"]) == [30, 20]
+    assert (out["cost_cpu"] == UNRECORDED_CPU).all()
+    cell["cpu"] = "fast"  # now the named model ran most: only its drops are costed
+    assert cost_cpu({"ref": ref, "cell": cell}) == "fast"
+    assert cost_cpu({"b": cell.assign(cpu="b"), "a": cell.assign(cpu="a")}) == "a"  # a tie: by name, not order
+    assert cost_cpu({"ref": ensemble(rng, 5)}) == UNRECORDED_CPU  # nothing costed at all
 
 
 def test_the_shift_p_values_agree_with_the_95_percent_intervals():

@@ -20,6 +20,7 @@ from solvers.ensemble import DropRecord, DropSpec, LocalExecutor, make_specs, ru
 from solvers.scene import Scene, ball_points
 from solvers.ensemble.record import VOLATILE_FIELDS
 from solvers.ensemble.store import Store
+from solvers.provenance import cpu_model
 
 # fields that depend on the machine's speed, not on the computation
 TIMING = set(VOLATILE_FIELDS)
@@ -93,12 +94,13 @@ def test_a_plan_over_two_stores_puts_each_drop_in_its_own_and_resumes(tmp_path):
         run_plan([(tmp_path / "a", b[0])], InProcess(), progress=False)
 
 
-def test_a_record_carries_the_workers_cpu_time_and_an_older_one_reads_without_it(tmp_path):
+def test_a_record_carries_the_workers_cpu_time_and_cpu_and_an_older_one_reads_without_them(tmp_path):
     rec = run_drop(small_specs(n_seeds=1, h=(math.inf,))[0])
     assert rec.cpu_seconds > 0 and rec.wall_seconds > 0 and rec.threads >= 1
+    assert rec.cpu == cpu_model() and rec.cpu  # CPU seconds compare only on one CPU model
     stored = rec.to_json()
-    assert DropRecord.from_json(stored).cpu_seconds == rec.cpu_seconds
-    del stored["cpu_seconds"], stored["threads"]  # a store written before the fields
+    assert DropRecord.from_json(stored).cpu_seconds == rec.cpu_seconds and DropRecord.from_json(stored).cpu == rec.cpu
+    del stored["cpu_seconds"], stored["threads"], stored["cpu"]  # a store written before the fields
     assert DropRecord.from_json(stored).cpu_seconds is None and "cpu_seconds" not in DropRecord.from_json(stored).to_json()
 
 

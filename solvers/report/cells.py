@@ -36,11 +36,37 @@ def detectable_shift(length_sd_pct, ln_time_sd, sigmas):
     return sigmas * length_sd_pct, 100 * (np.exp(sigmas * np.asarray(ln_time_sd, float)) - 1.0)
 
 
+# ... and on one CPU model: the study's drops run on whatever machine a session is lent, and CPU seconds
+# from two models do not compare.  Records made before they named their CPU carry UNRECORDED_CPU.
+UNRECORDED_CPU = "unrecorded"
+
+
 def _at_cost_threads(df: pd.DataFrame) -> pd.Series:
     """The drops that ran on COST_THREADS Numba threads (False where the record does not say)."""
     if "threads" not in df:
         return pd.Series(False, index=df.index)
     return pd.to_numeric(df["threads"], errors="coerce") == COST_THREADS
+
+
+def _cpu_of(df: pd.DataFrame) -> pd.Series:
+    if "cpu" not in df:
+        return pd.Series(UNRECORDED_CPU, index=df.index)
+    return df["cpu"].fillna(UNRECORDED_CPU).astype(str)
+
+
+def cost_cpu(cells: dict[str, pd.DataFrame]) -> str:
+    """The CPU model every cell is costed on: the one that ran most of the study's drops at COST_THREADS
+    (ties broken by name, so the choice does not depend on the order of the cells)."""
+    counts = pd.concat([_cpu_of(c)[_at_cost_threads(c)] for c in cells.values()] or [pd.Series(dtype=str)])
+    if counts.empty:
+        return UNRECORDED_CPU
+    tally = counts.value_counts()
+    return sorted(tally[tally == tally.max()].index)[0]
+
+
+def _costed(df: pd.DataFrame, cpu: str) -> pd.Series:
+    """The drops whose CPU seconds enter the cost: run at COST_THREADS on the cost CPU."""
+    return _at_cost_threads(df) & (_cpu_of(df) == cpu)
 
 
 def _measured(df: pd.DataFrame, column: str) -> np.ndarray:
@@ -63,8 +89,8 @@ def _mean_sem(a: np.ndarray) -> tuple[float, float]:
     return float(a.mean()), float(a.std(ddof=1) / math.sqrt(len(a)))
 
 
-def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
-    """One h/D of one cell against the same h/D of the reference."""
+def cell_row(cell: pd.DataFrame, ref: pd.DataFrame, cpu: str = UNRECORDED_CPU) -> dict:
+    """One h/D of one cell against the same h/D of the reference; CPU cost from drops run on `cpu`."""
     b, rb = broken(cell), broken(ref)
     ok = cell[cell["status"] >= 0]
     L, rL = b["length"].to_numpy(float), rb["length"].to_numpy(float)
@@ -78,9 +104,9 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
     sdL = abs(mL / rmL) * math.hypot(sL / mL, rsL / rmL) if mL and rmL else float("nan")
     dlt, sdlt = mt - rmt, math.hypot(st, rst)
     nfev = _measured(cell, "nfev")
-    # the worker's CPU time where the record has it at COST_THREADS (older drops only have their wall
-    # time, which on a busy machine includes waiting for a core: the two are never pooled)
-    cpu = _measured(cell[_at_cost_threads(cell)], "cpu_seconds")
+    # the worker's CPU time where the record has it at COST_THREADS on the cost CPU (older drops only have
+    # their wall time, which on a busy machine includes waiting for a core: the two are never pooled)
+    cpu_seconds = _measured(cell[_costed(cell, cpu)], "cpu_seconds")
     wall = _measured(cell, "wall_seconds")
     row = {
         "drops": len(cell), "failed": int((cell["status"] < 0).sum()),
@@ -101,9 +127,10 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
         "ln_time_shift_sd": sdlt,
         "nfev_median": float(np.median(nfev)) if len(nfev) else float("nan"),
         "nfev_p90": float(np.percentile(nfev, 90)) if len(nfev) else float("nan"),
-        "cpu_seconds_median": float(np.median(cpu)) if len(cpu) else float("nan"),
-        "cpu_seconds_mean": float(cpu.mean()) if len(cpu) else float("nan"),  # for totals: what is left to run
-        "cpu_seconds_drops": len(cpu),
+        "cpu_seconds_median": float(np.median(cpu_seconds)) if len(cpu_seconds) else float("nan"),
+        # for totals: what is left to run
+        "cpu_seconds_mean": float(cpu_seconds.mean()) if len(cpu_seconds) else float("nan"),
+        "cpu_seconds_drops": len(cpu_seconds), "cost_cpu": cpu,
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
     row["min_detectable_length_pct"], row["min_detectable_time_pct"] = detectable_shift(
@@ -174,10 +201,11 @@ def failure_censoring_shift(cell: pd.DataFrame, ref: pd.DataFrame, draws: int = 
 def compare_cells(cells: dict[str, pd.DataFrame], reference: str) -> pd.DataFrame:
     """Every cell against the reference cell, per h/D present in both (the reference compared with itself too)."""
     ref = cells[reference]
+    cpu = cost_cpu(cells)
     rows = []
     for name, cell in cells.items():
         for h in sorted(set(cell["h_over_d"].astype(float)) & set(ref["h_over_d"].astype(float)), reverse=True):
-            r = cell_row(cell[cell["h_over_d"].astype(float) == h], ref[ref["h_over_d"].astype(float) == h])
+            r = cell_row(cell[cell["h_over_d"].astype(float) == h], ref[ref["h_over_d"].astype(float) == h], cpu)
             rows.append({"cell": name, "h_over_d": "inf" if not math.isfinite(h) else f"{h:g}", **r})
     return pd.DataFrame(rows)
 
