@@ -4,8 +4,9 @@
         --per-store 2 [--fingerprint-out fp.json] [--fingerprint-against fp_before.json]
 
 A refactor that leaves the arithmetic alone must leave every trajectory bit for
-bit as it was.  Two checks, both on this machine (another CPU rounds the mixed
-kernel differently, so only drops made on this kind of machine can be rerun):
+bit as it was.  Two checks, both on this machine (another CPU rounds differently:
+the study's drops are rerun in their own arithmetic on any AVX2 host with
+SUSPENSION_DROPS_TARGET=zen1-avx2 in the environment, solvers/_jit.py):
 
 - stored drops: the --per-store cheapest drops of each store are rerun from
   their records' settings and written to a scratch store; every field of the
@@ -29,6 +30,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import solvers  # noqa: F401  (before NumPy: a store target in the environment must precede it)
 import numpy as np
 
 from solvers.ensemble.record import VOLATILE_FIELDS as VOLATILE  # the fields a rerun may change

@@ -7,7 +7,8 @@ Each failed drop of each store (reason wall_crossing; adaptive methods only: a f
 error test to pass) is replayed from its record's settings, step by
 step with the same solver class the driver uses, until the step that puts a particle at or through
 the wall z = 0; the replay must fail at the recorded time, bit for bit, or the drop is reported as
-not reproduced (another CPU rounds the mixed kernel differently).  From the state before that step
+not reproduced (another arithmetic: run it with SUSPENSION_DROPS_TARGET=zen1-avx2, the study's, on
+any AVX2 host; drops made natively elsewhere replay only there).  From the state before that step
 the same interval is integrated again with DOP853 at rtol 1e-12 in float64: the difference is the
 step's local error e.  With the tolerance weights w_i = rtol |y_i| + atol of the step's start,
 the script reports the weighted RMS of e / w (what VODE and LSODA hold to 1) and its maximum (what
@@ -27,11 +28,12 @@ import sys
 from collections import deque
 from pathlib import Path
 
-import numpy as np
-from scipy.integrate import solve_ivp
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+import solvers  # noqa: F401,E402  (before NumPy: a store target in the environment must precede it)
+import numpy as np  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
 
 from solvers.ensemble.store import Store  # noqa: E402
 from solvers.integrators import get_method  # noqa: E402

@@ -236,7 +236,8 @@ def main(argv=None) -> int:
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
-                executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
+                executor = (DaskExecutor(args.scheduler) if args.scheduler
+                            else LocalExecutor(args.workers, target=study.TARGET))
                 counts = study.run(cells, args.seeds, executor, args.root, progress=not args.no_progress,
                                    n_particles=args.n_particles, t_max=args.t_max)
                 for name, c in counts.items():

@@ -27,12 +27,70 @@ provenance record).  The cache keys on the feature string, so the two builds
 never mix.
 """
 import os
+import sys
 
-from numba.core import config as _config
-from numba.core.codegen import get_host_cpu_features as _host_features
+# The store target.  The pair loops reassociate, so the vector width and LLVM's tuning for the CPU decide
+# how a drop rounds, as do NumPy's and OpenBLAS's own run-time dispatch (abm4's history products); chaos
+# then turns the last bit into a different drop after about 50 tau.  The study's stores were made on an
+# AMD EPYC (Zen 1, AVX2, no AVX-512) host.  With SUSPENSION_DROPS_TARGET=zen1-avx2 in its environment a
+# process computes that host's arithmetic on any x86-64 host with AVX2 and FMA: Numba compiles for
+# znver1 with every AVX-512 feature off, NumPy dispatches no AVX-512 loop and OpenBLAS takes its Zen
+# kernels.  Checked by rerunning stored drops bit for bit on an Intel AVX-512 host
+# (bench/rerun_identical.py).  It must be in the environment before NumPy is first imported, which is
+# why it is an environment variable: the study sets it for the worker processes it spawns.
+TARGET_ENV = "SUSPENSION_DROPS_TARGET"
+STORE_TARGET = "zen1-avx2"
+NATIVE_TARGET = "native"
+_STORE_NUMPY_OFF = "X86_V4 AVX512_ICL AVX512_SPR"  # NumPy's AVX-512 dispatch targets (off where absent too)
+_STORE_CPU_NAME = "znver1"
+_STORE_OFF_PREFIXES = ("+avx512", "+avx10", "+amx")
+
+
+def _store_target_wanted() -> bool:
+    return os.environ.get(TARGET_ENV, "").strip() == STORE_TARGET
+
+
+def _pin_libraries() -> str | None:
+    """NumPy's and OpenBLAS's part of the store target; None where they are pinned, else why not."""
+    if "numpy" in sys.modules:
+        return "NumPy was imported before solvers"
+    os.environ["NPY_DISABLE_CPU_FEATURES"] = _STORE_NUMPY_OFF
+    os.environ["OPENBLAS_CORETYPE"] = "Zen"
+    return None
+
+
+_LIBRARIES_UNPINNED = _pin_libraries() if _store_target_wanted() else None
+
+from numba.core import config as _config  # noqa: E402  (after NumPy's dispatch is fixed, on purpose)
+from numba.core.codegen import get_host_cpu_features as _host_features  # noqa: E402
+
+
+def _numba_built() -> bool:
+    from numba.core.registry import cpu_target
+
+    return "_toplevel_target_context" in vars(cpu_target)  # a cached_property, filled by the first @njit
+
+
+def _pin_store_target() -> str:
+    if _LIBRARIES_UNPINNED:
+        return f"native: {TARGET_ENV}={STORE_TARGET} not applied ({_LIBRARIES_UNPINNED})"
+    if _numba_built():
+        return f"native: {TARGET_ENV}={STORE_TARGET} not applied (Numba's target was built before solvers)"
+    from numpy._core._multiarray_umath import __cpu_features__ as numpy_features
+
+    if numpy_features.get("X86_V4"):
+        return f"native: {TARGET_ENV}={STORE_TARGET} not applied (NumPy still dispatches AVX-512)"
+    features = _host_features().split(",")
+    if not {"+avx2", "+fma"} <= set(features):
+        return f"native: {TARGET_ENV}={STORE_TARGET} not applied (this host lacks AVX2 or FMA)"
+    _config.CPU_NAME = _STORE_CPU_NAME
+    _config.CPU_FEATURES = ",".join("-" + f[1:] if f.startswith(_STORE_OFF_PREFIXES) else f for f in features)
+    return f"store target {STORE_TARGET} (Numba for {_STORE_CPU_NAME} without AVX-512, NumPy and OpenBLAS alike)"
 
 
 def _tune_vector_width() -> str:
+    if _store_target_wanted():
+        return _pin_store_target()
     if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("NUMBA_CPU_NAME"):
         return "user NUMBA_CPU_FEATURES/NUMBA_CPU_NAME"
     if os.environ.get("SUSPENSION_DROPS_VECTOR_WIDTH", "").strip() == "256":
@@ -40,15 +98,17 @@ def _tune_vector_width() -> str:
     features = _host_features()
     if "+avx512f" not in features.split(","):
         return "LLVM default (no AVX-512)"
-    from numba.core.registry import cpu_target
-
-    if "_toplevel_target_context" in vars(cpu_target):  # a cached_property, filled by the first @njit
+    if _numba_built():
         return "LLVM default (Numba's target was built before solvers was imported)"
     _config.CPU_FEATURES = features + ",-prefer-256-bit"
     return "512-bit vectors preferred"
 
 
 VECTOR_TUNING = _tune_vector_width()
+if _store_target_wanted() and VECTOR_TUNING.startswith(NATIVE_TARGET):  # asked for and refused: say so once
+    print(f"warning: {VECTOR_TUNING}", file=sys.stderr)
+# the arithmetic this process computes in, as a drop's record names it
+TARGET = STORE_TARGET if VECTOR_TUNING.startswith("store target") else NATIVE_TARGET
 
 from numba import njit  # noqa: E402  (after the tuning, on purpose)
 

@@ -22,9 +22,14 @@ import pandas as pd
 
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            family_z, indistinguishable, with_family_detectable)
+from ._jit import STORE_TARGET
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
 
+# every drop of the study in one arithmetic, whatever host a session is lent, so that any stored drop can
+# be rerun bit for bit (the wall-crossing anatomy replays the failed ones).  The local executor's workers
+# take it; Dask workers take theirs from their own environment (start them with _jit.TARGET_ENV set).
+TARGET = STORE_TARGET
 STUDY_H = (math.inf, 1.0)
 STUDY_SEEDS = 300
 FAMILY_SIZE = len(VERDICT_TESTS) * len(STUDY_H)  # the tests one verdict weighs together (every h/D)

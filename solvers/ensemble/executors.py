@@ -5,6 +5,7 @@ drives the run; workers only compute.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -39,6 +40,26 @@ def _terminate_workers(pool) -> None:
         return
     for proc in list((getattr(pool, "_processes", None) or {}).values()):
         proc.terminate()
+
+
+@contextlib.contextmanager
+def _worker_target(target: str | None):
+    """The environment the spawned workers inherit: TARGET_ENV set to `target` while the pool lives (the
+    pool may spawn a worker at any submit), then as it was."""
+    from .._jit import TARGET_ENV
+
+    if target is None:
+        yield
+        return
+    before = os.environ.get(TARGET_ENV)
+    os.environ[TARGET_ENV] = target
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(TARGET_ENV, None)
+        else:
+            os.environ[TARGET_ENV] = before
 
 
 DRAIN_SIGNAL = "SIGUSR1"  # kill -USR1 <pid>: finish the drops in flight, start no more (nothing is lost)
@@ -76,14 +97,23 @@ class _Drain:
 
 
 class LocalExecutor:
-    """Local processes; each uses cores // workers Numba threads.  DRAIN_SIGNAL drains the run."""
+    """Local processes; each uses cores // workers Numba threads.  DRAIN_SIGNAL drains the run.
 
-    def __init__(self, workers: int | None = None):
+    `target` (_jit.STORE_TARGET, say) is the arithmetic the workers compute in; None: this process's own
+    choice, inherited.  The workers are spawned, fresh interpreters, so they can take a target this
+    process, its NumPy already loaded, could not."""
+
+    def __init__(self, workers: int | None = None, target: str | None = None):
         cores = os.cpu_count() or 1
         self.workers = positive_int(workers, "workers") if workers is not None else cores
         self.threads = max(1, cores // self.workers)
+        self.target = target
 
     def run(self, specs, on_done):
+        with _worker_target(self.target):
+            self._run(specs, on_done)
+
+    def _run(self, specs, on_done):
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")  # no fork after Numba's threading layer has started

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..breakup import BreakupDetector, DetectorBank
 from ..integrators import integrate
+from .._jit import TARGET
 from ..provenance import cpu_model
 from .record import RERUN_REASON, DropRecord
 from .spec import DropSpec
@@ -55,6 +56,6 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
     record.wall_seconds = time.perf_counter() - started
     record.cpu_seconds = time.process_time() - cpu_started
     record.threads = numba.get_num_threads()
-    record.cpu = cpu_model()
+    record.cpu, record.target = cpu_model(), TARGET
     record.finished_unix = time.time()
     return record
