@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
@@ -394,7 +395,8 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     hs = list(dict.fromkeys(table["h_over_d"]))
     traj = _trajectory_rows()
     columns = len(hs) + (1 if not traj.empty else 0)
-    fig, axes = plt.subplots(2, columns, figsize=(6 * columns, 8), squeeze=False)
+    # rows: the T and L shifts, then the drops lost to a numerical failure (what the verdicts turn on at h/D = 1)
+    fig, axes = plt.subplots(3, columns, figsize=(6 * columns, 11.5), squeeze=False)
     methods = sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME})
     for j, h in enumerate(hs):
         t = table[(table["h_over_d"] == h) & (table["cell"] != REFERENCE)]
@@ -428,14 +430,52 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
             ax.set_xlabel("cost per drop: median velocity evaluations")
             ax.set_ylabel(label)
             ax.set_title(f"h/D = {h}", fontsize=9)
-            if i == 0 and j == 0:
-                ax.legend(fontsize=7)
+        _failure_panel(axes[2, j], table[table["h_over_d"] == h], methods, h)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
     if not traj.empty:
-        _trajectory_panels(axes[:, -1], traj, methods)
+        _trajectory_panels(axes[:2, -1], traj, methods)
+        axes[2, -1].axis("off")  # the legend of the study's panels goes in the free corner
+        axes[2, -1].legend(handles, labels, loc="center", fontsize=8)
+    else:
+        axes[0, 0].legend(fontsize=7)
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _failure_panel(ax, rows: pd.DataFrame, methods: list[str], h) -> None:
+    """Per cell the percentage of drops lost to a numerical failure, with its exact (Clopper-Pearson) 95 %
+    interval, against cost; the reference as a star."""
+    from scipy import stats
+
+    def pct(r):
+        n, k = int(r["drops"]), int(r["failed"])
+        ci = stats.binomtest(k, n).proportion_ci(0.95) if n else None
+        return 100 * k / n if n else float("nan"), (100 * ci.low, 100 * ci.high) if ci else (float("nan"),) * 2
+
+    for k, m in enumerate(methods):
+        for prec, style in (("mixed", "o-"), ("float64", "s--")):
+            g = rows[[c != REFERENCE and BY_NAME[c].method == m and BY_NAME[c].precision == prec
+                      for c in rows["cell"]]].sort_values("nfev_median")
+            if g.empty:
+                continue
+            got = [pct(r) for _, r in g.iterrows()]
+            y = np.array([v for v, _ in got])
+            err = np.array([[v - lo, hi - v] for v, (lo, hi) in got]).T
+            ax.errorbar(g["nfev_median"], y, err, fmt=style, color=f"C{k}", capsize=3)
+            for x, yy, c in zip(g["nfev_median"], y, g["cell"]):
+                ax.annotate(BY_NAME[c].label, (x, yy), xytext=(4, 3), textcoords="offset points", fontsize=6,
+                            color=f"C{k}")
+    ref = rows[rows["cell"] == REFERENCE]
+    if not ref.empty:
+        v, (lo, hi) = pct(ref.iloc[0])
+        ax.errorbar(ref["nfev_median"], [v], [[v - lo], [hi - v]], fmt="k*", ms=10, capsize=3)
+    ax.set_xscale("log")
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("cost per drop: median velocity evaluations")
+    ax.set_ylabel("drops lost to a numerical failure [%] (95 %)")
+    ax.set_title(f"h/D = {h}", fontsize=9)
 
 
 def _trajectory_panels(axes, traj: pd.DataFrame, methods: list[str]) -> None:
