@@ -39,7 +39,8 @@ from solvers.ensemble.store import Store  # noqa: E402
 from solvers.integrators import get_method  # noqa: E402
 from solvers.integrators.base import WALL  # noqa: E402
 from solvers.ensemble.spec import DropSpec  # noqa: E402
-from solvers.provenance import markdown_footer, provenance  # noqa: E402
+from solvers.ensemble.record import UNRECORDED_ARITHMETIC  # noqa: E402
+from solvers.provenance import arithmetic, markdown_footer, provenance  # noqa: E402
 
 REFERENCE_RTOL = 1e-12  # the failing step redone by DOP853 from the same start: its local error
 CONTRAST_STEPS = 5  # earlier steps measured the same way
@@ -65,6 +66,12 @@ def anatomy(record) -> dict:
     spec = DropSpec.from_record(record)  # the record's settings, defaults as the store meant them
     scene, method = spec.scene, get_method(spec.method)
     rtol, atol = spec.control.rtol, spec.control.atol
+    out = {"method": spec.method, "rtol": rtol, "precision": spec.precision, "seed": scene.seed,
+           "h_over_d": scene.h_over_d, "recorded_failure_time": record.run["failure_time"],
+           "recorded_particle": record.run["failure_particle"], "arithmetic": record.arithmetic}
+    if record.arithmetic not in (UNRECORDED_ARITHMETIC, arithmetic()):  # no replay can reach it: say where one can
+        return out | {"reproduced": False, "why": f"made in another arithmetic ({record.arithmetic}), not this "
+                                                  f"process's ({arithmetic()}): not replayed"}
     rhs, rhs64 = scene.rhs(spec.precision), scene.rhs("float64")
     extra = {"first_output": spec.snapshot_dt} if getattr(method.solver, "USES_FIRST_OUTPUT", False) else {}
     solver = method.solver(rhs, 0.0, scene.y0(), scene.t_max, **spec.control.solver_options(), **extra)
@@ -81,9 +88,6 @@ def anatomy(record) -> dict:
         if bad is not None:
             break
     run = record.run
-    out = {"method": spec.method, "rtol": rtol, "precision": spec.precision, "seed": scene.seed,
-           "h_over_d": scene.h_over_d, "recorded_failure_time": run["failure_time"],
-           "recorded_particle": run["failure_particle"]}
     if not history or rhs.check_state(history[-1][3]) is None:
         return out | {"reproduced": False, "why": "the replay did not cross the wall"}
     t0, y0, t1, y1 = history[-1]

@@ -10,7 +10,7 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-from ._jit import VECTOR_TUNING
+from ._jit import NATIVE_TARGET, TARGET, VECTOR_TUNING
 
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "pandas", "pystokes", "dask", "distributed")
 
@@ -24,6 +24,13 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown"
+
+
+def arithmetic() -> str:
+    """The arithmetic this process computes in, named as DropRecord.arithmetic names a drop's."""
+    from .ensemble.record import native_on
+
+    return TARGET if TARGET != NATIVE_TARGET else native_on(cpu_model())
 
 
 def _git_commit() -> str:

@@ -20,7 +20,8 @@ from solvers.ensemble import DropRecord, DropSpec, LocalExecutor, make_specs, ru
 from solvers.scene import Scene, ball_points
 from solvers.ensemble.record import VOLATILE_FIELDS
 from solvers.ensemble.store import Store
-from solvers.provenance import cpu_model
+from solvers.ensemble.record import UNRECORDED_ARITHMETIC
+from solvers.provenance import arithmetic, cpu_model
 
 # fields that depend on the machine's speed, not on the computation
 TIMING = set(VOLATILE_FIELDS)
@@ -100,7 +101,9 @@ def test_a_record_carries_the_workers_cpu_time_and_cpu_and_an_older_one_reads_wi
     assert rec.cpu == cpu_model() and rec.cpu  # CPU seconds compare only on one CPU model
     stored = rec.to_json()
     assert DropRecord.from_json(stored).cpu_seconds == rec.cpu_seconds and DropRecord.from_json(stored).cpu == rec.cpu
-    del stored["cpu_seconds"], stored["threads"], stored["cpu"]  # a store written before the fields
+    assert DropRecord.from_json(stored).arithmetic == arithmetic()  # this process remakes it
+    del stored["cpu_seconds"], stored["threads"], stored["cpu"], stored["target"]  # a store written before the fields
+    assert DropRecord.from_json(stored).arithmetic == UNRECORDED_ARITHMETIC
     assert DropRecord.from_json(stored).cpu_seconds is None and "cpu_seconds" not in DropRecord.from_json(stored).to_json()
 
 

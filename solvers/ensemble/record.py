@@ -20,9 +20,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from .._jit import NATIVE_TARGET
 from ..breakup import DetectorParameters, Outcome
 
 RECORD_VERSION = 1
+UNRECORDED_ARITHMETIC = "unrecorded"
+
+
+def native_on(cpu: str) -> str:
+    """The name of a CPU's own arithmetic (no store target)."""
+    return f"{NATIVE_TARGET} on {cpu}"
 RERUN_REASON = "error"  # an exception in our code, not an outcome: such a drop is run again on resume
 # the settings fields, in the order DropSpec.settings() writes them (detector_* after sensitivity)
 SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt",
@@ -94,6 +101,17 @@ class DropRecord:
     @property
     def failed(self) -> bool:
         return self.status < 0
+
+    @property
+    def arithmetic(self) -> str:
+        """The arithmetic the drop was computed in, as provenance.arithmetic() names a process's: only a
+        process computing in it remakes the drop bit for bit.  UNRECORDED_ARITHMETIC for records older
+        than the fields."""
+        if self.target is not None and self.target != NATIVE_TARGET:
+            return self.target
+        if self.cpu is not None:
+            return native_on(self.cpu)
+        return UNRECORDED_ARITHMETIC
 
     @property
     def needs_rerun(self) -> bool:
