@@ -50,17 +50,25 @@ FINGERPRINT_RUNS = (
 )
 
 
-def _cheapest(records: list[dict], k: int) -> list[dict]:
+def _cheapest(records: list[dict], k: int, made_in: str | None = None) -> list[dict]:
+    """The k cheapest drops this process can remake: made in its arithmetic, or in one the record does not
+    name; with made_in, only those made in that one."""
+    from solvers.ensemble import DropRecord
+    from solvers.ensemble.record import UNRECORDED_ARITHMETIC
+    from solvers.provenance import arithmetic
+
+    ours = (UNRECORDED_ARITHMETIC, arithmetic()) if made_in is None else (made_in,)
+    records = [r for r in records if DropRecord.from_json(r).arithmetic in ours]
     return sorted(records, key=lambda r: (r.get("nfev") or 0, r["key"]))[:k]
 
 
-def rerun_store(root: Path, per_store: int, keys: tuple[str, ...] = ()) -> list[dict]:
+def rerun_store(root: Path, per_store: int, keys: tuple[str, ...] = (), made_in: str | None = None) -> list[dict]:
     """Rerun the per_store cheapest drops of the store, or, where keys are given, the drops whose key starts so."""
     from solvers.ensemble import DropRecord, DropSpec, Store, run_drop
 
     old = Store(root)
     chosen = ([r for r in old.stored() if r["key"].startswith(tuple(keys))] if keys
-              else _cheapest(old.stored(), per_store))
+              else _cheapest(old.stored(), per_store, made_in))
     if keys and not chosen:
         raise SystemExit(f"no drop in {root} has a key starting with {', '.join(keys)}")
     rows = []
@@ -83,7 +91,7 @@ def rerun_store(root: Path, per_store: int, keys: tuple[str, ...] = ()) -> list[
                     a, b = before.get(label), after.get(label)
                     if a is None or b is None or a[0] != b[0] or not np.array_equal(a[1], b[1]):
                         differ.append(f"snapshot {label}")
-            rows.append({"store": str(root), "key": rec["key"], "method": rec["method"],
+            rows.append({"store": str(root), "key": rec["key"], "method": rec["method"], "made_in": typed.arithmetic,
                          "nfev": rec.get("nfev"), "fields": len(fields), "differ": differ})
             print(f"{rec['key']}: {'identical' if not differ else 'DIFFERS in ' + ', '.join(differ)}", flush=True)
     return rows
@@ -109,19 +117,21 @@ def fingerprints() -> dict[str, dict]:
 
 
 def main(argv=None) -> int:
-    from solvers.provenance import markdown_footer, write_json
+    from solvers.provenance import arithmetic, markdown_footer, write_json
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--store", type=Path, action="append", default=[], help="a store whose drops to rerun")
     p.add_argument("--per-store", type=int, default=2, help="drops rerun per store, the cheapest (default: 2)")
     p.add_argument("--key", action="append", default=[],
                    help="rerun the drops whose key starts with this (repeatable) instead of the cheapest")
+    p.add_argument("--made-in", help="only drops made in this arithmetic (as a record names it: 'unrecorded' for "
+                                     "records older than the field, the store target, 'native on <cpu>')")
     p.add_argument("--fingerprint-out", type=Path, help="write this code's fingerprints here")
     p.add_argument("--fingerprint-against", type=Path, help="fingerprints written by the code before the change")
     p.add_argument("--name", default="refactor_identity", help="results/<name>.md and .json")
     args = p.parse_args(argv)
     command = "python bench/rerun_identical.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    rows = [row for root in args.store for row in rerun_store(root, args.per_store, tuple(args.key))]
+    rows = [row for root in args.store for row in rerun_store(root, args.per_store, tuple(args.key), args.made_in)]
     prints = fingerprints()
     if args.fingerprint_out:
         args.fingerprint_out.write_text(json.dumps(prints, indent=1))
@@ -136,8 +146,9 @@ def main(argv=None) -> int:
     lines = ["# Bit-identity of the code change: stored drops rerun, methods fingerprinted", "",
              f"{len(rows)} stored drops rerun, {sum(not r['differ'] for r in rows)} identical in every field "
              f"but {', '.join(VOLATILE)} and in every stored position.", "",
-             "| store | drop | method | nfev | fields compared | result |", "|---|---|---|---:|---:|---|"]
-    lines += [f"| {r['store']} | {r['key']} | {r['method']} | {r['nfev']} | {r['fields']} | "
+             f"This process computes in: {arithmetic()}.", "",
+             "| store | drop | method | made in | nfev | fields compared | result |", "|---|---|---|---|---:|---:|---|"]
+    lines += [f"| {r['store']} | {r['key']} | {r['method']} | {r.get('made_in', '')} | {r['nfev']} | {r['fields']} | "
               f"{'identical' if not r['differ'] else 'differs: ' + ', '.join(r['differ'])} |" for r in rows]
     if compared:
         lines += ["", f"Fingerprints (N = {FINGERPRINT_SCENE['n_particles']}, h/D = {FINGERPRINT_SCENE['h_over_d']}, "

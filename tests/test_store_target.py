@@ -84,3 +84,19 @@ def test_store_target_workers_remake_drops_stored_on_another_host_bit_for_bit(tm
         differ = [f for f in sorted((set(rec) | set(new)) - set(VOLATILE_FIELDS))
                   if rec.get(f, "<absent>") != new.get(f, "<absent>")]
         assert differ == [], f"{rec['key']} differs in {differ}"
+
+
+def test_the_rerun_check_picks_only_drops_this_process_can_remake():
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+    import rerun_identical
+    from solvers.provenance import arithmetic
+
+    def rec(key, nfev, **made):
+        return {"key": key, "status": 0, "reason": "observer", "nfev": nfev, **made}
+
+    here = ({"target": STORE_TARGET, "cpu": "x"} if arithmetic() == STORE_TARGET
+            else {"target": NATIVE_TARGET, "cpu": arithmetic().removeprefix(f"{NATIVE_TARGET} on ")})
+    records = [rec("old", 30), rec("elsewhere", 10, cpu="Some Other CPU", target=NATIVE_TARGET),
+               rec("here", 20, **here)]
+    assert [r["key"] for r in rerun_identical._cheapest(records, 5)] == ["here", "old"]  # cheapest first
+    assert [r["key"] for r in rerun_identical._cheapest(records, 5, made_in="unrecorded")] == ["old"]
