@@ -143,7 +143,7 @@ def main(argv=None) -> int:
             compared.append({"run": name, "identical": a.get("sha256") == b.get("sha256") is not None,
                              "nfev_before": a.get("nfev"), "nfev_after": b.get("nfev")})
     bad = [r for r in rows if r["differ"]] + [c for c in compared if not c["identical"]]
-    lines = ["# Bit-identity of the code change: stored drops rerun, methods fingerprinted", "",
+    lines = ["# Bit-identity: stored drops rerun by this process, methods fingerprinted", "",
              f"{len(rows)} stored drops rerun, {sum(not r['differ'] for r in rows)} identical in every field "
              f"but {', '.join(VOLATILE)} and in every stored position.", "",
              f"This process computes in: {arithmetic()}.", "",
