@@ -32,7 +32,8 @@ from solvers.study import CELLS  # noqa: E402
 
 
 def rows(root: Path, cells=CELLS) -> list[dict]:
-    """One row per cell, h/D (the images cost more than the free-space sums), CPU and arithmetic present in the stores under root."""
+    """One row per cell, h/D (the images cost more than the free-space sums), CPU and arithmetic present in
+    the stores under root."""
     out = []
     for cell in cells:
         store = cell.path(root)
@@ -69,8 +70,9 @@ def main(argv=None) -> int:
              "cpu and target fields.", "",
              "| cell | h/D | CPU | arithmetic | drops | ms per evaluation, median (10th-90th percentile) |",
              "|---|---|---|---|---:|---|"]
-    lines += [f"| {r['cell']} | {r['h_over_d']:g} | {r['cpu']} | {r['arithmetic']} | {r['drops']} | {r['ms_per_evaluation_median']:.3g} "
-              f"({r['ms_per_evaluation_p10']:.3g}-{r['ms_per_evaluation_p90']:.3g}) |" for r in table]
+    lines += [f"| {r['cell']} | {r['h_over_d']:g} | {r['cpu']} | {r['arithmetic']} | {r['drops']} | "
+              f"{r['ms_per_evaluation_median']:.3g} ({r['ms_per_evaluation_p10']:.3g}-{r['ms_per_evaluation_p90']:.3g}) |"
+              for r in table]
     out = args.root / "cost_by_arithmetic"
     out.with_suffix(".md").write_text("\n".join(lines) + "\n\n" + markdown_footer(command) + "\n")
     write_json(out.with_suffix(".json"), {"rows": table}, command)

@@ -342,9 +342,9 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              f"{_left_sentence(still_to_run(table, seeds))} Shifts in % with 95 % intervals; "
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
-             f"measured it on {COST_THREADS} Numba thread on the cost CPU, {_cost_cpu_words(table)}; older records "
-             "hold only the wall time, which includes waiting for a core). seed_rho: Spearman rho of min(T, T_k) between the cell and the reference "
-             "over the seeds both hold (they start from the same clouds); near 0, chaos has made them independent "
+             f"measured it on {COST_THREADS} Numba thread on the cost CPU, {_cost_cpu_words(table)}; older "
+             "records hold only the wall time, which includes waiting for a core). seed_rho: Spearman rho of "
+             "min(T, T_k) between the cell and the reference over the seeds both hold (they start from the same clouds); near 0, chaos has made them independent "
              "samples, as the two-sample tests assume (were it positive, they would be conservative).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Counts and means", "",
              "Per cell and h/D, as Tables III and IV of the paper: the drops failed, broken into two and into three "

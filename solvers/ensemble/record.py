@@ -24,12 +24,6 @@ from .._jit import NATIVE_TARGET
 from ..breakup import DetectorParameters, Outcome
 
 RECORD_VERSION = 1
-UNRECORDED_ARITHMETIC = "unrecorded"
-
-
-def native_on(cpu: str) -> str:
-    """The name of a CPU's own arithmetic (no store target)."""
-    return f"{NATIVE_TARGET} on {cpu}"
 RERUN_REASON = "error"  # an exception in our code, not an outcome: such a drop is run again on resume
 # the settings fields, in the order DropSpec.settings() writes them (detector_* after sensitivity)
 SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt",
@@ -37,9 +31,16 @@ SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", 
 RUN_FIELDS = ("t_final", "nfev", "nsteps", "nfailed", "integrate_seconds", "failure_time", "failure_particle")
 OUTCOME_FIELDS = tuple(f.name for f in fields(Outcome))
 # fields that say how and when a drop ran, not what it computed: a rerun of the same spec differs only here
-VOLATILE_FIELDS = ("code", "wall_seconds", "cpu_seconds", "threads", "cpu", "target", "finished_unix", "integrate_seconds")
+VOLATILE_FIELDS = ("code", "wall_seconds", "cpu_seconds", "threads", "cpu", "target", "finished_unix",
+                   "integrate_seconds")
 # what a record of an older store lacks, and what that meant (the code then did not measure it)
 FIELDS_ADDED = {"z_at_time": None, "fragment_sizes": None, "z_path": None}
+UNRECORDED_ARITHMETIC = "unrecorded"  # a record older than its cpu and target fields
+
+
+def native_on(cpu: str) -> str:
+    """The name of a CPU's own arithmetic (no store target)."""
+    return f"{NATIVE_TARGET} on {cpu}"
 
 
 def _is_setting(name: str) -> bool:
@@ -62,7 +63,7 @@ class DropRecord:
     wall_seconds: float | None = None
     cpu_seconds: float | None = None  # the worker's CPU time for the drop (all its threads); older stores lack it
     threads: int | None = None  # the Numba threads it ran on (its CPU time includes their synchronisation)
-    cpu: str | None = None  # the CPU model it ran on (its CPU time compares only with the same model); older stores lack it
+    cpu: str | None = None  # the CPU model it ran on (CPU times compare only on one model); older stores lack it
     target: str | None = None  # the arithmetic it was computed in (_jit.TARGET: a rerun repeats it bit for bit)
     finished_unix: float | None = None
     snapshot_times: dict | None = None
@@ -156,7 +157,8 @@ class DropRecord:
             outcome=_outcome(d), z_path=d.get("z_path", FIELDS_ADDED["z_path"]) if has_run else None,
             variants=None if d.get("variants") is None else {n: _outcome(v) for n, v in d["variants"].items()},
             traceback=d.get("traceback"), wall_seconds=d.get("wall_seconds"),
-            cpu_seconds=d.get("cpu_seconds"), threads=d.get("threads"), cpu=d.get("cpu"), target=d.get("target"), finished_unix=d.get("finished_unix"),
+            cpu_seconds=d.get("cpu_seconds"), threads=d.get("threads"), cpu=d.get("cpu"), target=d.get("target"),
+            finished_unix=d.get("finished_unix"),
             snapshot_times=d.get("snapshot_times"), snapshots_file=d.get("snapshots_file"))
 
 def _outcome(d: dict) -> Outcome:

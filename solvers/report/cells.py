@@ -24,6 +24,9 @@ Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 # cells are costed alike: CPU seconds per drop only from drops run on one Numba thread (one worker per
 # core, the study's run condition), since with more threads a drop's CPU time includes their waiting
 COST_THREADS = 1
+# ... and on one CPU model (cost_cpu): the study's drops run on whatever machine a session is lent, and CPU
+# seconds from two models do not compare.  Records made before they named their CPU carry UNRECORDED_CPU.
+UNRECORDED_CPU = "unrecorded"
 
 
 # the issue's minimum detectable shift: 2 sigma of the difference (a shift of that size is seen by a
@@ -34,11 +37,6 @@ DETECTABLE_SIGMAS = 2.0
 def detectable_shift(length_sd_pct, ln_time_sd, sigmas):
     """The shifts of mean L and of T (in %) that lie `sigmas` spreads of the difference from zero."""
     return sigmas * length_sd_pct, 100 * (np.exp(sigmas * np.asarray(ln_time_sd, float)) - 1.0)
-
-
-# ... and on one CPU model: the study's drops run on whatever machine a session is lent, and CPU seconds
-# from two models do not compare.  Records made before they named their CPU carry UNRECORDED_CPU.
-UNRECORDED_CPU = "unrecorded"
 
 
 def _at_cost_threads(df: pd.DataFrame) -> pd.Series:
