@@ -54,11 +54,10 @@ def _cheapest(records: list[dict], k: int, made_in: str | None = None) -> list[d
     """The k cheapest drops this process can remake: made in its arithmetic, or in one the record does not
     name; with made_in, only those made in that one."""
     from solvers.ensemble import DropRecord
-    from solvers.ensemble.record import UNRECORDED_ARITHMETIC
-    from solvers.provenance import arithmetic
+    from solvers.provenance import can_remake
 
-    ours = (UNRECORDED_ARITHMETIC, arithmetic()) if made_in is None else (made_in,)
-    records = [r for r in records if DropRecord.from_json(r).arithmetic in ours]
+    typed = [(r, DropRecord.from_json(r)) for r in records]
+    records = [r for r, t in typed if (can_remake(t) if made_in is None else t.arithmetic == made_in)]
     return sorted(records, key=lambda r: (r.get("nfev") or 0, r["key"]))[:k]
 
 

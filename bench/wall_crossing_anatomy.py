@@ -39,8 +39,7 @@ from solvers.ensemble.store import Store  # noqa: E402
 from solvers.integrators import get_method  # noqa: E402
 from solvers.integrators.base import WALL  # noqa: E402
 from solvers.ensemble.spec import DropSpec  # noqa: E402
-from solvers.ensemble.record import UNRECORDED_ARITHMETIC  # noqa: E402
-from solvers.provenance import arithmetic, markdown_footer, provenance  # noqa: E402
+from solvers.provenance import arithmetic, can_remake, markdown_footer, provenance  # noqa: E402
 
 REFERENCE_RTOL = 1e-12  # the failing step redone by DOP853 from the same start: its local error
 CONTRAST_STEPS = 5  # earlier steps measured the same way
@@ -69,7 +68,7 @@ def anatomy(record) -> dict:
     out = {"method": spec.method, "rtol": rtol, "precision": spec.precision, "seed": scene.seed,
            "h_over_d": scene.h_over_d, "recorded_failure_time": record.run["failure_time"],
            "recorded_particle": record.run["failure_particle"], "arithmetic": record.arithmetic}
-    if record.arithmetic not in (UNRECORDED_ARITHMETIC, arithmetic()):  # no replay can reach it: say where one can
+    if not can_remake(record):  # no replay here can reach it: say where one can
         return out | {"reproduced": False, "why": f"made in another arithmetic ({record.arithmetic}), not this "
                                                   f"process's ({arithmetic()}): not replayed"}
     rhs, rhs64 = scene.rhs(spec.precision), scene.rhs("float64")

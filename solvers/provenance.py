@@ -33,6 +33,14 @@ def arithmetic() -> str:
     return TARGET if TARGET != NATIVE_TARGET else native_on(cpu_model())
 
 
+def can_remake(record) -> bool:
+    """Whether this process may remake a DropRecord bit for bit: it computes in the record's arithmetic, or
+    the record is older than the fields that name one (then only a try tells)."""
+    from .ensemble.record import UNRECORDED_ARITHMETIC
+
+    return record.arithmetic in (UNRECORDED_ARITHMETIC, arithmetic())
+
+
 def _git_commit() -> str:
     try:
         out = subprocess.run(
