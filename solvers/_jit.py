@@ -71,44 +71,48 @@ def _numba_built() -> bool:
     return "_toplevel_target_context" in vars(cpu_target)  # a cached_property, filled by the first @njit
 
 
-def _pin_store_target() -> str:
+def _pin_store_target() -> str | None:
+    """Point Numba at the store target; None where the whole target is applied, else why it is not."""
     if _LIBRARIES_UNPINNED:
-        return f"native: {TARGET_ENV}={STORE_TARGET} not applied ({_LIBRARIES_UNPINNED})"
+        return _LIBRARIES_UNPINNED
     if _numba_built():
-        return f"native: {TARGET_ENV}={STORE_TARGET} not applied (Numba's target was built before solvers)"
+        return "Numba's target was built before solvers"
     from numpy._core._multiarray_umath import __cpu_features__ as numpy_features
 
     if numpy_features.get("X86_V4"):
-        return f"native: {TARGET_ENV}={STORE_TARGET} not applied (NumPy still dispatches AVX-512)"
+        return "NumPy still dispatches AVX-512"
     features = _host_features().split(",")
     if not {"+avx2", "+fma"} <= set(features):
-        return f"native: {TARGET_ENV}={STORE_TARGET} not applied (this host lacks AVX2 or FMA)"
+        return "this host lacks AVX2 or FMA"
     _config.CPU_NAME = _STORE_CPU_NAME
     _config.CPU_FEATURES = ",".join("-" + f[1:] if f.startswith(_STORE_OFF_PREFIXES) else f for f in features)
-    return f"store target {STORE_TARGET} (Numba for {_STORE_CPU_NAME} without AVX-512, NumPy and OpenBLAS alike)"
+    return None
 
 
-def _tune_vector_width() -> str:
+def _tune_vector_width() -> tuple[str, str]:
+    """(the tuning in words, for provenance; the arithmetic this process computes in, as records name it)."""
     if _store_target_wanted():
-        return _pin_store_target()
+        why_not = _pin_store_target()
+        if why_not is None:
+            return (f"store target {STORE_TARGET} (Numba for {_STORE_CPU_NAME} without AVX-512, NumPy and "
+                    "OpenBLAS alike)"), STORE_TARGET
+        refused = f"native: {TARGET_ENV}={STORE_TARGET} not applied ({why_not})"
+        print(f"warning: {refused}", file=sys.stderr)  # asked for and refused: say so, once
+        return refused, NATIVE_TARGET
     if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("NUMBA_CPU_NAME"):
-        return "user NUMBA_CPU_FEATURES/NUMBA_CPU_NAME"
+        return "user NUMBA_CPU_FEATURES/NUMBA_CPU_NAME", NATIVE_TARGET
     if os.environ.get("SUSPENSION_DROPS_VECTOR_WIDTH", "").strip() == "256":
-        return "LLVM default (SUSPENSION_DROPS_VECTOR_WIDTH=256)"
+        return "LLVM default (SUSPENSION_DROPS_VECTOR_WIDTH=256)", NATIVE_TARGET
     features = _host_features()
     if "+avx512f" not in features.split(","):
-        return "LLVM default (no AVX-512)"
+        return "LLVM default (no AVX-512)", NATIVE_TARGET
     if _numba_built():
-        return "LLVM default (Numba's target was built before solvers was imported)"
+        return "LLVM default (Numba's target was built before solvers was imported)", NATIVE_TARGET
     _config.CPU_FEATURES = features + ",-prefer-256-bit"
-    return "512-bit vectors preferred"
+    return "512-bit vectors preferred", NATIVE_TARGET
 
 
-VECTOR_TUNING = _tune_vector_width()
-if _store_target_wanted() and VECTOR_TUNING.startswith(NATIVE_TARGET):  # asked for and refused: say so once
-    print(f"warning: {VECTOR_TUNING}", file=sys.stderr)
-# the arithmetic this process computes in, as a drop's record names it
-TARGET = STORE_TARGET if VECTOR_TUNING.startswith("store target") else NATIVE_TARGET
+VECTOR_TUNING, TARGET = _tune_vector_width()
 
 from numba import njit  # noqa: E402  (after the tuning, on purpose)
 

@@ -405,18 +405,10 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
                  "shift of T (exp mean ln T) [%]"),
                 ("length_shift_pct", None, None, "detectable_length_pct", "shift of mean (L - V0 T)/D [%]"))):
             ax = axes[i, j]
-            for k, m in enumerate(methods):
-                for prec, style in (("mixed", "o-"), ("float64", "s--")):
-                    g = t[[BY_NAME[c].method == m and BY_NAME[c].precision == prec for c in t["cell"]]]
-                    if g.empty:
-                        continue
-                    g = g.sort_values("nfev_median")
-                    err = ([g[q] - g[lo], g[hi] - g[q]] if lo else g["length_shift_ci_pct"])
-                    ax.errorbar(g["nfev_median"], g[q], err, fmt=style, color=f"C{k}", capsize=3,
-                                label=f"{m} ({prec})")
-                    for x, y, c in zip(g["nfev_median"], g[q], g["cell"]):
-                        ax.annotate(BY_NAME[c].label, (x, y), xytext=(4, 3), textcoords="offset points",
-                                    fontsize=6, color=f"C{k}")
+            for k, m, prec, style, g in _method_lines(t, methods):
+                err = ([g[q] - g[lo], g[hi] - g[q]] if lo else g["length_shift_ci_pct"])
+                ax.errorbar(g["nfev_median"], g[q], err, fmt=style, color=f"C{k}", capsize=3, label=f"{m} ({prec})")
+                _label_cells(ax, g, g[q], k)
             ref = table[(table["h_over_d"] == h) & (table["cell"] == REFERENCE)]
             if not ref.empty:  # where the reference sits: the cost a cheaper setting is weighed against
                 ax.plot(ref["nfev_median"], [0.0], "k*", ms=10, label=f"reference ({BY_NAME[REFERENCE].method} "
@@ -444,6 +436,22 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     plt.close(fig)
 
 
+def _method_lines(rows: pd.DataFrame, methods: list[str]):
+    """(colour index, method, precision, line style, its cells sorted by cost): one line per method and precision."""
+    for k, m in enumerate(methods):
+        for prec, style in (("mixed", "o-"), ("float64", "s--")):
+            g = rows[[BY_NAME[c].method == m and BY_NAME[c].precision == prec for c in rows["cell"]]]
+            if not g.empty:
+                yield k, m, prec, style, g.sort_values("nfev_median")
+
+
+def _label_cells(ax, g: pd.DataFrame, y, k: int) -> None:
+    """Each point labelled with its cell's rtol or dt."""
+    for x, yy, c in zip(g["nfev_median"], y, g["cell"]):
+        ax.annotate(BY_NAME[c].label, (x, yy), xytext=(4, 3), textcoords="offset points", fontsize=6,
+                    color=f"C{k}")
+
+
 def _failure_panel(ax, rows: pd.DataFrame, methods: list[str], h) -> None:
     """Per cell the percentage of drops lost to a numerical failure, with its exact (Clopper-Pearson) 95 %
     interval, against cost; the reference as a star."""
@@ -454,19 +462,12 @@ def _failure_panel(ax, rows: pd.DataFrame, methods: list[str], h) -> None:
         ci = stats.binomtest(k, n).proportion_ci(0.95) if n else None
         return 100 * k / n if n else float("nan"), (100 * ci.low, 100 * ci.high) if ci else (float("nan"),) * 2
 
-    for k, m in enumerate(methods):
-        for prec, style in (("mixed", "o-"), ("float64", "s--")):
-            g = rows[[c != REFERENCE and BY_NAME[c].method == m and BY_NAME[c].precision == prec
-                      for c in rows["cell"]]].sort_values("nfev_median")
-            if g.empty:
-                continue
-            got = [pct(r) for _, r in g.iterrows()]
-            y = np.array([v for v, _ in got])
-            err = np.array([[v - lo, hi - v] for v, (lo, hi) in got]).T
-            ax.errorbar(g["nfev_median"], y, err, fmt=style, color=f"C{k}", capsize=3)
-            for x, yy, c in zip(g["nfev_median"], y, g["cell"]):
-                ax.annotate(BY_NAME[c].label, (x, yy), xytext=(4, 3), textcoords="offset points", fontsize=6,
-                            color=f"C{k}")
+    for k, _, _, style, g in _method_lines(rows[rows["cell"] != REFERENCE], methods):
+        got = [pct(r) for _, r in g.iterrows()]
+        y = np.array([v for v, _ in got])
+        err = np.array([[v - lo, hi - v] for v, (lo, hi) in got]).T
+        ax.errorbar(g["nfev_median"], y, err, fmt=style, color=f"C{k}", capsize=3)
+        _label_cells(ax, g, y, k)
     ref = rows[rows["cell"] == REFERENCE]
     if not ref.empty:
         v, (lo, hi) = pct(ref.iloc[0])
