@@ -15,15 +15,20 @@ from ._jit import NATIVE_TARGET, TARGET, VECTOR_TUNING
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "pandas", "pystokes", "dask", "distributed")
 
 
-def cpu_model() -> str:
-    """The CPU's model name (a drop's CPU time is comparable only with drops run on the same model)."""
+def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The CPU's model: its name, and its family and model numbers where the name does not tell them (a
+    drop's CPU time is comparable only with drops run on the same model).  A virtual machine may name two
+    generations alike ('AMD EPYC' for Zen 1 and Zen 3), so the name alone does not identify one."""
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        fields = dict(line.split(":", 1) for line in cpuinfo.read_text().split("\n\n")[0]
+                      .splitlines() if ":" in line)
     except OSError:
-        pass
-    return platform.processor() or "unknown"
+        fields = {}
+    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    name = fields.get("model name") or platform.processor() or "unknown"
+    if "cpu family" in fields and "model" in fields:
+        return f"{name} (family {fields['cpu family']}, model {fields['model']})"
+    return name
 
 
 def arithmetic() -> str:

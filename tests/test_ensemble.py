@@ -283,3 +283,16 @@ def test_report_rewrites_only_its_own_stores_readme_block(tmp_path):
     text = readme.read_text()
     assert "STALE" not in text and "OTHER" in text and f"Generated from `{out}`" in text
     assert text.startswith("top\n") and text.endswith("end\n")
+
+
+def test_two_cpu_generations_a_virtual_machine_names_alike_are_two_cpu_models(tmp_path):
+    """Zen 1 and Zen 3 hosts both call themselves 'AMD EPYC': their drops' CPU seconds must not be pooled."""
+    def cpuinfo(family):
+        path = tmp_path / f"cpuinfo{family}"
+        processor = f"vendor_id\t: AuthenticAMD\ncpu family\t: {family}\nmodel\t\t: 1\nmodel name\t: AMD EPYC\n"
+        path.write_text(processor + "\n" + processor.replace(str(family), "99"))  # only the first processor
+        return path
+
+    zen1, zen3 = cpu_model(cpuinfo(23)), cpu_model(cpuinfo(25))
+    assert zen1 != zen3
+    assert zen1 == "AMD EPYC (family 23, model 1)"
