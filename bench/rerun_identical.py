@@ -61,13 +61,16 @@ def _cheapest(records: list[dict], k: int, made_in: str | None = None) -> list[d
     return sorted(records, key=lambda r: (r.get("nfev") or 0, r["key"]))[:k]
 
 
-def rerun_store(root: Path, per_store: int, keys: tuple[str, ...] = (), made_in: str | None = None) -> list[dict]:
-    """Rerun the per_store cheapest drops of the store, or, where keys are given, the drops whose key starts so."""
+def rerun_store(root: Path, per_store: int, keys: tuple[str, ...] = (), made_in: tuple[str, ...] = ()) -> list[dict]:
+    """Rerun the per_store cheapest drops of the store (of each arithmetic in made_in, where it names some),
+    or, where keys are given, the drops whose key starts so."""
     from solvers.ensemble import DropRecord, DropSpec, Store, run_drop
 
     old = Store(root)
-    chosen = ([r for r in old.stored() if r["key"].startswith(tuple(keys))] if keys
-              else _cheapest(old.stored(), per_store, made_in))
+    if keys:
+        chosen = [r for r in old.stored() if r["key"].startswith(tuple(keys))]
+    else:
+        chosen = [r for m in (made_in or (None,)) for r in _cheapest(old.stored(), per_store, m)]
     if keys and not chosen:
         raise SystemExit(f"no drop in {root} has a key starting with {', '.join(keys)}")
     rows = []
@@ -123,14 +126,15 @@ def main(argv=None) -> int:
     p.add_argument("--per-store", type=int, default=2, help="drops rerun per store, the cheapest (default: 2)")
     p.add_argument("--key", action="append", default=[],
                    help="rerun the drops whose key starts with this (repeatable) instead of the cheapest")
-    p.add_argument("--made-in", help="only drops made in this arithmetic (as a record names it: 'unrecorded' for "
-                                     "records older than the field, the store target, 'native on <cpu>')")
+    p.add_argument("--made-in", action="append", default=[],
+                   help="only drops made in this arithmetic (as a record names it: 'unrecorded' for records older "
+                        "than the field, the store target, 'native on <cpu>'); repeatable: --per-store of each")
     p.add_argument("--fingerprint-out", type=Path, help="write this code's fingerprints here")
     p.add_argument("--fingerprint-against", type=Path, help="fingerprints written by the code before the change")
     p.add_argument("--name", default="refactor_identity", help="results/<name>.md and .json")
     args = p.parse_args(argv)
     command = "python bench/rerun_identical.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    rows = [row for root in args.store for row in rerun_store(root, args.per_store, tuple(args.key), args.made_in)]
+    rows = [row for root in args.store for row in rerun_store(root, args.per_store, tuple(args.key), tuple(args.made_in))]
     prints = fingerprints()
     if args.fingerprint_out:
         args.fingerprint_out.write_text(json.dumps(prints, indent=1))
