@@ -3,8 +3,7 @@
     python bench/wall_crossing_anatomy.py --store results/statistics/vode-adams_rtol1e-2_mixed \
         [--store ...] [--h 1] [--limit 12]
 
-Each failed drop of each store (reason wall_crossing; adaptive methods only: a fixed step has no
-error test to pass) is replayed from its record's settings, step by
+Each failed drop of each store (reason wall_crossing) is replayed from its record's settings, step by
 step with the same solver class the driver uses, until the step that puts a particle at or through
 the wall z = 0; the replay must fail at the recorded time, bit for bit, or the drop is reported as
 not reproduced (another arithmetic: run it with SUSPENSION_DROPS_TARGET=zen1-avx2, the study's, on
@@ -15,6 +14,11 @@ the script reports the weighted RMS of e / w (what VODE and LSODA hold to 1) and
 ode113 holds to 1), the component where the maximum sits, whether that is the crossing particle's z,
 and the crossing particle's distance to its nearest neighbour and to the wall before the step.
 The same is done for the steps before it, for contrast.
+
+A fixed step (abm4) has no error test to pass, so its steps' errors are given in D (w_i = 1), beside
+how far the crossing particle moved relative to its nearest neighbour in the failing step, as a
+fraction of their separation: where that is of order one, the step does not resolve the pair's
+motion, and no fixed step that is affordable for the drop would.
 
 Writes results/statistics/wall_crossing.md and .json (the command, machine and versions beside them).
 """
@@ -45,27 +49,51 @@ REFERENCE_RTOL = 1e-12  # the failing step redone by DOP853 from the same start:
 CONTRAST_STEPS = 5  # earlier steps measured the same way
 
 
-def _local_error(rhs64, t0: float, y0: np.ndarray, t1: float, y1: np.ndarray, rtol: float, atol: float) -> dict:
+def _local_error(rhs64, t0: float, y0: np.ndarray, t1: float, y1: np.ndarray, rtol: float, atol: float,
+                 watch: int | None = None) -> dict:
+    """The step's local error e against DOP853 from the same start, weighted by w = rtol |y0| + atol: its RMS,
+    its maximum and where that sits; with watch, also that component's signed e/w and its exact end value."""
     ref = solve_ivp(rhs64, (t0, t1), y0, method="DOP853", rtol=REFERENCE_RTOL, atol=REFERENCE_RTOL)
-    e = y1 - ref.y[:, -1]
-    ratio = np.abs(e) / (rtol * np.abs(y0) + atol)
+    exact = ref.y[:, -1]
+    w = rtol * np.abs(y0) + atol
+    ratio = np.abs(y1 - exact) / w
     k = int(np.argmax(ratio))
-    return {"t0": t0, "h": t1 - t0, "rms": float(np.sqrt(np.mean(ratio ** 2))), "max": float(ratio[k]),
-            "max_component": k, "max_particle": k // 3, "max_axis": "xyz"[k % 3]}
+    out = {"t0": t0, "h": t1 - t0, "rms": float(np.sqrt(np.mean(ratio ** 2))), "max": float(ratio[k]),
+           "max_component": k, "max_particle": k // 3, "max_axis": "xyz"[k % 3]}
+    if watch is not None:
+        out |= {"watched_error": float((y1[watch] - exact[watch]) / w[watch]), "watched_exact": float(exact[watch])}
+    return out
 
 
-def _neighbour(pos: np.ndarray, k: int) -> float:
+def _neighbour(pos: np.ndarray, k: int) -> tuple[int, float]:
     d = np.linalg.norm(pos - pos[k], axis=1)
     d[k] = np.inf
-    return float(d.min())
+    j = int(np.argmin(d))
+    return j, float(d[j])
+
+
+def _weights(spec) -> tuple[float, float]:
+    """(rtol, atol) of the error weights w = rtol |y| + atol: the method's own, or 1 (errors in D) for a
+    fixed step, which has none."""
+    if get_method(spec.method).adaptive:
+        return spec.control.rtol, spec.control.atol
+    return 0.0, 1.0
+
+
+def _pair_motion(y0: np.ndarray, y1: np.ndarray, k: int, j: int) -> float:
+    """How far particle k moved relative to particle j in a step, over their separation before it."""
+    before = y0.reshape(-1, 3)[k] - y0.reshape(-1, 3)[j]
+    after = y1.reshape(-1, 3)[k] - y1.reshape(-1, 3)[j]
+    return float(np.linalg.norm(after - before) / np.linalg.norm(before))
 
 
 def anatomy(record) -> dict:
     """Replay one failed drop (a DropRecord) and measure its failing step (see the module docstring)."""
     spec = DropSpec.from_record(record)  # the record's settings, defaults as the store meant them
     scene, method = spec.scene, get_method(spec.method)
-    rtol, atol = spec.control.rtol, spec.control.atol
-    out = {"method": spec.method, "rtol": rtol, "precision": spec.precision, "seed": scene.seed,
+    rtol, atol = _weights(spec)
+    out = {"method": spec.method, "rtol": spec.control.rtol if method.adaptive else None,
+           "dt": None if method.adaptive else spec.control.dt, "precision": spec.precision, "seed": scene.seed,
            "h_over_d": scene.h_over_d, "recorded_failure_time": record.run["failure_time"],
            "recorded_particle": record.run["failure_particle"], "arithmetic": record.arithmetic}
     if not can_remake(record):  # no replay here can reach it: say where one can
@@ -95,26 +123,27 @@ def anatomy(record) -> dict:
     if not out["reproduced"]:
         return out | {"why": f"the replay crossed at t = {t1:.6g} (particle {particle})"}
     pos = y0.reshape(-1, 3)
-    failing = _local_error(rhs64, t0, y0, t1, y1, rtol, atol)
+    failing = _local_error(rhs64, t0, y0, t1, y1, rtol, atol, watch=3 * particle + 2)
+    neighbour, separation = _neighbour(pos, particle)
     out |= {"step": steps, "failing": failing,
             "max_at_crossing_particle_z": failing["max_component"] == 3 * particle + 2,
             "z_before": float(pos[particle, 2]), "z_after": float(y1[3 * particle + 2]),
-            "nearest_neighbour_before": _neighbour(pos, particle),
+            "crossing_particle": particle, "nearest_neighbour": neighbour,
+            "nearest_neighbour_before": separation, "pair_motion": _pair_motion(y0, y1, particle, neighbour),
             "contrast": [_local_error(rhs64, *step, rtol, atol) for step in list(history)[:-1]]}
     return out
 
 
-def _by_setting(rows: list[dict]) -> dict:
+def _by_setting(rows: list[dict], control: str) -> dict:
+    """The rows grouped by (method, its control's value: "rtol" or "dt", precision)."""
     out: dict = {}
     for r in rows:
-        out.setdefault((r["method"], r["rtol"], r["precision"]), []).append(r)
+        out.setdefault((r["method"], r[control], r["precision"]), []).append(r)
     return out
 
 
-def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
-    lines = ["# Anatomy of the wall crossings", "",
-             f"Stores {', '.join(f'`{s}`' for s in stores)}: each failed drop (reason `{WALL}`) replayed step "
-             "by step to its failing step, "
+def _adaptive_section(rows: list[dict]) -> list[str]:
+    lines = ["Each failed drop of an adaptive method replayed step by step to its failing step, "
              f"whose local error e is measured against DOP853 at rtol {REFERENCE_RTOL:g} from the same start "
              "(float64). Weighted by w = rtol |y| + atol at the step's start: the RMS of e/w is what VODE and "
              "LSODA accept when at most 1; the max of e/w is what ode113 accepts when at most 1. "
@@ -140,7 +169,7 @@ def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
                   f"{sum(r['max_at_crossing_particle_z'] for r in done)} of them the largest weighted error of the "
                   "failing step is the crossing particle's z. Per setting, each step's true error in the method's "
                   "own norm (the quantity its error estimate must keep at most 1 for the step to be accepted):", ""]
-    for (method, rtol, precision), group in _by_setting(done).items():
+    for (method, rtol, precision), group in _by_setting(done, "rtol").items():
         norm = get_method(method).norm
         own = np.array([r["failing"][norm] for r in group])
         before = np.array([np.median([s[norm] for s in r["contrast"]]) for r in group])
@@ -154,6 +183,60 @@ def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
         ratio = np.array([r["failing"]["max"] / r["failing"]["rms"] for r in done])
         lines += ["", f"Median max/RMS of the failing steps: {float(np.median(ratio)):.3g} (at most sqrt(3N) = "
                       f"{math.sqrt(3 * 700):.3g} for N = 700): one pair carries the error."]
+    return lines
+
+
+def _fixed_section(rows: list[dict]) -> list[str]:
+    """The fixed-step drops: no error test, so the true local error in D, and how far the step moved the
+    crossing particle against its nearest neighbour, as a fraction of their separation."""
+    lines = ["A fixed step has no error test: each failed drop replayed to its failing step, whose true local "
+             f"error e (against DOP853 at rtol {REFERENCE_RTOL:g}, float64) is given in D, its largest component. "
+             "'pair motion' is how far the step moved the crossing particle relative to its nearest neighbour, "
+             f"over their separation before it. 'earlier steps': the median over the {CONTRAST_STEPS} steps before.",
+             "", "| method | dt | precision | seed | h/D | reproduced | t | max e [D] | max at | crossing particle "
+             "(its nearest neighbour) | max at its z? | z before [D] | z after: method / exact [D] | nearest neighbour [D] | pair motion | "
+             "earlier steps: max e [D] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if not r.get("reproduced"):
+            lines.append(f"| {r['method']} | {r['dt']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | "
+                         f"no: {r.get('why', '')} |  |  |  |  |  |  |  |  |  |  |")
+            continue
+        f, c = r["failing"], r["contrast"]
+        lines.append(
+            f"| {r['method']} | {r['dt']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | yes | "
+            f"{f['t0'] + f['h']:.6g} | {f['max']:.3g} | particle {f['max_particle']} {f['max_axis']} | "
+            f"{r['crossing_particle']} ({r['nearest_neighbour']}) | "
+            f"{'yes' if r['max_at_crossing_particle_z'] else 'no'} | {r['z_before']:.3g} | "
+            f"{r['z_after']:.3g} / {f['watched_exact']:.3g} | {r['nearest_neighbour_before']:.3g} | "
+            f"{r['pair_motion']:.3g} | "
+            f"{np.median([s['max'] for s in c]):.3g} |")
+    done = [r for r in rows if r.get("reproduced")]
+    stays_off = sum(r["failing"]["watched_exact"] > 0 for r in done)
+    lines += ["", f"{len(done)} of {len(rows)} failed drops replayed to the same failing step, bit for bit. In "
+                  f"{stays_off} of them the exact step from the same start leaves the crossing particle off the "
+                  "wall (z after > 0): the crossing is the step's error, not the flow's."]
+    for (method, dt, precision), group in _by_setting(done, "dt").items():
+        err = np.array([abs(r["failing"]["watched_error"]) / r["z_before"] for r in group])
+        motion = np.array([r["pair_motion"] for r in group])
+        drops = f"{len(group)} drop" + ("s" if len(group) > 1 else "")
+        lines.append(f"- {method} dt {dt:g} {precision} ({drops}): the failing step's error in the crossing "
+                     f"particle's z is {np.median(err):.3g} times its distance to the wall before the step (median; "
+                     f"{err.min():.3g} to {err.max():.3g}); the step moved it against its nearest neighbour by "
+                     f"{np.median(motion):.3g} of their separation (median; {motion.min():.3g} to {motion.max():.3g}).")
+    return lines
+
+
+def _markdown(rows: list[dict], stores: list[str], command: str) -> str:
+    adaptive = [r for r in rows if get_method(r["method"]).adaptive]
+    fixed = [r for r in rows if not get_method(r["method"]).adaptive]
+    lines = ["# Anatomy of the wall crossings", "",
+             f"Stores {', '.join(f'`{s}`' for s in stores)}: the drops that failed by a wall crossing "
+             f"(reason `{WALL}`).", ""]
+    if adaptive:
+        lines += ["## Adaptive methods", ""] + _adaptive_section(adaptive) + [""]
+    if fixed:
+        lines += ["## Fixed step", ""] + _fixed_section(fixed) + [""]
     return "\n".join(lines) + "\n" + markdown_footer(command)
 
 
@@ -167,11 +250,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     records = []
     for store in args.store:
-        failed = [r for r in Store(store).records() if r.reason == WALL and float(r.h_over_d) == args.h
-                  and r.setting("rtol") is not None]
+        failed = [r for r in Store(store).records() if r.reason == WALL and float(r.h_over_d) == args.h]
         records += sorted(failed, key=lambda r: r.seed)[:args.limit]
     if not records:
-        print(f"no {WALL} drops of an adaptive method at h/D = {args.h:g} in {', '.join(args.store)}", file=sys.stderr)
+        print(f"no {WALL} drops at h/D = {args.h:g} in {', '.join(args.store)}", file=sys.stderr)
         return 2
     rows = [anatomy(r) for r in records]
     command = "python bench/wall_crossing_anatomy.py " + shlex.join(argv if argv is not None else sys.argv[1:])
