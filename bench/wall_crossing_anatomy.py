@@ -142,6 +142,17 @@ def _by_setting(rows: list[dict], control: str) -> dict:
     return out
 
 
+def _table_row(r: dict, control: str, cells: list[str], width: int) -> str:
+    """One drop's row: its setting and seed, then the measured cells, or why it was not replayed (blanks
+    pad it to `width` measured columns)."""
+    head = f"| {r['method']} | {r[control]:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | "
+    if not r.get("reproduced"):
+        cells = [f"no: {r.get('why', '')}"] + [""] * (width - 1)
+    else:
+        cells = ["yes"] + cells
+    return head + " | ".join(cells) + " |"
+
+
 def _adaptive_section(rows: list[dict]) -> list[str]:
     lines = ["Each failed drop of an adaptive method replayed step by step to its failing step, "
              f"whose local error e is measured against DOP853 at rtol {REFERENCE_RTOL:g} from the same start "
@@ -152,18 +163,13 @@ def _adaptive_section(rows: list[dict]) -> list[str]:
              "| crossing particle's z? | z before [D] | nearest neighbour [D] | earlier steps: RMS / max |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        if not r.get("reproduced"):
-            lines.append(f"| {r['method']} | {r['rtol']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | "
-                         f"no: {r.get('why', '')} |  |  |  |  |  |  |  |  |  |")
-            continue
-        f, c = r["failing"], r["contrast"]
-        lines.append(
-            f"| {r['method']} | {r['rtol']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | yes | "
-            f"{f['t0'] + f['h']:.6g} | {f['h']:.3g} | {f['rms']:.3g} | "
-            f"{f['max']:.3g} | particle {f['max_particle']} {f['max_axis']} | "
-            f"{'yes' if r['max_at_crossing_particle_z'] else 'no'} | {r['z_before']:.3g} | "
-            f"{r['nearest_neighbour_before']:.3g} | {np.median([s['rms'] for s in c]):.3g} / "
-            f"{np.median([s['max'] for s in c]):.3g} |")
+        f, c = r.get("failing"), r.get("contrast")
+        cells = [] if f is None else [
+            f"{f['t0'] + f['h']:.6g}", f"{f['h']:.3g}", f"{f['rms']:.3g}", f"{f['max']:.3g}",
+            f"particle {f['max_particle']} {f['max_axis']}", "yes" if r["max_at_crossing_particle_z"] else "no",
+            f"{r['z_before']:.3g}", f"{r['nearest_neighbour_before']:.3g}",
+            f"{np.median([s['rms'] for s in c]):.3g} / {np.median([s['max'] for s in c]):.3g}"]
+        lines.append(_table_row(r, "rtol", cells, 10))
     done = [r for r in rows if r.get("reproduced")]
     lines += ["", f"{len(done)} of {len(rows)} failed drops replayed to the same failing step, bit for bit. In "
                   f"{sum(r['max_at_crossing_particle_z'] for r in done)} of them the largest weighted error of the "
@@ -194,23 +200,17 @@ def _fixed_section(rows: list[dict]) -> list[str]:
              "'pair motion' is how far the step moved the crossing particle relative to its nearest neighbour, "
              f"over their separation before it. 'earlier steps': the median over the {CONTRAST_STEPS} steps before.",
              "", "| method | dt | precision | seed | h/D | reproduced | t | max e [D] | max at | crossing particle "
-             "(its nearest neighbour) | max at its z? | z before [D] | z after: method / exact [D] | nearest neighbour [D] | pair motion | "
-             "earlier steps: max e [D] |",
+             "(its nearest neighbour) | max at its z? | z before [D] | z after: method / exact [D] | "
+             "nearest neighbour [D] | pair motion | earlier steps: max e [D] |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        if not r.get("reproduced"):
-            lines.append(f"| {r['method']} | {r['dt']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | "
-                         f"no: {r.get('why', '')} |  |  |  |  |  |  |  |  |  |  |")
-            continue
-        f, c = r["failing"], r["contrast"]
-        lines.append(
-            f"| {r['method']} | {r['dt']:g} | {r['precision']} | {r['seed']} | {r['h_over_d']:g} | yes | "
-            f"{f['t0'] + f['h']:.6g} | {f['max']:.3g} | particle {f['max_particle']} {f['max_axis']} | "
-            f"{r['crossing_particle']} ({r['nearest_neighbour']}) | "
-            f"{'yes' if r['max_at_crossing_particle_z'] else 'no'} | {r['z_before']:.3g} | "
-            f"{r['z_after']:.3g} / {f['watched_exact']:.3g} | {r['nearest_neighbour_before']:.3g} | "
-            f"{r['pair_motion']:.3g} | "
-            f"{np.median([s['max'] for s in c]):.3g} |")
+        f, c = r.get("failing"), r.get("contrast")
+        cells = [] if f is None else [
+            f"{f['t0'] + f['h']:.6g}", f"{f['max']:.3g}", f"particle {f['max_particle']} {f['max_axis']}",
+            f"{r['crossing_particle']} ({r['nearest_neighbour']})", "yes" if r["max_at_crossing_particle_z"] else "no",
+            f"{r['z_before']:.3g}", f"{r['z_after']:.3g} / {f['watched_exact']:.3g}",
+            f"{r['nearest_neighbour_before']:.3g}", f"{r['pair_motion']:.3g}", f"{np.median([s['max'] for s in c]):.3g}"]
+        lines.append(_table_row(r, "dt", cells, 11))
     done = [r for r in rows if r.get("reproduced")]
     stays_off = sum(r["failing"]["watched_exact"] > 0 for r in done)
     lines += ["", f"{len(done)} of {len(rows)} failed drops replayed to the same failing step, bit for bit. In "
