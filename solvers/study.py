@@ -218,8 +218,8 @@ def _cost_cpu_words(table: pd.DataFrame) -> str:
     cpu = table["cost_cpu"].iloc[0] if "cost_cpu" in table and len(table) else UNRECORDED_CPU
     if cpu == UNRECORDED_CPU:
         return ("the one that ran most of them: the records made before drops named their CPU (one machine "
-                "type, by the session notes of those runs); drops run on another CPU count in every column but this")
-    return f"the one that ran most of them: {cpu}; drops run on another CPU count in every column but this"
+                "type, by the session notes of those runs); drops run on another CPU count in every column but the CPU and wall seconds")
+    return f"the one that ran most of them: {cpu}; drops run on another CPU count in every column but the CPU and wall seconds"
 
 
 def _left_sentence(left: dict) -> str:
@@ -343,7 +343,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              "the minimum detectable shift is 2 sigma of the difference from the measured spreads. Cost: "
              "velocity evaluations, and the worker's CPU seconds per drop (median over the drops whose record "
              f"measured it on {COST_THREADS} Numba thread on the cost CPU, {_cost_cpu_words(table)}; older "
-             "records hold only the wall time, which includes waiting for a core). seed_rho: Spearman rho of "
+             "records hold only the wall time, which includes waiting for a core; the wall column, too, is the "
+             "cost CPU's drops only). seed_rho: Spearman rho of "
              "min(T, T_k) between the cell and the reference over the seeds both hold (they start from the same clouds); near 0, chaos has made them independent "
              "samples, as the two-sample tests assume (were it positive, they would be conservative).", "",
              _markdown(table[[c for c in cols if c in table]]), "", "## Counts and means", "",

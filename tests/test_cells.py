@@ -65,10 +65,11 @@ def test_every_cell_is_costed_on_the_one_cpu_that_ran_most_of_the_drops():
         df["threads"], df["cpu_seconds"] = 1, 3.0
     ref["cpu"] = np.where(ref["seed"] < 30, None, "fast")  # 30 older records name no CPU
     cell["cpu"] = np.where(cell["seed"] < 20, None, "fast")
-    cell.loc[cell["cpu"] == "fast", "cpu_seconds"] = 1.0  # the other model's seconds must not enter
+    cell.loc[cell["cpu"] == "fast", ["cpu_seconds", "wall_seconds"]] = 1.0  # the other model's must not enter
     assert cost_cpu({"ref": ref, "cell": cell}) == UNRECORDED_CPU  # 50 unrecorded against 30
     out = compare_cells({"ref": ref, "cell": cell}, "ref").set_index("cell")
     assert (out["cpu_seconds_median"] == 3.0).all() and list(out["cpu_seconds_drops"]) == [30, 20]
+    assert (out["wall_seconds_median"] >= 10.0).all()  # wall seconds likewise: only the cost CPU's
     assert (out["cost_cpu"] == UNRECORDED_CPU).all()
     cell["cpu"] = "fast"  # now the named model ran most: only its drops are costed
     assert cost_cpu({"ref": ref, "cell": cell}) == "fast"

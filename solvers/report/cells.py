@@ -105,7 +105,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame, cpu: str = UNRECORDED_CPU) -
     # the worker's CPU time where the record has it at COST_THREADS on the cost CPU (older drops only have
     # their wall time, which on a busy machine includes waiting for a core: the two are never pooled)
     cpu_seconds = _measured(cell[_costed(cell, cpu)], "cpu_seconds")
-    wall = _measured(cell, "wall_seconds")
+    wall = _measured(cell[_cpu_of(cell) == cpu], "wall_seconds")  # seconds, too, compare on one CPU model only
     row = {
         "drops": len(cell), "failed": int((cell["status"] < 0).sum()),
         "breakup_2": int((b["n_fragments"] == 2).sum()), "breakup_3": int((b["n_fragments"] >= 3).sum()),
