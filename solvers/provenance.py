@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import json
 import os
 import platform
@@ -46,7 +47,10 @@ def can_remake(record) -> bool:
     return record.arithmetic in (UNRECORDED_ARITHMETIC, arithmetic())
 
 
+@functools.lru_cache(maxsize=1)
 def _git_commit() -> str:
+    """The commit this process runs, '-dirty' if a tracked file differed from it when first asked: asked once
+    per process, so that the files a script writes (a .json before its .md) do not mark its own outputs dirty."""
     try:
         out = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,

@@ -296,3 +296,24 @@ def test_two_cpu_generations_a_virtual_machine_names_alike_are_two_cpu_models(tm
     zen1, zen3 = cpu_model(cpuinfo(23)), cpu_model(cpuinfo(25))
     assert zen1 != zen3
     assert zen1 == "AMD EPYC (family 23, model 1)"
+
+
+def test_a_process_names_its_commit_once_so_its_own_outputs_do_not_mark_it_dirty(monkeypatch):
+    """A script writes its .json, then its .md: the second footer must not call the tree dirty because of
+    the first file (the commit is asked once per process)."""
+    from solvers import provenance as prov
+
+    calls = []
+
+    def git(args, **kw):
+        calls.append(args)
+        dirty = "M results/x.json" if len(calls) > 2 else ""  # the tree changes after the first question
+        return subprocess.CompletedProcess(args, 0, stdout="abc1234" if "rev-parse" in args else dirty)
+
+    prov._git_commit.cache_clear()
+    monkeypatch.setattr(prov.subprocess, "run", git)
+    try:
+        assert prov._git_commit() == "abc1234"
+        assert prov._git_commit() == "abc1234" and len(calls) == 2
+    finally:
+        prov._git_commit.cache_clear()

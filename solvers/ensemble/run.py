@@ -1,7 +1,6 @@
 """One drop run: integrate until confirmed break-up or T_k, and return its record; never raises."""
 from __future__ import annotations
 
-import functools
 import time
 import traceback
 
@@ -16,11 +15,10 @@ from .record import RERUN_REASON, DropRecord
 from .spec import DropSpec
 
 
-@functools.lru_cache(maxsize=1)
 def code_version() -> str:
     from ..provenance import _git_commit
 
-    return _git_commit()
+    return _git_commit()  # asked once per process (provenance caches it)
 
 
 def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
