@@ -134,7 +134,8 @@ def main(argv=None) -> int:
     p.add_argument("--name", default="refactor_identity", help="results/<name>.md and .json")
     args = p.parse_args(argv)
     command = "python bench/rerun_identical.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    rows = [row for root in args.store for row in rerun_store(root, args.per_store, tuple(args.key), tuple(args.made_in))]
+    rows = [row for root in args.store
+            for row in rerun_store(root, args.per_store, tuple(args.key), tuple(args.made_in))]
     prints = fingerprints()
     if args.fingerprint_out:
         args.fingerprint_out.write_text(json.dumps(prints, indent=1))

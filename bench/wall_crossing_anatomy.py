@@ -209,7 +209,8 @@ def _fixed_section(rows: list[dict]) -> list[str]:
             f"{f['t0'] + f['h']:.6g}", f"{f['max']:.3g}", f"particle {f['max_particle']} {f['max_axis']}",
             f"{r['crossing_particle']} ({r['nearest_neighbour']})", "yes" if r["max_at_crossing_particle_z"] else "no",
             f"{r['z_before']:.3g}", f"{r['z_after']:.3g} / {f['watched_exact']:.3g}",
-            f"{r['nearest_neighbour_before']:.3g}", f"{r['pair_motion']:.3g}", f"{np.median([s['max'] for s in c]):.3g}"]
+            f"{r['nearest_neighbour_before']:.3g}", f"{r['pair_motion']:.3g}",
+            f"{np.median([s['max'] for s in c]):.3g}"]
         lines.append(_table_row(r, "dt", cells, 11))
     done = [r for r in rows if r.get("reproduced")]
     stays_off = sum(r["failing"]["watched_exact"] > 0 for r in done)

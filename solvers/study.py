@@ -216,10 +216,11 @@ def still_to_run(table: pd.DataFrame, seeds: int) -> dict:
 def _cost_cpu_words(table: pd.DataFrame) -> str:
     """Which CPU model the cost columns come from (cells.cost_cpu), in words."""
     cpu = table["cost_cpu"].iloc[0] if "cost_cpu" in table and len(table) else UNRECORDED_CPU
+    others = "drops run on another CPU count in every column but the CPU and wall seconds"
     if cpu == UNRECORDED_CPU:
         return ("the one that ran most of them: the records made before drops named their CPU (one machine "
-                "type, by the session notes of those runs); drops run on another CPU count in every column but the CPU and wall seconds")
-    return f"the one that ran most of them: {cpu}; drops run on another CPU count in every column but the CPU and wall seconds"
+                f"type, by the session notes of those runs); {others}")
+    return f"the one that ran most of them: {cpu}; {others}"
 
 
 def _left_sentence(left: dict) -> str:
