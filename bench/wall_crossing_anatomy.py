@@ -18,7 +18,7 @@ The same is done for the steps before it, for contrast.
 A fixed step (abm4) has no error test to pass, so its steps' errors are given in D (w_i = 1), beside
 how far the crossing particle moved relative to its nearest neighbour in the failing step, as a
 fraction of their separation: where that is of order one, the step does not resolve the pair's
-motion, and no fixed step that is affordable for the drop would.
+motion.
 
 Writes results/statistics/wall_crossing.md and .json (the command, machine and versions beside them).
 """
@@ -92,8 +92,9 @@ def anatomy(record) -> dict:
     spec = DropSpec.from_record(record)  # the record's settings, defaults as the store meant them
     scene, method = spec.scene, get_method(spec.method)
     rtol, atol = _weights(spec)
-    out = {"method": spec.method, "rtol": spec.control.rtol if method.adaptive else None,
-           "dt": None if method.adaptive else spec.control.dt, "precision": spec.precision, "seed": scene.seed,
+    control = spec.control.settings()  # rtol for an adaptive method, dt for a fixed step, None for the other
+    out = {"method": spec.method, "rtol": control["rtol"], "dt": control["dt"], "precision": spec.precision,
+           "seed": scene.seed,
            "h_over_d": scene.h_over_d, "recorded_failure_time": record.run["failure_time"],
            "recorded_particle": record.run["failure_particle"], "arithmetic": record.arithmetic}
     if not can_remake(record):  # no replay here can reach it: say where one can
