@@ -48,7 +48,7 @@ def can_remake(record) -> bool:
 
 
 @functools.lru_cache(maxsize=1)
-def _git_commit() -> str:
+def git_commit() -> str:
     """The commit this process runs, '-dirty' if a tracked file differed from it when first asked: asked once
     per process, so that the files a script writes (a .json before its .md) do not mark its own outputs dirty."""
     try:
@@ -78,7 +78,7 @@ def provenance(command: str | None = None) -> dict:
     return {
         "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "command": command if command is not None else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-        "git_commit": _git_commit(),
+        "git_commit": git_commit(),
         "machine": {
             "cpu": cpu_model(),
             "logical_cores": os.cpu_count(),

@@ -310,10 +310,10 @@ def test_a_process_names_its_commit_once_so_its_own_outputs_do_not_mark_it_dirty
         dirty = "M results/x.json" if len(calls) > 2 else ""  # the tree changes after the first question
         return subprocess.CompletedProcess(args, 0, stdout="abc1234" if "rev-parse" in args else dirty)
 
-    prov._git_commit.cache_clear()
+    prov.git_commit.cache_clear()
     monkeypatch.setattr(prov.subprocess, "run", git)
     try:
-        assert prov._git_commit() == "abc1234"
-        assert prov._git_commit() == "abc1234" and len(calls) == 2
+        assert prov.git_commit() == "abc1234"
+        assert prov.git_commit() == "abc1234" and len(calls) == 2
     finally:
-        prov._git_commit.cache_clear()
+        prov.git_commit.cache_clear()

@@ -10,15 +10,9 @@ import numpy as np
 from ..breakup import BreakupDetector, DetectorBank
 from ..integrators import integrate
 from .._jit import TARGET
-from ..provenance import cpu_model
+from ..provenance import cpu_model, git_commit as code_version  # asked once per process
 from .record import RERUN_REASON, DropRecord
 from .spec import DropSpec
-
-
-def code_version() -> str:
-    from ..provenance import _git_commit
-
-    return _git_commit()  # asked once per process (provenance caches it)
 
 
 def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
