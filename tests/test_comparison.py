@@ -184,6 +184,7 @@ def test_raw_retention_claim_follows_the_sign_of_the_trend():
     assert claims._retained_raw(df)["verdict"] == "fails"
 
 
+@pytest.mark.slow
 def test_the_reference_figures_are_drawn_from_the_claim_tables(tmp_path):
     """Issue 13's figures: both fits against D/h, ln T histograms per h on one page, retention and orientation."""
     from solvers.report import figures, table3

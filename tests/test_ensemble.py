@@ -191,6 +191,7 @@ def test_failed_drop_is_recorded_and_the_ensemble_goes_on(tmp_path, monkeypatch)
     assert run_ensemble(specs, store, InProcess(), progress=False)["ran"] == 0
 
 
+@pytest.mark.slow
 def test_cli_smoke_path_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
     rc = main(["tables", "--preset", "smoke", "--n-particles", "60", "--h-over-d", "inf,1", "--seeds", "2",
@@ -207,6 +208,7 @@ def test_cli_smoke_path_end_to_end(tmp_path, capsys):
     assert main(["report", "--out", str(out)]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAVE_PROC, reason="needs Linux /proc to find the workers")
 def test_sigkill_then_rerun_gives_one_record_per_drop_and_the_same_tables(tmp_path):
     # drops of a few seconds each, so the kill lands while the run is still going

@@ -12,6 +12,7 @@ import pytest
 from solvers import _jit, kernels
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("precision", kernels.PRECISIONS)
 @pytest.mark.parametrize("wall", [False, True], ids=["free", "wall"])
 def test_pair_loop_is_packed_and_gather_free(wall, precision):

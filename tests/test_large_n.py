@@ -121,6 +121,7 @@ def test_experiments_and_the_laboratory_frame_come_from_table_two():
     assert lab["T_minus_experiment_sigma"].notna().all()
 
 
+@pytest.mark.slow
 def test_the_command_runs_a_small_size_and_refuses_bad_input(tmp_path, capsys):
     root = tmp_path / "large_n"
     assert main(["large-n", "--n", "300", "--seeds", "1", "--t-max", "200", "--root", str(root), "--base", "none",

@@ -118,6 +118,7 @@ def test_api_bad_scene(kw, match):
 @pytest.mark.parametrize("sig, code, entry", [(signal.SIGINT, 130, "module"), (signal.SIGTERM, 143, "module"),
                                              (signal.SIGTERM, 143, "console-script")],
                          ids=["ctrl-c", "sigterm", "sigterm-console-script"])
+@pytest.mark.slow
 def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_path, sig, code, entry):
     out = tmp_path / "run"
     if entry == "module":
@@ -171,6 +172,7 @@ def test_bit_identical_across_thread_counts():
     assert one == two
 
 
+@pytest.mark.slow
 def test_dask_worker_killed_mid_drop_is_retried_not_lost_or_doubled(tmp_path):
     distributed = pytest.importorskip("distributed")
     from solvers.ensemble import DaskExecutor, run_ensemble

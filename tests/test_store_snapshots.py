@@ -145,6 +145,7 @@ def test_a_record_with_a_wrong_type_is_quarantined_and_the_report_names_it(tmp_p
     assert store.quarantined() == []
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_on_one_store_share_the_drops(tmp_path):
     """Issue 15.4: neither run crashes, every drop is run once, and the two runs split the work."""
     import re
@@ -172,6 +173,7 @@ def test_a_dead_processes_claim_is_taken_over(tmp_path):
     assert not (store.drops / ".k.claim").exists()
 
 
+@pytest.mark.slow
 def test_a_run_with_other_settings_is_refused_before_any_work(tmp_path, capsys):
     """Issue 15.3: --t-max 20 then --t-max 30 into one --out: refused in one line, nothing run or pooled."""
     argv = ["tables", "--n-particles", "40", "--h-over-d", "inf", "--seeds", "1", "--out", str(tmp_path),

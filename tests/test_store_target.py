@@ -69,6 +69,7 @@ def test_a_target_that_comes_too_late_is_refused_not_half_applied():
     assert got["cpu_name"] is None
 
 
+@pytest.mark.slow
 def test_store_target_workers_remake_drops_stored_on_another_host_bit_for_bit(tmp_path, monkeypatch):
     for name in CHOOSERS:
         monkeypatch.delenv(name, raising=False)

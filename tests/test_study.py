@@ -1,12 +1,15 @@
 """The statistical work-precision study's command at toy size: run, resume, report (issue 12)."""
 from __future__ import annotations
 
+import pytest
+
 from solvers import study
 from solvers.__main__ import main
 
 CELLS = "ode113_rtol1e-5_float64,ode113_rtol1e-2_mixed,abm4_dt0.2_mixed,ode113_rtol1e-3_float64"
 
 
+@pytest.mark.slow
 def test_the_study_runs_resumes_and_reports(tmp_path, capsys):
     argv = ["study", "--root", str(tmp_path), "--cells", CELLS, "--seeds", "3", "--n-particles", "40",
             "--t-max", "60", "--workers", "1", "--no-progress"]
