@@ -94,7 +94,7 @@ def main(argv=None) -> int:
                 with_copies = best_of(lambda: k(p_, out))
                 from numba import cuda
 
-                from solvers.cuda_kernels import TILE
+                from solvers.mobility.cuda import TILE
 
                 def launch():
                     k._sum[k._blocks, TILE](k._device, k.one, k.scale, k._out)

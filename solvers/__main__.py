@@ -126,6 +126,19 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     st.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the study")
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
+    lad = sub.add_parser("ladder", help="run or extend the model-ladder study (cheaper wall models at h/D = 30, 10, 5), "
+                                        "then its report",
+                         description="Each wall rung below full images (solvers/ladder_study.py) at h/D = 30, 10 "
+                                     "and 5, resumable, against full images on the same seeds (results/ensemble_300); "
+                                     "then the verdicts against the margins declared in solvers/ladder_study.py.")
+    lad.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per rung and h/D (default: 300)")
+    lad.add_argument("--rungs", help="comma list of rungs (default: none,drift)")
+    lad.add_argument("--root", type=Path, default=Path("results") / "model_ladder",
+                     help="where the rungs' stores and the report go (default: results/model_ladder)")
+    lad.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    lad.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    lad.add_argument("--no-progress", action="store_true", help="no progress bar")
+    lad.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the model ladder")
     ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
                         description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
                                     "its own store under --root; N = 700 comes from --base. Then n_dependence.md, "
@@ -244,6 +257,29 @@ def main(argv=None) -> int:
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
             study.report(args.seeds, args.root, command, cells, readme=args.readme)
             print(f"study report written to {args.root}")
+            return 0
+        if args.command == "ladder":
+            from . import ladder_study
+
+            rungs = args.rungs.split(",") if args.rungs else list(ladder_study.RUNGS)
+            unknown = [r for r in rungs if r not in ladder_study.RUNGS]
+            if unknown:
+                raise UsageError(f"--rungs: unknown {', '.join(unknown)}; known: {', '.join(ladder_study.RUNGS)}")
+            if args.seeds < 1:
+                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
+            _writable_dir(args.root, "--root")
+            _readme_file(args.readme)
+            if not args.report_only:
+                from .ensemble import LocalExecutor, counts_line
+
+                counts = ladder_study.run(rungs, args.seeds, LocalExecutor(args.workers, target=ladder_study.TARGET),
+                                          args.root, progress=not args.no_progress)
+                for name, c in counts.items():
+                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
+            from .report import ladder as ladder_report
+
+            ladder_report.report(args.seeds, args.root, command, readme=args.readme)
+            print(f"model-ladder report written to {args.root}")
             return 0
         if args.command == "large-n":
             from . import large_n

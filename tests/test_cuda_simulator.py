@@ -26,16 +26,19 @@ def simulated():
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_cuda_kernels_equal_the_dense_reference_to_the_cpu_tolerance(simulated):
     assert simulated["cases"] == 20
     assert simulated["worst_float64_vs_dense"] <= 1.0  # the CPU kernel's own test tolerance
     assert simulated["worst_float64_vs_cpu"] <= 1.0
 
 
+@pytest.mark.slow
 def test_cuda_mixed_precision_within_the_cpu_mixed_tolerance(simulated):
     assert simulated["worst_mixed_vs_float64"] <= 1.0
 
 
+@pytest.mark.slow
 def test_a_drop_runs_end_to_end_on_the_cuda_backend(simulated):
     assert simulated["drop_status"] == [0, 0]
     assert simulated["drop_nfev"][0] == simulated["drop_nfev"][1]
@@ -69,6 +72,7 @@ def test_the_cpu_backend_is_unchanged_by_the_backend_argument():
     assert np.array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_the_gpu_check_script_runs_under_the_simulator(tmp_path):
     """bench/device_check.sh at toy sizes: every section is written, with its provenance."""
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", OUT=str(tmp_path))
@@ -83,13 +87,15 @@ def test_the_gpu_check_script_runs_under_the_simulator(tmp_path):
     assert "git_commit" in rep["provenance"] and (tmp_path / "device_check.md").exists()
 
 
-def test_the_cuda_kernel_is_built_once_per_request():
-    """VelocityKernel(backend='cuda') hands back a CudaVelocityKernel whose __init__ runs once (not twice)."""
-    code = ("import numpy as np; from solvers import kernels, cuda_kernels as ck; n = []; i = ck.CudaVelocityKernel.__init__\n"
+@pytest.mark.slow
+def test_the_cuda_sum_is_a_sibling_of_the_cpu_sum_built_once_per_request():
+    """make_kernel(backend='cuda') builds a CudaSum once; it is no subclass of the CPU's sum, nor the other way."""
+    code = ("import numpy as np; from solvers.mobility import make_kernel, FREE_SPACE, cpu, cuda as ck; n = []\n"
+            "i = ck.CudaSum.__init__\n"
             "def c(self, *a, **k):\n    n.append(1); i(self, *a, **k)\n"
-            "ck.CudaVelocityKernel.__init__ = c; k = kernels.VelocityKernel(8, False, backend='cuda')\n"
-            "print(type(k).__name__, len(n))")
+            "ck.CudaSum.__init__ = c; k = make_kernel(8, FREE_SPACE, backend='cuda')\n"
+            "print(type(k).__name__, len(n), issubclass(ck.CudaSum, cpu.CpuSum) or issubclass(cpu.CpuSum, ck.CudaSum))")
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", PYTHONPATH=str(HERE.parent))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.split() == ["CudaVelocityKernel", "1"]
+    assert out.stdout.split() == ["CudaSum", "1", "False"]

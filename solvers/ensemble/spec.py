@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
+from ..mobility import DEFAULT_WALL_MODEL, PointForces, check_backend, check_precision, check_wall_model
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, positive_finite, positive_int
@@ -35,9 +36,19 @@ class DropSpec:
     # the drop (the outcome is the same either way), so not in its key
     keep_snapshots: bool = field(default=False, compare=False)
     backend: str = "cpu"  # where the velocity sums run: "cpu" or "cuda" (another rounding: another drop)
+    # the wall rung of the model ladder (mobility.WALL_MODELS); without a wall every rung is the same sum, so
+    # a free-space scene always holds the default, and one drop never has two keys
+    model: str = DEFAULT_WALL_MODEL
 
     def __post_init__(self):
         get_method(self.method).check(self.control)
+        check_wall_model(self.model)
+        if not self.scene.wall:
+            object.__setattr__(self, "model", DEFAULT_WALL_MODEL)
+
+    @property
+    def point_model(self) -> PointForces:
+        return PointForces(self.model)
 
     def settings(self) -> dict:
         c = self.control.settings()
@@ -53,6 +64,8 @@ class DropSpec:
             d["max_nfev"] = c["max_nfev"]
         if self.backend != "cpu":  # and absent for the CPU
             d["backend"] = self.backend
+        if self.model != DEFAULT_WALL_MODEL:  # and for full images (every store before the model ladder)
+            d["model"] = self.model
         return d
 
     @classmethod
@@ -64,7 +77,7 @@ class DropSpec:
                                                   dt=rec.setting("dt"), max_nfev=rec.setting("max_nfev"))
         spec = cls(scene, method, control, rec.setting("snapshot_dt"), rec.detector_parameters(),
                    bool(rec.setting("sensitivity", False)), rec.setting("precision", "float64"),
-                   backend=rec.setting("backend", "cpu"))
+                   backend=rec.setting("backend", "cpu"), model=rec.setting("model", DEFAULT_WALL_MODEL))
         if spec.key != rec.key:
             raise InputError(f"record {rec.key} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -81,30 +94,35 @@ SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their posit
 
 def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control | None = None,
                t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
-               precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu") -> list[DropSpec]:
+               precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu",
+               model=DEFAULT_WALL_MODEL) -> list[DropSpec]:
     """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
     tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
     m = get_method(method)
     control = m.control_from() if control is None else m.check(control)
     n_seeds = positive_int(n_seeds, "seeds")
-    from ..kernels import PRECISIONS
-
-    if precision not in PRECISIONS:
-        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
+    check_precision(precision)
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
-    from ..kernels import BACKENDS
-
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
-    if backend == "cuda":
-        from ..cuda_kernels import cuda_module
-
-        cuda_module()  # no GPU: say so now, in one line, not once per drop
+    check_backend(backend)  # no GPU: say so now, in one line, not once per drop
+    models = [resolve_model(model, h) for h in h_values]  # "auto": the cheapest rung enough at each h/D
     snapshot_seeds = int(snapshot_seeds)
     if snapshot_seeds < 0:
         raise InputError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
-                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend)
+                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
-            for seed in range(first_seed, first_seed + n_seeds) for h in h_values]
+            for seed in range(first_seed, first_seed + n_seeds) for h, rung in zip(h_values, models)]
+
+
+def resolve_model(model: str, h_over_d: float) -> str:
+    """The wall rung a drop at h/D runs: `model` itself, or for "auto" the cheapest one the ladder's verdict
+    allows there (solvers.ladder.auto_model)."""
+    if model == AUTO_MODEL:
+        from ..ladder import auto_model
+
+        return auto_model(h_over_d)
+    return check_wall_model(model)
+
+
+AUTO_MODEL = "auto"

@@ -1,0 +1,72 @@
+"""One mobility interface in front of every velocity sum (libMobility's `Mobility` is the anchor).
+
+    kernel = make_kernel(n, geometry, model, precision, backend)   # configured once, checked once
+    kernel(positions, out)                                         # the hot call: arrays only, no allocation
+
+Geometry (`FreeSpace`, `Wall`) and model (`PointForces(images=...)`, the wall rungs of the model ladder)
+are values; backends are siblings in one registry (`BACKENDS`: the CPU's Numba sums, the CUDA sums), each
+offering the two pair sums "free" and "wall" with one call.  The pair formulas live once, in pairs.py, and
+both backends compile them.  A rung below "blake" is a free-space sum from the backend, plus (for "drift")
+the O(N) linearised image field on the host.
+
+Velocities are dimensionless, in D/tau with lengths in D, for forces along -x: v = scale * sum, with
+scale = drop_scale(N) = -5 / (32 N) unless another is given.
+"""
+from __future__ import annotations
+
+import importlib
+
+from ..validation import InputError
+from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
+from .models import DEFAULT_WALL_MODEL, POINT_FORCES, WALL_MODELS, PointForces, check_wall_model
+from .precision import PRECISIONS, check_precision
+
+__all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
+           "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "PRECISIONS", "BACKENDS", "check_backend",
+           "check_precision", "check_wall_model", "NEAR"]
+
+# name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
+BACKENDS = {"cpu": "solvers.mobility.cpu:CpuSum", "cuda": "solvers.mobility.cuda:CudaSum"}
+
+
+def drop_scale(n: int) -> float:
+    """Factor from 8*pi*eta*u/F (lengths in D) to D/tau for a force along -x."""
+    return -5.0 / (32.0 * n)
+
+
+def check_backend(backend: str) -> str:
+    """The backend name if it is registered and usable here, else an InputError saying why (no GPU, ...)."""
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+    if backend == "cuda":
+        from .cuda import cuda_module
+
+        cuda_module()
+    return backend
+
+
+def _backend_sum(backend: str):
+    module, name = BACKENDS[check_backend(backend)].split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces = POINT_FORCES, precision: str = "float64",
+                backend: str = "cpu", scale: float | None = None):
+    """A velocity kernel for N point forces: kernel(positions (N, 3) or flat, out) writes into out, returns it."""
+    n = int(n)
+    precision = check_precision(precision)
+    if not isinstance(model, PointForces):
+        raise InputError(f"model must be a PointForces, got {model!r}")
+    if not isinstance(geometry, (FreeSpace, Wall)):
+        raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
+    pair_sum = _backend_sum(backend)
+    scale = drop_scale(n) if scale is None else float(scale)
+    images = model.images if geometry.has_wall else "none"
+    if images == "blake":
+        return pair_sum(n, "wall", precision, scale)
+    free = pair_sum(n, "free", precision, scale)
+    if images == "none":
+        return free
+    from .drift import DriftSum
+
+    return DriftSum(free, scale)

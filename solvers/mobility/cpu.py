@@ -1,0 +1,152 @@
+"""The CPU backend: Numba O(N^2) sums of the pair formulas (pairs.py), free space and beside the wall.
+
+In free space G is even in r, so free_space_sum computes each pair once and
+adds it to both particles.  With a wall the image of b seen at a differs from
+that of a seen at b, so wall_sum runs over all ordered pairs.  At a = b the
+image expression is exactly the wall self term -3/(4h), so the image loop runs
+over all b and the Oseen loop skips b = a.  The skip is done
+without a branch (r^2 is lifted by 1 and the term multiplied by 0 on the
+diagonal) so that the inner loop vectorizes; two distinct particles at the
+same point still give inf, never a silently finite number.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import prange, uint64
+
+from .._jit import kernel
+from .pairs import low_part, oseen_x, pair_diff, wall_pair_x
+from .precision import Layout
+
+BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
+CHUNKS = 16  # fixed partition of the free-space pairs: the sum order is the same on any thread count
+
+# The inner index is unsigned on purpose: with a signed index Numba emits its
+# negative-index wraparound, LLVM cannot prove it dead, and the loop turns into
+# four gathers per vector (vgatherqps) instead of contiguous loads; 20-40 %
+# of the kernel's time on this machine.  tests/test_kernel_codegen.py checks
+# the assembly for gathers.
+
+
+@kernel(inline="always")
+def _free_row(a, x, xl, y, yl, z, zl, one, part):
+    """Pairs (a, b > a): G is even in r, so each pair term goes to both rows; b's share into part."""
+    n = x.shape[0]
+    xa, xla = x[a], low_part(xl, a)
+    ya, yla = y[a], low_part(yl, a)
+    za, zla = z[a], low_part(zl, a)
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for b in range(uint64(a + 1), uint64(n)):
+        dx = pair_diff(xa, xla, x, xl, b)
+        dy = pair_diff(ya, yla, y, yl, b)
+        dz = pair_diff(za, zla, z, zl, b)
+        gx, gy, gz = oseen_x(dx, dy, dz, one / np.sqrt(dx * dx + dy * dy + dz * dz))
+        ux += gx
+        uy += gy
+        uz += gz
+        part[0, b] += gx
+        part[1, b] += gy
+        part[2, b] += gz
+    part[0, a] += ux
+    part[1, a] += uy
+    part[2, a] += uz
+
+
+@kernel(parallel=True)
+def free_space_sum(x, xl, y, yl, z, zl, one, scale, part, out):
+    """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space, each pair computed once.
+
+    x, y, z: contiguous coordinates, float64, or for mixed precision the
+    float32 high parts with xl, yl, zl their float32 low parts (None for
+    float64); `one` of the pair arithmetic's type (see precision.PRECISIONS).  All sums
+    in float64.
+    part: float64 scratch (CHUNKS, 3, n).  Chunk c takes the row pairs
+    (p, n-1-p) for p = c, c + CHUNKS, ...: each row pair holds n - 1 pair
+    terms, so the chunks carry equal work, and each accumulates into its own
+    part[c]; the chunks are then summed in a fixed order.  Twice as fast as
+    the full double loop (results/kernel_benchmark.md), and still
+    bit-identical on any number of threads.
+    """
+    n = x.shape[0]
+    half = n // 2
+    for c in prange(CHUNKS):
+        pc = part[c]
+        pc[:] = 0.0
+        for p in range(c, half, CHUNKS):
+            _free_row(p, x, xl, y, yl, z, zl, one, pc)
+            _free_row(n - 1 - p, x, xl, y, yl, z, zl, one, pc)
+        if n % 2 == 1 and c == CHUNKS - 1:
+            _free_row(half, x, xl, y, yl, z, zl, one, pc)
+    for a in prange(n):
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for c in range(CHUNKS):
+            sx += part[c, 0, a]
+            sy += part[c, 1, a]
+            sz += part[c, 2, a]
+        out[a, 0] = scale * sx
+        out[a, 1] = scale * sy
+        out[a, 2] = scale * sz
+
+
+@kernel(parallel=True)
+def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
+    """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0.
+
+    Coordinates as for free_space_sum (float64, or float32 high parts x, y, z with low parts xl, yl,
+    zl); heights from zabs, in the pair arithmetic's type, since z is centred.
+    """
+    n = x.shape[0]
+    zero = one - one
+    for a in prange(n):
+        ua = uint64(a)
+        xa, xla = x[a], low_part(xl, a)
+        ya, yla = y[a], low_part(yl, a)
+        za, zla = z[a], low_part(zl, a)
+        ha = zabs[a]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for b0 in range(0, n, BLOCK):
+            bx = zero
+            by = zero
+            bz = zero
+            for b in range(uint64(b0), uint64(min(b0 + BLOCK, n))):
+                same = one if ua == b else zero
+                dx = pair_diff(xa, xla, x, xl, b)
+                dy = pair_diff(ya, yla, y, yl, b)
+                dz = pair_diff(za, zla, z, zl, b)
+                wx, wy, wz = wall_pair_x(dx, dy, dz, ha, zabs[b], same, one)
+                bx += wx
+                by += wy
+                bz += wz
+            ux += bx
+            uy += by
+            uz += bz
+        out[a, 0] = scale * ux
+        out[a, 1] = scale * uy
+        out[a, 2] = scale * uz
+
+
+class CpuSum:
+    """One pair sum ("free" or "wall") on the CPU: positions (N, 3) or flat -> velocities, into `out`."""
+
+    backend = "cpu"
+
+    def __init__(self, n: int, pairs: str, precision: str, scale: float):
+        self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
+        self.layout = Layout(self.n, precision)
+        self.one = self.layout.one
+        self.part = np.empty((CHUNKS, 3, self.n)) if pairs == "free" else None
+
+    def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
+        o = out.reshape(self.n, 3)
+        x, xl, y, yl, z, zl, zabs = self.layout(pos.reshape(self.n, 3))
+        if self.part is None:
+            wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.scale, o)
+        else:
+            free_space_sum(x, xl, y, yl, z, zl, self.one, self.scale, self.part, o)
+        return out

@@ -1,0 +1,180 @@
+"""The velocity sums on an NVIDIA GPU (Numba's CUDA target): the same pair formulas as the CPU backend (pairs.py), one drop per launch.
+
+Design, from the shape of the sum.  Every target a needs every source b: an
+all-pairs sum of ~N^2 independent pair terms with O(N) data, so it is
+arithmetic-bound once the sources are reused from on-chip memory.  One
+thread per target; the block's threads load TILE sources into shared memory
+together, each thread sums its target against the tile, then the next tile
+(the classic all-pairs N-body layout).  The pair formulas are the CPU
+kernel's own (pairs.oseen_x, pairs.image_x, compiled again as device
+functions), and the diagonal b = a is removed without a branch as on the CPU.
+
+Precision as on the CPU: "float64" everywhere; "mixed" takes float-float
+coordinates (float32 high and low parts), forms each difference as
+(hi_a - hi_b) + (lo_a - lo_b) in float32, does the pair arithmetic in
+float32, sums each tile in float32 and the tiles in float64.  Float64 is used
+only where the float-float scheme needs it: the running sum per target.
+
+Expected limit before measuring (H100 SXM): a wall pair costs about 60
+floating-point operations, two square roots and one division (~75 flop-
+equivalents); at ~60 Tflop/s float32 (FMA) that is ~8e11 pairs/s in mixed
+precision, and at ~30 Tflop/s float64 ~4e11 pairs/s, before occupancy and
+the special-function units (sqrt, division) take their share; free-space
+pairs are about half the work.  At N = 700 one launch is too small to fill
+the GPU (700 threads on 132 SMs), so there the launch and the copies, not the
+pairs, set the time: batching drops per launch is the way past that.
+
+The state is copied host -> device and back at each evaluation (7 N numbers
+in, 3 N out: at N = 7100 about 0.4 MB in float64 each way).
+"""
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+
+from ..validation import InputError
+from . import pairs
+from .precision import Layout
+
+TILE = 128  # threads per block = sources per shared-memory tile
+
+
+try:  # a module global: the CUDA simulator swaps it inside kernels (NUMBA_ENABLE_CUDASIM=1)
+    from numba import cuda
+except ImportError as _exc:  # pragma: no cover - numba without its CUDA target
+    cuda = None
+    _IMPORT_ERROR = str(_exc)
+
+
+def cuda_module():
+    """numba.cuda, or an InputError saying what to install or that there is no GPU."""
+    if cuda is None:  # pragma: no cover
+        raise InputError(f"backend 'cuda' needs Numba's CUDA target: pip install -e '.[cuda]' ({_IMPORT_ERROR})")
+    if not cuda.is_available():
+        raise InputError("backend 'cuda': no CUDA GPU is available on this machine (numba.cuda.is_available() "
+                         "is False); use the default CPU backend")
+    return cuda
+
+
+_COMPILED: dict = {}
+
+
+def _device(fn, **names):
+    """A CPU pair function's own source compiled as a CUDA device function, with the names it calls
+    (`names`) bound to their device versions: np.sqrt becomes math.sqrt, a pair function its device twin."""
+    py = fn.py_func
+    scope = dict(py.__globals__, **names)
+    return cuda.jit(device=True)(types.FunctionType(py.__code__, scope, py.__name__, py.__defaults__,
+                                                    py.__closure__))
+
+
+def _build(wall: bool, mixed: bool):
+    """Compile (once) the kernel for a scene and a precision."""
+    key = (wall, mixed)
+    if key in _COMPILED:
+        return _COMPILED[key]
+    cuda_module()
+    from numba import float32, float64
+
+    pair_t = float32 if mixed else float64
+    # the CPU kernel's pair formulas, compiled again as device functions (NVVM inlines them)
+    oseen = _device(pairs.oseen_x)
+    wall_pair = _device(pairs.wall_pair_x, oseen_x=oseen, image_x=_device(pairs.image_x), np=math)
+
+    @cuda.jit(fastmath=False)
+    def velocity_sum(coords, one, scale, out):
+        # coords rows: x, xl, y, yl, z, zl (centred; lo rows zero in float64), zabs (heights)
+        n = coords.shape[1]
+        a = cuda.grid(1)
+        t = cuda.threadIdx.x
+        sh = cuda.shared.array((7, TILE), dtype=pair_t)
+        zero = one - one
+        inside = a < n
+        xa = zero
+        xla = zero
+        ya = zero
+        yla = zero
+        za = zero
+        zla = zero
+        ha = zero
+        if inside:
+            xa = coords[0, a]
+            xla = coords[1, a]
+            ya = coords[2, a]
+            yla = coords[3, a]
+            za = coords[4, a]
+            zla = coords[5, a]
+            ha = coords[6, a]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for t0 in range(0, n, TILE):
+            b = t0 + t
+            if b < n:
+                for k in range(7):
+                    sh[k, t] = coords[k, b]
+            cuda.syncthreads()
+            if inside:
+                m = min(TILE, n - t0)
+                bx = zero
+                by = zero
+                bz = zero
+                for j in range(m):
+                    same = one if t0 + j == a else zero
+                    dx = (xa - sh[0, j]) + (xla - sh[1, j])
+                    dy = (ya - sh[2, j]) + (yla - sh[3, j])
+                    dz = (za - sh[4, j]) + (zla - sh[5, j])
+                    if wall:
+                        wx, wy, wz = wall_pair(dx, dy, dz, ha, sh[6, j], same, one)
+                        bx += wx
+                        by += wy
+                        bz += wz
+                    else:
+                        inv = (one - same) / math.sqrt(dx * dx + dy * dy + dz * dz + same)
+                        gx, gy, gz = oseen(dx, dy, dz, inv)
+                        bx += gx
+                        by += gy
+                        bz += gz
+                ux += bx
+                uy += by
+                uz += bz
+            cuda.syncthreads()
+        if inside:
+            out[a, 0] = scale * ux
+            out[a, 1] = scale * uy
+            out[a, 2] = scale * uz
+
+    _COMPILED[key] = velocity_sum
+    return velocity_sum
+
+
+class CudaSum:
+    """One pair sum ("free" or "wall") on the GPU: the host centres and splits the coordinates (the CPU's
+    Layout), the device sums.  A sibling of cpu.CpuSum with the same call."""
+
+    backend = "cuda"
+
+    def __init__(self, n: int, pairs: str, precision: str, scale: float):
+        self._cuda = cuda_module()
+        self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
+        self.layout = Layout(self.n, precision)
+        self.one = self.layout.one
+        self._dtype = np.float32 if self.layout.mixed else np.float64
+        self._host = np.zeros((7, self.n), dtype=self._dtype)  # lo rows stay zero in float64
+        self._device = self._cuda.to_device(self._host)
+        self._out = self._cuda.device_array((self.n, 3), dtype=np.float64)
+        self._sum = _build(pairs == "wall", self.layout.mixed)
+        self._blocks = (self.n + TILE - 1) // TILE
+
+    def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
+        x, xl, y, yl, z, zl, zabs = self.layout(pos.reshape(self.n, 3))
+        h = self._host
+        h[0], h[2], h[4], h[6] = x, y, z, zabs
+        if xl is not None:
+            h[1], h[3], h[5] = xl, yl, zl
+        self._device.copy_to_device(h)
+        self._sum[self._blocks, TILE](self._device, self.one, self.scale, self._out)
+        self._out.copy_to_host(out.reshape(self.n, 3))
+        return out

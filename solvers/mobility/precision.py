@@ -1,0 +1,53 @@
+"""Precisions, checked once, and the host-side layout of the coordinates each one sums on.
+
+"float64": everything in float64.
+"mixed": pair arithmetic in float32, summed in float64, on centred coordinates held as float32 high and low
+parts (x = hi + lo, the "float-float" positions of single-precision N-body codes).  A difference is
+(hi_a - hi_b) + (lo_a - lo_b): for a close pair far from the centre hi_a - hi_b is exact (Sterbenz), so the
+difference keeps float32 accuracy relative to itself wherever the pair is.  A first version rounded the
+centred coordinates to float32 and differenced those: good to 5e-7 on a compact drop, but once a tail
+stretches the cloud over hundreds of D the rounding, eps32 * extent, swamps the separations of close pairs
+(1e-3 to 1.5e-2 relative error on late snapshots of real runs).  Differences formed in float64 fix that too,
+at ~30 % more time; the hi/lo split costs ~10 % (results/kernel_benchmark.md).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..validation import InputError
+
+PRECISIONS = ("float64", "mixed")
+
+
+def check_precision(precision: str) -> str:
+    if precision not in PRECISIONS:
+        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
+    return precision
+
+
+class Layout:
+    """Positions (N, 3) -> the coordinate arrays a kernel sums on, in buffers owned here (no allocation per
+    call): x, xl, y, yl, z, zl centred on the cloud's mean (lo parts None in float64) and zabs, the heights
+    above the wall, in the pair arithmetic's type."""
+
+    def __init__(self, n: int, precision: str):
+        self.n = int(n)
+        self.mixed = check_precision(precision) == "mixed"
+        self.one = np.float32(1.0) if self.mixed else np.float64(1.0)  # the pair arithmetic's type
+        self.centred = np.empty((3, self.n))
+        self.hi = np.empty((4, self.n), dtype=np.float32) if self.mixed else None  # x, y, z, height
+        self.lo = np.empty((3, self.n), dtype=np.float32) if self.mixed else None
+        self.height = None if self.mixed else np.empty(self.n)
+
+    def __call__(self, p: np.ndarray):
+        c = self.centred
+        np.subtract(p.T, p.mean(axis=0)[:, None], out=c)  # centred: float64 results as before, hi parts small
+        if self.hi is None:
+            np.copyto(self.height, p[:, 2])
+            return c[0], None, c[1], None, c[2], None, self.height
+        hi, lo = self.hi, self.lo
+        np.copyto(hi[:3], c, casting="same_kind")
+        np.subtract(c, hi[:3], out=c)  # the rounding error, exact in float64 ...
+        np.copyto(lo, c, casting="same_kind")  # ... and rounded once more
+        hi[3] = p[:, 2]
+        return hi[0], lo[0], hi[1], lo[1], hi[2], lo[2], hi[3]
