@@ -15,6 +15,14 @@ The margins are declared here, before any cell ran (report/ladder.py applies the
   nothing is shown equivalent with >= 80 % power: margin = (1.645 + 0.84) SE, rounded up.  They are
   comparable to the paper's own row errors (its printed Table IV errors: median 13 % in L, 10 % in T), so
   "equivalent" means that no paper-sized ensemble could tell the rung from full images.
+- MARGIN_FAILED: and where the rung loses no more drops to failures than full images do, beyond this
+  many percentage points (one-sided 95 % upper bound of the difference of the failed fractions,
+  Agresti-Caffo).  A model without images lets a tail particle drift through the wall, which ends its drop
+  (the wall is still there): a rung that does that often is not enough, whatever its L and T.  This
+  criterion was written after a first 40 drops showed such crossings under "none" (8 of 40), before any
+  statistic of L or T was computed; its size, 2 points, is the largest failed fraction full images show
+  at any distance of results/ensemble_300 (4 of 300, 1.3 %, at h/D = 0.75), rounded up: a rung may lose as
+  many drops as the paper's model loses anywhere.
 - STRICT_MARGINS: the tighter margins the issue gave as its example (+-5 % L, +-8 % T), reported beside
   them; at 300 drops per cell they can be met only by shifts well under 1 %.
 """
@@ -39,7 +47,9 @@ PRECISION = "mixed"
 CONTROL = Tolerance()  # the paper's rtol 1e-3 / atol 1e-6
 MARGIN_LENGTH = 0.08  # relative shift of mean (L - V0 T)/D
 MARGIN_TIME = 0.12  # relative shift of the geometric mean T
+MARGIN_FAILED = 0.02  # absolute difference of the failed fractions
 STRICT_MARGINS = (0.05, 0.08)  # (L, T)
+TOST_Z = 1.6448536269514722  # one-sided 5 %: the 90 % interval
 
 
 @dataclass(frozen=True)
