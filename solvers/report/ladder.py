@@ -1,5 +1,292 @@
-"""The model ladder's report (placeholder until the verdicts land)."""
+"""The model ladder's report: each wall rung against full images on the same seeds, judged by its statistics.
+
+Per rung and h/D (solvers/ladder_study.py declares the cells and the margins):
+- the shifts of mean (L - V0 T)/D and of the geometric mean T from full images, with their 90 % intervals,
+  and the two one-sided tests (TOST) against the declared margins and against the strict ones;
+- the log-rank test on the censored break-up times and the drops lost to failures (Fisher, and the
+  one-sided 95 % bound of the difference of the failed fractions against MARGIN_FAILED);
+- the paired view: the seeds are shared, so the per-seed differences are tested too, and the correlation
+  of L and ln T between the rung and full images over the seeds says whether chaos has made the pairing
+  worthless by break-up;
+- the cost: velocity evaluations per drop against full images, and that ratio times the measured cost per
+  evaluation (results/model_ladder/velocity_error.json) as the CPU cost per drop.
+
+A verdict stands only on a complete cell: "equivalent within +-m" where L, T and the failures pass, else
+"not shown equivalent" with the criterion that failed.  A rung is enough from the smallest h/D at which it
+and every larger tested h/D are equivalent.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import ladder_study as study
+from .cells import UNRECORDED_CPU, cell_row, cost_cpu
+from .comparison import broken
+from .markdown import h_key, markdown_table
+
+README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
+                  "<!-- ladder:end -->")
+EQUIVALENT = "equivalent"
+NOT_SHOWN = "not shown equivalent"
+NOT_JUDGED = "not judged: cell still filling"
 
 
-def report(seeds, root, command, readme=None):
-    return None
+def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.REFERENCE_STORE):
+    """{rung: frame} of each rung's drops and the reference's frame, both cut to the ladder's h/D and seeds."""
+    from ..ensemble.store import Store
+
+    def cut(df):
+        if df.empty:
+            return df
+        df = df.copy()
+        df["h_over_d"] = df["h_over_d"].astype(float)
+        return df[df["h_over_d"].isin(list(study.LADDER_H)) & (df["seed"] < seeds)]
+
+    out = {}
+    for rung in rungs:
+        path = study.store_path(rung, root)
+        if (path / "drops").is_dir():
+            df = cut(Store(path).frame())
+            if not df.empty:
+                out[rung] = df
+    return out, cut(Store(reference).frame())
+
+
+def _ratio_interval(a: np.ndarray, b: np.ndarray, z: float) -> tuple[float, float, float]:
+    """mean(a)/mean(b) - 1 and its interval at z (delta method, independent samples)."""
+    ma, mb = a.mean(), b.mean()
+    sa, sb = a.std(ddof=1) / math.sqrt(len(a)), b.std(ddof=1) / math.sqrt(len(b))
+    d = ma / mb - 1.0
+    sd = abs(ma / mb) * math.hypot(sa / ma, sb / mb)
+    return d, d - z * sd, d + z * sd
+
+
+def _log_interval(a: np.ndarray, b: np.ndarray, z: float) -> tuple[float, float, float]:
+    """exp(mean ln a - mean ln b) - 1 and its interval at z (independent samples)."""
+    la, lb = np.log(a), np.log(b)
+    d = la.mean() - lb.mean()
+    sd = math.hypot(la.std(ddof=1) / math.sqrt(len(la)), lb.std(ddof=1) / math.sqrt(len(lb)))
+    return math.expm1(d), math.expm1(d - z * sd), math.expm1(d + z * sd)
+
+
+def failed_difference_bound(failed: int, n: int, ref_failed: int, ref_n: int, z: float = study.TOST_Z) -> float:
+    """One-sided upper bound of p_cell - p_ref (Agresti-Caffo: one failure and one success added to each)."""
+    p1, p2 = (failed + 1) / (n + 2), (ref_failed + 1) / (ref_n + 2)
+    return (p1 - p2) + z * math.sqrt(p1 * (1 - p1) / (n + 2) + p2 * (1 - p2) / (ref_n + 2))
+
+
+def paired(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
+    """Per-seed view over the seeds broken in both: correlation of L and of ln T, and the paired shifts'
+    standard errors against the unpaired ones (a ratio near 1: the pairing buys nothing)."""
+    a = broken(cell).set_index("seed")
+    b = broken(ref).set_index("seed")
+    common = a.index.intersection(b.index)
+    out = {"paired_seeds": len(common)}
+    if len(common) < 8:
+        return out | {"rho_L": float("nan"), "rho_lnT": float("nan"), "paired_se_ratio_L": float("nan"),
+                      "paired_se_ratio_lnT": float("nan")}
+    La, Lb = a.loc[common, "length"].to_numpy(float), b.loc[common, "length"].to_numpy(float)
+    ta, tb = np.log(a.loc[common, "time"].to_numpy(float)), np.log(b.loc[common, "time"].to_numpy(float))
+    out["rho_L"] = float(np.corrcoef(La, Lb)[0, 1])
+    out["rho_lnT"] = float(np.corrcoef(ta, tb)[0, 1])
+    # SE of a paired mean difference over that of two independent means of the same samples
+    out["paired_se_ratio_L"] = float(np.std(La - Lb, ddof=1) / math.hypot(La.std(ddof=1), Lb.std(ddof=1)))
+    out["paired_se_ratio_lnT"] = float(np.std(ta - tb, ddof=1) / math.hypot(ta.std(ddof=1), tb.std(ddof=1)))
+    return out
+
+
+def evaluation_cost_ratio(root: Path, rung: str, precision: str = study.PRECISION) -> float:
+    """The rung's cost per evaluation over full images', as measured in one run (velocity_error.json)."""
+    path = Path(root) / "velocity_error.json"
+    if not path.exists():
+        return float("nan")
+    cost = json.loads(path.read_text())["cost_seconds"]
+    return cost[f"{rung}_{precision}"] / cost[f"blake_{precision}"]
+
+
+def ladder_row(rung: str, h: float, cell: pd.DataFrame, ref: pd.DataFrame, seeds: int, root: Path,
+               cpu: str) -> dict:
+    row = {"rung": rung, "h_over_d": h}
+    row.update(cell_row(cell, ref, cpu))
+    row["reference_drops"] = len(ref)
+    row["reference_failed"] = int((ref["status"] < 0).sum())
+    b, rb = broken(cell), broken(ref)
+    z = study.TOST_Z
+    if len(b) >= 2 and len(rb) >= 2:
+        L, rL = b["length"].to_numpy(float), rb["length"].to_numpy(float)
+        T, rT = b["time"].to_numpy(float), rb["time"].to_numpy(float)
+        row["L_shift"], row["L_lo90"], row["L_hi90"] = _ratio_interval(L, rL, z)
+        row["T_shift"], row["T_lo90"], row["T_hi90"] = _log_interval(T, rT, z)
+    else:
+        row.update({k: float("nan") for k in ("L_shift", "L_lo90", "L_hi90", "T_shift", "T_lo90", "T_hi90")})
+    row["failed_diff_bound"] = failed_difference_bound(row["failed"], len(cell), row["reference_failed"], len(ref))
+    for tag, (mL, mT) in (("", (study.MARGIN_LENGTH, study.MARGIN_TIME)), ("strict_", study.STRICT_MARGINS)):
+        row[f"{tag}L_equivalent"] = bool(-mL < row["L_lo90"] and row["L_hi90"] < mL)
+        row[f"{tag}T_equivalent"] = bool(-mT < row["T_lo90"] and row["T_hi90"] < mT)
+    row["failures_within_margin"] = bool(row["failed_diff_bound"] < study.MARGIN_FAILED)
+    row.update(paired(cell, ref))
+    row["complete"] = len(cell) >= seeds and len(ref) >= seeds
+    ref_nfev = pd.to_numeric(ref["nfev"], errors="coerce").median()
+    row["nfev_vs_blake"] = row["nfev_median"] / ref_nfev if ref_nfev else float("nan")
+    row["evaluation_cost_vs_blake"] = evaluation_cost_ratio(root, rung)
+    row["cost_vs_blake"] = row["nfev_vs_blake"] * row["evaluation_cost_vs_blake"]
+    row["verdict"], row["why"] = verdict(row)
+    return row
+
+
+def verdict(row: dict) -> tuple[str, str]:
+    if not row["complete"]:
+        return NOT_JUDGED, ""
+    failed = [name for name, ok in (("L", row["L_equivalent"]), ("T", row["T_equivalent"]),
+                                    ("failures", row["failures_within_margin"])) if not ok]
+    if not failed:
+        return f"{EQUIVALENT} within +-{100 * study.MARGIN_LENGTH:g} % L, +-{100 * study.MARGIN_TIME:g} % T", ""
+    return NOT_SHOWN, "outside the margin: " + ", ".join(failed)
+
+
+def enough_from(table: pd.DataFrame) -> dict[str, float | None]:
+    """Per rung: the smallest tested h/D from which it and every larger tested h/D are equivalent (None:
+    nowhere, or not yet judged)."""
+    out = {}
+    for rung, g in table.groupby("rung", sort=False):
+        g = g.sort_values("h_over_d", ascending=False)
+        if not g["complete"].all():
+            out[rung] = None
+            continue
+        best = None
+        for _, r in g.iterrows():
+            if not r["verdict"].startswith(EQUIVALENT):
+                break
+            best = float(r["h_over_d"])
+        out[rung] = best
+    return out
+
+
+def compare(seeds: int, root: Path, rungs=study.RUNGS) -> pd.DataFrame:
+    data, ref = frames(seeds, root, rungs)
+    if ref.empty:
+        return pd.DataFrame()
+    cpu = cost_cpu(data) if data else UNRECORDED_CPU
+    rows = []
+    for rung, df in data.items():
+        for h in study.LADDER_H:
+            cell, r = df[df["h_over_d"] == h], ref[ref["h_over_d"] == h]
+            if len(cell) and len(r):
+                rows.append(ladder_row(rung, h, cell, r[r["seed"].isin(cell["seed"])] if len(cell) < seeds else r,
+                                       seeds, root, cpu))
+    return pd.DataFrame(rows)
+
+
+def chart(table: pd.DataFrame, path: Path) -> None:
+    """Statistical model-precision: each cell's shift (90 % interval) against its CPU cost per drop, the
+    margins drawn; one panel for L, one for T."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
+    markers = {"none": "o", "drift": "s"}
+    for ax, (key, margin, strict, name) in zip(axes, (("L", study.MARGIN_LENGTH, study.STRICT_MARGINS[0],
+                                                       "mean (L - V0 T)/D"),
+                                                      ("T", study.MARGIN_TIME, study.STRICT_MARGINS[1],
+                                                       "geometric mean T"))):
+        ax.axhspan(-100 * margin, 100 * margin, color="0.9", label=f"margin +-{100 * margin:g} %")
+        for s in (-strict, strict):
+            ax.axhline(100 * s, color="0.6", ls=":", lw=1)
+        ax.axhline(0, color="k", lw=0.6)
+        for rung, g in table.groupby("rung", sort=False):
+            x = g["cost_vs_blake"].to_numpy(float)
+            y = 100 * g[f"{key}_shift"].to_numpy(float)
+            lo = y - 100 * g[f"{key}_lo90"].to_numpy(float)
+            hi = 100 * g[f"{key}_hi90"].to_numpy(float) - y
+            ax.errorbar(x, y, yerr=[lo, hi], fmt=markers.get(rung, "^"), capsize=3, label=rung)
+            for xi, yi, h in zip(x, y, g["h_over_d"]):
+                ax.annotate(f"h/D {h:g}", (xi, yi), textcoords="offset points", xytext=(5, 4), fontsize=8)
+        ax.set_xlabel("CPU cost per drop / full images")
+        ax.set_ylabel(f"shift of {name} (%), 90 % interval")
+        ax.set_title(f"{name}: rung against full images")
+    axes[0].legend(fontsize=8, loc="best")
+    fig.suptitle("Statistical model-precision: the wall rungs at h/D = 30, 10, 5 (300 seeds each)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _pct(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{100 * v:+.1f}"
+
+
+def block(table: pd.DataFrame, seeds: int, root: Path) -> str:
+    """The README's generated block: which model each scene needs, with the evidence."""
+    if table.empty:
+        return "No ladder cell has drops yet: run `python -m solvers ladder`."
+    enough = enough_from(table)
+    lines = [f"Generated from `{Path(root).as_posix()}` (see its `ladder.md`): each rung below full images at "
+             f"h/D = {', '.join(f'{h:g}' for h in study.LADDER_H)}, seeds 0-{seeds - 1}, against full images on the "
+             "same seeds (`results/ensemble_300`), the paper's protocol otherwise. Margins declared in "
+             f"`solvers/ladder_study.py` before the cells ran: +-{100 * study.MARGIN_LENGTH:g} % in mean L, "
+             f"+-{100 * study.MARGIN_TIME:g} % in the geometric mean T (90 % intervals, two one-sided tests), and at "
+             f"most {100 * study.MARGIN_FAILED:g} points more drops lost to failures (one-sided 95 %).", ""]
+    view = pd.DataFrame({
+        "rung": table["rung"], "h/D": table["h_over_d"].map(h_key), "drops": table["drops"],
+        "failed (ref)": [f"{f} ({rf})" for f, rf in zip(table["failed"], table["reference_failed"])],
+        "L shift %": table["L_shift"].map(_pct),
+        "L 90 %": [f"[{_pct(a)}, {_pct(b)}]" for a, b in zip(table["L_lo90"], table["L_hi90"])],
+        "T shift %": table["T_shift"].map(_pct),
+        "T 90 %": [f"[{_pct(a)}, {_pct(b)}]" for a, b in zip(table["T_lo90"], table["T_hi90"])],
+        "log-rank p": table["logrank_p"], "cost / blake": table["cost_vs_blake"],
+        "verdict": [v + (f" ({w})" if w else "") for v, w in zip(table["verdict"], table["why"])]})
+    lines += [markdown_table(view, ".2g"), ""]
+    for rung, h in enough.items():
+        if h is None:
+            judged = table[table["rung"] == rung]["complete"].all()
+            lines.append(f"- `{rung}`: " + ("not shown equivalent at any tested distance; full images stay." if judged
+                                           else "not judged yet (cells still filling)."))
+        else:
+            lines.append(f"- `{rung}`: equivalent within the margins from h/D = {h:g} up (every larger tested h/D too).")
+    rho = table[["rho_L", "rho_lnT"]].abs().max()
+    se = table[["paired_se_ratio_L", "paired_se_ratio_lnT"]].min()
+    if rho.notna().all():
+        lines.append(f"- Pairing: over the seeds broken in both, |correlation| between a rung and full images is at "
+                     f"most {rho['rho_L']:.2f} in L and {rho['rho_lnT']:.2f} in ln T; a paired test's standard error "
+                     f"would be at least {se['paired_se_ratio_L']:.2f} (L) and {se['paired_se_ratio_lnT']:.2f} (ln T) "
+                     "of the unpaired one. The verdicts use the unpaired tests.")
+    return "\n".join(lines)
+
+
+def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None) -> pd.DataFrame:
+    from ..provenance import markdown_footer
+    from .markdown import update_readme
+
+    root = Path(root)
+    table = compare(seeds, root)
+    root.mkdir(parents=True, exist_ok=True)
+    if table.empty:
+        return table
+    table.to_csv(root / "cells.csv", index=False)
+    chart(table, root / "model_precision.png")
+    text = block(table, seeds, root)
+    cols = ["rung", "h_over_d", "drops", "failed", "reference_failed", "failed_diff_bound", "breakup_2",
+            "breakup_3", "no_breakup", "length", "length_err", "L_shift", "L_lo90", "L_hi90", "T_shift", "T_lo90",
+            "T_hi90", "L_equivalent", "T_equivalent", "strict_L_equivalent", "strict_T_equivalent",
+            "failures_within_margin", "logrank_p", "anderson_darling_L_p", "failed_p", "rho_L", "rho_lnT",
+            "paired_se_ratio_L", "paired_se_ratio_lnT", "nfev_median", "nfev_vs_blake", "evaluation_cost_vs_blake",
+            "cost_vs_blake", "cpu_seconds_median", "verdict", "why"]
+    lines = ["# The model ladder: which wall model a scene needs", "", text, "", "## Every column", "",
+             "Shifts as fractions (L: ratio of means - 1; T: ratio of geometric means - 1) with 90 % intervals; "
+             "strict_*: the same TOST at the strict margins "
+             f"(+-{100 * study.STRICT_MARGINS[0]:g} % L, +-{100 * study.STRICT_MARGINS[1]:g} % T). "
+             "failed_diff_bound: one-sided 95 % upper bound of the difference of failed fractions. Cost: median "
+             "nfev over full images' median, times the cost per evaluation measured in one run "
+             "(velocity_error.md); cpu_seconds_median from this store's own records.", "",
+             markdown_table(table[[c for c in cols if c in table]]), "", "![model precision](model_precision.png)", ""]
+    (root / "ladder.md").write_text("\n".join(lines) + markdown_footer(command))
+    if readme is not None:
+        update_readme(readme, text, *README_MARKERS)
+    return table

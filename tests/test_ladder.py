@@ -1,0 +1,86 @@
+"""The model ladder's verdict machinery (issue 29): TOST against declared margins, the failure bound, the
+"enough from" rule and auto, on synthetic seeded ensembles."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from solvers import ladder, ladder_study as study
+from solvers.report import ladder as report
+
+RNG = 20261217
+
+
+def ensemble(n: int, seed: int, h: float, length_scale: float = 1.0, time_scale: float = 1.0, failed: int = 0):
+    """n drops like the reference's (L ~ 180 D with CV 0.3, ln T sd 0.48 about ln 600), `failed` of them failed."""
+    rng = np.random.default_rng(seed)
+    L = length_scale * 180 * rng.lognormal(0.0, 0.3, n)
+    T = time_scale * 600 * rng.lognormal(0.0, 0.48, n)
+    status = np.where(np.arange(n) < failed, -1, 1)
+    return pd.DataFrame({"seed": np.arange(n), "h_over_d": h, "status": status, "broke": status > 0,
+                         "time": np.where(status > 0, T, np.nan), "length": np.where(status > 0, L, np.nan),
+                         "n_fragments": np.where(status > 0, 2, 0), "t_final": np.where(status > 0, T + 40, T / 2),
+                         "nfev": 4000.0, "t_max": 3920.0, "failure_time": np.where(status > 0, np.nan, T / 2),
+                         "reason": np.where(status > 0, "observer", "wall_crossing")})
+
+
+def row(cell, ref, seeds=300):
+    return report.ladder_row("none", 10.0, cell, ref, seeds, study.ROOT, "unrecorded")
+
+
+def test_the_same_distribution_is_shown_equivalent_within_the_declared_margins():
+    r = row(ensemble(300, RNG, 10.0), ensemble(300, RNG + 1, 10.0))
+    assert r["L_equivalent"] and r["T_equivalent"] and r["failures_within_margin"]
+    assert r["verdict"].startswith(report.EQUIVALENT)
+
+
+@pytest.mark.parametrize("scales, criterion", [((1.25, 1.0), "L"), ((1.0, 1.35), "T")])
+def test_a_shift_beyond_the_margin_is_not_shown_equivalent_and_says_which(scales, criterion):
+    r = row(ensemble(300, RNG, 10.0, *scales), ensemble(300, RNG + 1, 10.0))
+    assert r["verdict"] == report.NOT_SHOWN and criterion in r["why"]
+
+
+def test_a_rung_that_loses_drops_to_the_wall_is_not_enough_whatever_its_l_and_t():
+    r = row(ensemble(300, RNG, 10.0, failed=20), ensemble(300, RNG + 1, 10.0))
+    assert not r["failures_within_margin"] and "failures" in r["why"]
+    assert report.failed_difference_bound(0, 300, 0, 300) < study.MARGIN_FAILED
+    assert report.failed_difference_bound(12, 300, 0, 300) > study.MARGIN_FAILED
+
+
+def test_a_cell_still_filling_has_no_verdict():
+    r = row(ensemble(100, RNG, 10.0), ensemble(300, RNG + 1, 10.0))
+    assert r["verdict"] == report.NOT_JUDGED
+
+
+def test_enough_from_needs_every_larger_distance_equivalent():
+    eq = report.EQUIVALENT + " within"
+    t = pd.DataFrame({"rung": ["none"] * 3 + ["drift"] * 3, "h_over_d": [30.0, 10.0, 5.0] * 2,
+                      "complete": True, "verdict": [eq, report.NOT_SHOWN, eq, eq, eq, report.NOT_SHOWN]})
+    assert report.enough_from(t) == {"none": 30.0, "drift": 10.0}
+    t.loc[0, "verdict"] = report.NOT_SHOWN
+    assert report.enough_from(t)["none"] is None
+
+
+def test_the_margins_are_declared_once_and_tighter_strict_ones_beside_them():
+    assert 0 < study.STRICT_MARGINS[0] < study.MARGIN_LENGTH < 0.2
+    assert 0 < study.STRICT_MARGINS[1] < study.MARGIN_TIME < 0.2
+    assert study.CELLS == tuple(study.LadderCell(r, h) for r in study.RUNGS for h in study.LADDER_H)
+
+
+def test_auto_picks_the_cheapest_rung_the_verdict_allows(monkeypatch):
+    monkeypatch.setattr(ladder, "ENOUGH_FROM", {"none": 30.0, "drift": 10.0})
+    assert ladder.auto_model(70.0) == "none"
+    assert ladder.auto_model(10.0) == "drift"
+    assert ladder.auto_model(5.0) == "blake"
+    assert ladder.auto_model(math.inf) == "blake"
+
+
+def test_the_plan_interleaves_rounds_of_seeds_over_every_cell():
+    plan = study.plan(study.RUNGS, 50)
+    first = plan[: len(study.CELLS) * study.ROUND]
+    assert {(s.model, s.scene.h_over_d) for _, s in first} == {(c.rung, c.h_over_d) for c in study.CELLS}
+    assert max(s.scene.seed for _, s in first) == study.ROUND - 1
+    assert all(s.model in study.RUNGS and s.method == "ode113" and s.precision == study.PRECISION for _, s in plan)
