@@ -6,4 +6,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${OUT:-results/gpu}"
 mkdir -p "$OUT"
-PYTHONPATH=. timeout 470 python bench/device_check.py --out "$OUT" "$@"
+# the interpreter: $PYTHON if set, else the project's .venv if there is one, else python3 (a bare `python`
+# is missing outside an activated venv on many machines)
+PY="${PYTHON:-}"
+if [ -z "$PY" ]; then
+  if [ -x .venv/bin/python ]; then PY=.venv/bin/python; else PY="$(command -v python3 || command -v python)"; fi
+fi
+PYTHONPATH=. timeout 470 "$PY" bench/device_check.py --out "$OUT" "$@"

@@ -14,6 +14,7 @@ import sys
 import traceback
 from pathlib import Path
 
+from .limits import MAX_DROPS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
 
@@ -57,6 +58,9 @@ def _h_list(text: str) -> list[float]:
             raise UsageError(f"--h-over-d: {part!r} is not a number (use a comma list such as inf,5,1)") from None
         if math.isnan(v) or v <= 0.5:
             raise UsageError(f"--h-over-d: {part} must be > 0.5 (drop clear of the wall) or inf")
+        if v in out:  # 5,5 or inf,1e400: one row each, said once
+            print(f"note: --h-over-d: {part} repeats h/D = {v:g}; it is run once", file=sys.stderr)
+            continue
         out.append(v)
     if not out:
         raise UsageError("--h-over-d: give at least one value")
@@ -89,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--dt", type=float, help="step size in tau, fixed-step methods (abm4); required there")
     t.add_argument("--t-max", type=float, help="T_k in tau: a drop unbroken by then counts as no break-up "
                                                "(default: smoke %g, paper %g)" % (smoke["t_max"], PAPER_T_MAX))
-    t.add_argument("--out", type=Path, help="results store and report directory (default: runs/<preset>)")
+    t.add_argument("--out", type=_dir_arg, help="results store and report directory (default: runs/<preset>)")
     t.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     t.add_argument("--scheduler", metavar="ADDRESS",
                    help="send the drops to this dask.distributed scheduler (needs the [dask] extra)")
@@ -106,18 +110,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
+    t.add_argument("--allow-large", action="store_true",
+                   help="run even above the limit on one drop's estimated time, a week of one core (solvers/limits.py; "
+                        "the drops of one run stay capped at %d)" % MAX_DROPS)
     t.add_argument("--sensitivity", action=argparse.BooleanOptionalAction, default=None,
                    help="also run the one-parameter detector variants (default: on for paper, off for smoke)")
     r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store",
                        description="Rewrite the tables, fits and figures of a store without running any drop.")
-    r.add_argument("--out", type=Path, required=True, help="the results store directory")
+    r.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
     st = sub.add_parser("study", help="run or extend the statistical work-precision study, then its report",
                         description="Every cell of the study (solvers/study.py) at h/D = inf and 1, resumable, "
                                     "then cells.md, verdicts.csv and the chart in --root.")
     st.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per cell and h/D (default: 300)")
     st.add_argument("--cells", help="comma list of cell names (default: all; see solvers/study.py)")
-    st.add_argument("--root", type=Path, default=Path("results") / "statistics",
+    st.add_argument("--root", type=_dir_arg, default=Path("results") / "statistics",
                     help="where the cells' stores and the report go (default: results/statistics)")
     st.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     st.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
@@ -133,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "then the verdicts against the margins declared in solvers/ladder_study.py.")
     lad.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per rung and h/D (default: 300)")
     lad.add_argument("--rungs", help="comma list of rungs (default: none,drift)")
-    lad.add_argument("--root", type=Path, default=Path("results") / "model_ladder",
+    lad.add_argument("--root", type=_dir_arg, default=Path("results") / "model_ladder",
                      help="where the rungs' stores and the report go (default: results/model_ladder)")
     lad.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     lad.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
@@ -145,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "power laws, the laboratory-frame comparison and the figure in --root.")
     ln.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/large_n.py)")
     ln.add_argument("--seeds", type=int, help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
-    ln.add_argument("--root", type=Path, default=Path("results") / "large_n",
+    ln.add_argument("--root", type=_dir_arg, default=Path("results") / "large_n",
                     help="where the sizes' stores and the report go (default: results/large_n)")
     ln.add_argument("--base", default=str(Path("results") / "ensemble_300"),
                     help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
@@ -157,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the N dependence")
     ln.add_argument("--no-progress", action="store_true", help="no progress bar")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
-    pic.add_argument("--out", type=Path, required=True, help="the results store directory")
+    pic.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
     pic.add_argument("--count", type=int, default=4, help="how many drops, spread over h/D (default: 4)")
     pic.add_argument("--fragments", type=int, default=2,
                      help="only drops that broke into at least this many fragments (default: 2)")
@@ -167,6 +174,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _dir_arg(text: str) -> Path:
+    """A directory option's value: never empty (Path("") is the current directory, written into unasked)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("give a directory name (an empty one would write into the current "
+                                         "directory)")
+    return Path(text)
+
+
 def _writable_dir(path: Path, option: str) -> None:
     """--out must be a directory we can write (or creatable): say so in one line, before any work."""
     if path.exists() and not path.is_dir():
@@ -174,6 +189,18 @@ def _writable_dir(path: Path, option: str) -> None:
     probe = path if path.exists() else next((q for q in path.parents if q.exists()), Path("."))
     if not os.access(probe, os.W_OK | os.X_OK):
         raise UsageError(f"{option}: {probe} is not writable; choose another directory")
+
+
+MAX_PICTURES = 24  # drops drawn in one picture: more is not a picture anyone can read
+PICTURE_FORMATS = (".png", ".pdf", ".svg", ".jpg")
+
+
+def _picture_name(name: str) -> None:
+    """--name is a plain file name in the store, with a format matplotlib writes."""
+    if not name or Path(name).name != name or name in (".", ".."):
+        raise UsageError(f"--name must be a plain file name inside --out (no directories), got {name!r}")
+    if Path(name).suffix.lower() not in PICTURE_FORMATS:
+        raise UsageError(f"--name must end in one of {', '.join(PICTURE_FORMATS)}, got {name!r}")
 
 
 def _readme_file(path: Path | None) -> None:
@@ -208,6 +235,13 @@ def _settings(args) -> dict:
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be a positive integer, got {args.workers!r}")
     s["h_values"] = _h_list(s["h_over_d"]) if isinstance(s["h_over_d"], str) else list(s["h_over_d"])
+    if args.scheduler and args.workers is not None:
+        raise UsageError("--workers sets local processes and is not used with --scheduler: give the Dask workers "
+                         "their processes where they start (dask worker ADDRESS --nworkers K --nthreads 1)")
+    from .limits import check_run
+
+    check_run(s["n_particles"], s["t_max"], s["control"], s["seeds"] * len(s["h_values"]), args.allow_large,
+              _flag)
     return s
 
 
@@ -230,14 +264,20 @@ def main(argv=None) -> int:
                 raise UsageError(f"--out: {args.out} is not a results store directory")
             _writable_dir(args.out, "--out")
             _readme_file(args.readme)
-            report = write_report(Store(args.out), args.out, command, readme=args.readme)
+            store = Store(args.out)
+            store.export_csv()  # drops.csv and the tables always say the same
+            report = write_report(store, args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
             _say_missing(report, args.out)
             return 0
         if args.command == "study":
             from . import study
 
-            names = args.cells.split(",") if args.cells else [c.name for c in study.CELLS]
+            if args.cells is not None and not args.cells.strip(","):
+                raise UsageError("--cells: give at least one cell name (leave the option out for every cell)")
+            if args.scheduler and args.workers is not None:
+                raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
+            names = list(dict.fromkeys(args.cells.split(","))) if args.cells else [c.name for c in study.CELLS]
             unknown = [n for n in names if n not in study.BY_NAME]
             if unknown:
                 raise UsageError(f"--cells: unknown {', '.join(unknown)}; known: {', '.join(study.BY_NAME)}")
@@ -261,7 +301,9 @@ def main(argv=None) -> int:
         if args.command == "ladder":
             from . import ladder_study
 
-            rungs = args.rungs.split(",") if args.rungs else list(ladder_study.RUNGS)
+            if args.rungs is not None and not args.rungs.strip(","):
+                raise UsageError("--rungs: give at least one rung (leave the option out for every rung)")
+            rungs = list(dict.fromkeys(args.rungs.split(","))) if args.rungs else list(ladder_study.RUNGS)
             unknown = [r for r in rungs if r not in ladder_study.RUNGS]
             if unknown:
                 raise UsageError(f"--rungs: unknown {', '.join(unknown)}; known: {', '.join(ladder_study.RUNGS)}")
@@ -290,6 +332,9 @@ def main(argv=None) -> int:
                     wanted = [int(v) for v in args.n.split(",")]
                 except ValueError:
                     raise UsageError(f"--n: {args.n!r} is not a comma list of integers") from None
+                if len(set(wanted)) < len(wanted):
+                    print(f"note: --n: {args.n} repeats a size; each is run once", file=sys.stderr)
+                    wanted = list(dict.fromkeys(wanted))
                 if any(n < 2 for n in wanted):
                     raise UsageError(f"--n: every N must be at least 2, got {args.n}")
                 if args.seeds is None and any(n not in large_n.BY_N for n in wanted):
@@ -302,6 +347,11 @@ def main(argv=None) -> int:
             _writable_dir(args.root, "--root")
             _readme_file(args.readme)
             base = None if args.base == "none" else Path(args.base)
+            if base is not None and not (base / "drops").is_dir():
+                raise UsageError(f"--base: {base} is not a results store (no drops/ folder); give the store holding "
+                                 "N = 700 at these distances, or 'none'")
+            if args.scheduler and args.workers is not None:
+                raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
@@ -320,8 +370,13 @@ def main(argv=None) -> int:
 
             if not args.out.is_dir():
                 raise UsageError(f"--out: {args.out} is not a results store directory")
-            if args.count < 1:
-                raise UsageError(f"--count must be a positive integer, got {args.count}")
+            if not 1 <= args.count <= MAX_PICTURES:
+                raise UsageError(f"--count must be between 1 and {MAX_PICTURES} (drops in one picture), got {args.count}")
+            if args.fragments < 2:
+                raise UsageError(f"--fragments must be at least 2 (a break-up has two fragments or more), "
+                                 f"got {args.fragments}")
+            _picture_name(args.name)
+            _writable_dir(args.out, "--out")
             store = Store(args.out)
             records = store.records()
             if args.key:
@@ -343,6 +398,7 @@ def main(argv=None) -> int:
         _writable_dir(out, "--out")
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                            sensitivity=s["sensitivity"], precision=args.precision, backend=args.backend,
+                           check_device=not args.scheduler,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
@@ -366,6 +422,10 @@ def main(argv=None) -> int:
         return 0
     except (UsageError, InputError) as exc:  # bad input or environment: the user can fix it
         print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the environment (a full disk, a read-only store, a name too long): one line
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"{PROG}: error: {exc.strerror or exc}{where} (finished drops are kept in the store)", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
         print("\ninterrupted: every finished drop is in the store; run the same command again to resume",

@@ -47,9 +47,14 @@ class DropRHS:
         if found is not None:
             return found
         if self.n > 1:
-            d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-            np.fill_diagonal(d, np.inf)
-            a, b = np.unravel_index(int(np.argmin(d)), d.shape)
-            if d[a, b] < NEAR:
-                return int(a), f"particles {a} and {b} are {float(d[a, b]):.3g} D apart"
+            # the closest pair by a k-d tree: O(N) memory (a dense N x N matrix is 1.2 GB at N = 7100); the
+            # first particle of the pair is the lower index, as the dense argmin gave
+            from scipy.spatial import cKDTree
+
+            dist, nearest = cKDTree(pos).query(pos, k=2)
+            a = int(np.argmin(dist[:, 1]))
+            b = int(nearest[a, 1]) if int(nearest[a, 1]) != a else int(nearest[a, 0])  # coincident points
+            d = float(np.linalg.norm(pos[a] - pos[b]))
+            if d < NEAR:
+                return a, f"particles {a} and {b} are {d:.3g} D apart"
         return None

@@ -86,4 +86,10 @@ def h_over_d(value, name: str = "h_over_d") -> float:
             f"{name} must be > 0.5 (the drop of diameter 1 must not touch the wall) or inf, "
             f"got {value!r}"
         )
+    if math.isfinite(value) and value > MAX_FINITE_H:
+        raise InputError(f"{name} = {value:g} is beyond {MAX_FINITE_H:g}, where the wall's images move the drop by "
+                         f"less than 1e-6 of its speed and the heights lose their digits: use inf (no wall)")
     return value
+
+
+MAX_FINITE_H = 1e6  # h/D beyond this is no wall in any statistic, and z = h loses float64 digits of the drop

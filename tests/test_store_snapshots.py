@@ -21,7 +21,7 @@ def fake_record(key: str, rng, snapshots: bool) -> DropRecord:
     rec = DropRecord.from_json({
         "key": key, "status": 1, "reason": "observer", "broke": True, "h_over_d": 1.0, "seed": 0,
         "n_particles": 200, "n_fragments": 2, "detector_link": 2.5, "detector_min_fragment": 0.1,
-        "detector_bend": 0.5, "detector_confirm_time": 20.0, "detector_max_gap": 4.0, "time": 100.0,
+        "detector_bend": 0.5, "detector_confirm_time": 20.0, "detector_max_gap": 4.0, "time": 100.0, "length": 40.0,
         "split_time": 120.0, "confirm_time": 140.0, "t_final": 140.0})
     if snapshots:
         rec.snapshots = {label: (t, (rng.normal(size=(200, 3)) + [0, 0, 3]).astype(np.float32))

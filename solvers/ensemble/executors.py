@@ -147,6 +147,19 @@ class LocalExecutor:
         pool.shutdown(wait=True)
 
 
+DASK_NUMBA_THREADS = 1  # per Dask task: Dask's own threads and processes are the parallelism, as the local
+# executor's workers are (with Numba's default, every task would start a thread per core, and two tasks
+# on a 2-core worker would run at 4x the CPU time of a local run)
+
+
+def run_drop_on_dask(spec):
+    """run_drop on a Dask worker, on DASK_NUMBA_THREADS Numba threads."""
+    import numba
+
+    numba.set_num_threads(DASK_NUMBA_THREADS)
+    return run_drop(spec)
+
+
 class DaskExecutor:
     """The same drops on a dask.distributed cluster at `address` (retried if a worker dies).
 
@@ -178,7 +191,7 @@ class DaskExecutor:
 
         with Client(self.address, timeout="30s") as client:
             self._wait_for_a_worker(client)
-            futures = [client.submit(run_drop, s, key=f"drop-{s.key}", pure=True, retries=self.retries)
+            futures = [client.submit(run_drop_on_dask, s, key=f"drop-{s.key}", pure=True, retries=self.retries)
                        for s in specs]
             try:
                 for fut in as_completed(futures):

@@ -179,21 +179,61 @@ SCHEMA = {
 }
 
 
+# the numeric settings: a detector parameter or tolerance stored as a string is not the number it names
+NUMERIC_SETTINGS = ("rtol", "atol", "dt", "snapshot_dt", "max_nfev")
+VARIANT_SCHEMA = {k: v for k, v in SCHEMA.items() if k in OUTCOME_FIELDS}
+
+
+class NewerRecordError(ValueError):
+    """A record written by a newer version of this code: not corrupt, and not ours to rewrite."""
+
+
+def _check_type(name: str, v, kinds) -> None:
+    if v is None:
+        ok = None in kinds
+    elif isinstance(v, bool):
+        ok = bool in kinds
+    else:
+        ok = any(k is not None and k is not bool and isinstance(v, k) for k in kinds)
+    if not ok:
+        raise ValueError(f"field {name!r} holds {v!r} ({type(v).__name__}), expected "
+                         f"{' or '.join('null' if k is None else k.__name__ for k in kinds)}")
+
+
+def _check_outcome(rec: dict, where: str) -> None:
+    """A broken drop has a finite break-up time and length: NaN or inf there is not an outcome."""
+    if rec.get("broke") is True and rec.get("status", 0) >= 0:
+        for name in ("time", "length"):
+            v = rec.get(name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+                raise ValueError(f"{where}broke is true but {name!r} is {v!r}, not a finite number")
+
+
 def check_schema(rec: dict) -> None:
-    """Raise ValueError naming the first field whose value has the wrong type (bool is not an int here)."""
+    """Raise ValueError naming the first field whose value has the wrong type (bool is not an int here), or
+    a broken drop without a finite time and length; NewerRecordError for a layout newer than this code's."""
+    version = rec.get("record_version", RECORD_VERSION)
+    if isinstance(version, int) and not isinstance(version, bool) and version > RECORD_VERSION:
+        raise NewerRecordError(f"record {rec.get('key')!r} was written by a newer version of this code "
+                               f"(record_version {version}, this code reads {RECORD_VERSION}); update the code")
     for name, kinds in SCHEMA.items():
-        if name not in rec:
-            continue
-        v = rec[name]
-        if v is None:
-            ok = None in kinds
-        elif isinstance(v, bool):
-            ok = bool in kinds
-        else:
-            ok = any(k is not None and k is not bool and isinstance(v, k) for k in kinds)
-        if not ok:
-            raise ValueError(f"field {name!r} holds {v!r} ({type(v).__name__}), expected "
-                             f"{' or '.join('null' if k is None else k.__name__ for k in kinds)}")
+        if name in rec:
+            _check_type(name, rec[name], kinds)
+    for name in rec:
+        if name.startswith("detector_"):
+            _check_type(name, rec[name], (int, float))
+        elif name in NUMERIC_SETTINGS:
+            _check_type(name, rec[name], (int, float, None))
+    _check_outcome(rec, "")
+    variants = rec.get("variants")
+    if variants is not None:
+        if not isinstance(variants, dict) or not all(isinstance(v, dict) for v in variants.values()):
+            raise ValueError(f"field 'variants' holds {variants!r}, expected an object of outcomes")
+        for vname, v in variants.items():
+            for name, kinds in VARIANT_SCHEMA.items():
+                if name in v:
+                    _check_type(f"variants/{vname}/{name}", v[name], kinds)
+            _check_outcome({**v, "status": rec.get("status", 0)}, f"variant {vname!r}: ")
 
 
 def frame(stored: list[dict]):

@@ -17,7 +17,7 @@ from ..integrators import Control, Tolerance, get_method
 from ..mobility import DEFAULT_WALL_MODEL, PointForces, check_backend, check_precision, check_wall_model
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
-from ..validation import InputError, positive_finite, positive_int
+from ..validation import InputError, nonnegative_int, positive_finite, positive_int
 
 if TYPE_CHECKING:
     from .record import DropRecord
@@ -42,6 +42,10 @@ class DropSpec:
 
     def __post_init__(self):
         get_method(self.method).check(self.control)
+        dt = self.control.settings()["dt"]
+        if dt is not None and dt > self.scene.t_max:
+            raise InputError(f"dt = {dt:g} tau exceeds T_k = {self.scene.t_max:g} tau: a fixed step longer than "
+                             "the whole run is no integration (the step would be cut to T_k)")
         check_wall_model(self.model)
         if not self.scene.wall:
             object.__setattr__(self, "model", DEFAULT_WALL_MODEL)
@@ -95,20 +99,23 @@ SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their posit
 def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control | None = None,
                t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
                precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu",
-               model=DEFAULT_WALL_MODEL) -> list[DropSpec]:
+               model=DEFAULT_WALL_MODEL, check_device: bool = True) -> list[DropSpec]:
     """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
     tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
     m = get_method(method)
     control = m.control_from() if control is None else m.check(control)
     n_seeds = positive_int(n_seeds, "seeds")
+    h_values = list(h_values)
+    if not h_values:
+        raise InputError("h_values must hold at least one h/D (a run of no distances has no drops)")
     check_precision(precision)
     positive_finite(snapshot_dt, "snapshot_dt")
     detector = detector or DetectorParameters()
-    check_backend(backend)  # no GPU: say so now, in one line, not once per drop
+    # no GPU here: say so now, in one line, not once per drop; unless the drops run elsewhere (check_device
+    # False: a Dask cluster's workers hold the GPUs, the machine that drives the run need not)
+    check_backend(backend, check_device)
     models = [resolve_model(model, h) for h in h_values]  # "auto": the cheapest rung enough at each h/D
-    snapshot_seeds = int(snapshot_seeds)
-    if snapshot_seeds < 0:
-        raise InputError(f"snapshot_seeds must be >= 0, got {snapshot_seeds}")
+    snapshot_seeds = nonnegative_int(snapshot_seeds, "snapshot_seeds")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
                      precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows

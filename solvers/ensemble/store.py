@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from ..validation import InputError
-from .record import RERUN_REASON, DropRecord, check_schema, frame
+from .record import RERUN_REASON, DropRecord, NewerRecordError, check_schema, frame
 
 RECORD_KEYS = ("key", "status", "reason")
 
@@ -125,7 +125,9 @@ class Store:
             check_schema(rec)
             DropRecord.from_json(rec)  # it must read as a record, or it is not one
             return rec
-        except (OSError, ValueError) as exc:
+        except NewerRecordError as exc:  # not corrupt: refuse, and leave it where it is
+            raise InputError(f"{path}: {exc}") from None
+        except (OSError, ValueError, TypeError, KeyError) as exc:
             self.corrupt.mkdir(exist_ok=True)
             dest = self.corrupt / path.name
             os.replace(path, dest)
@@ -212,7 +214,8 @@ def _jsonable(v):
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
-                   "precision", "max_nfev", "backend")
+                   "precision", "max_nfev", "backend", "model")
+SETTINGS_FILE = "settings.json"  # the store's one setting, written once, atomically, before its first drop
 
 
 def setting_of(settings: dict) -> dict:
@@ -220,18 +223,40 @@ def setting_of(settings: dict) -> dict:
     return {k: settings.get(k) for k in sorted(settings) if k in SETTING_COLUMNS or k.startswith("detector_")}
 
 
+def _refuse_if_different(root, old: dict, new: dict, what: str) -> None:
+    diff = [f"{k} ({old.get(k)} in the store, {new.get(k)} asked)" for k in sorted(set(old) | set(new))
+            if old.get(k) != new.get(k)]
+    if diff:
+        raise InputError(f"the store at {root} {what}: {'; '.join(diff)}; give this run its own --out")
+
+
 def refuse_new_settings(store, specs) -> None:
-    """Before a run: refuse specs whose setting differs from what the store already holds (one line)."""
+    """Before a run: refuse specs whose setting differs from what the store holds (one line).
+
+    The store's setting is written once, as its first act (SETTINGS_FILE, made with O_EXCL): of two runs
+    started together on a fresh store with different settings, one writes it and the other is refused
+    here, before either has computed a drop.  A store older than the file gets it from its records."""
     if not specs:
         return
-    new = setting_of(specs[0].settings())
-    for rec in store.records():
-        old = setting_of(rec.settings)
-        diff = [f"{k} ({old.get(k)} in the store, {new.get(k)} asked)" for k in sorted(set(old) | set(new))
-                if old.get(k) != new.get(k)]
-        if diff:
-            raise InputError(f"the store at {store.root} holds drops with other settings: {'; '.join(diff)}; "
-                             "give this run its own --out")
+    new = json.loads(json.dumps(setting_of(specs[0].settings()), default=str))
+    for rec in store.records():  # drops already stored (a store older than the settings file, too)
+        _refuse_if_different(store.root, setting_of(rec.settings), new, "holds drops with other settings")
+    path = store.root / SETTINGS_FILE
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(new, fh, indent=1, sort_keys=True)
+        fh.flush()
+        os.fsync(fh.fileno())
+    try:
+        os.link(tmp, path)  # atomic and exclusive: the file appears whole, and only once
+    except FileExistsError:
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError):
+            raise InputError(f"{path} is unreadable: remove it to let the store's records decide") from None
+        _refuse_if_different(store.root, old, new, "is set up for other settings")
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def refuse_mixed_settings(df, root) -> None:

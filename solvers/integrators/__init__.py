@@ -81,7 +81,10 @@ def integrate(rhs, y0, t_span, method: str = "ode113", control: Control | None =
     elif loose:
         raise InputTypeError(f"give a control or loose options ({', '.join(sorted(loose))}), not both")
     m.check(control)
-    y0 = np.asarray(y0, dtype=float)
+    try:
+        y0 = np.asarray(y0, dtype=float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"y0 must be a finite non-empty 1-D array of numbers, got {y0!r:.80}") from None
     if y0.ndim != 1 or y0.size == 0 or not np.all(np.isfinite(y0)):
         raise InputError(f"y0 must be a finite non-empty 1-D array, got shape {y0.shape}")
     try:

@@ -14,8 +14,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..protocol import PAPER_ATOL, PAPER_RTOL
 from ..validation import InputError, InputTypeError, positive_finite, positive_int
+
+
+RTOL_FLOOR = 100 * float(np.finfo(float).eps)  # SciPy's floor on rtol; below it nothing is asked that can be met
+ATOL_CEILING = 1.0  # D: an absolute error as large as the drop accepts every step
 
 
 @dataclass(frozen=True)
@@ -35,6 +41,13 @@ class Tolerance:
     def __post_init__(self):
         object.__setattr__(self, "rtol", positive_finite(self.rtol, "rtol"))
         object.__setattr__(self, "atol", positive_finite(self.atol, "atol"))
+        if not RTOL_FLOOR <= self.rtol < 1.0:
+            raise InputError(f"rtol must lie in [{RTOL_FLOOR:.3g}, 1): below {RTOL_FLOOR:.3g} (100 float64 epsilons, "
+                             "where SciPy floors it) no step can meet it, and at 1 or more it accepts any step; "
+                             f"got {self.rtol!r}")
+        if self.atol >= ATOL_CEILING:
+            raise InputError(f"atol must be below {ATOL_CEILING:g} D: the drop's diameter is 1, so an absolute error "
+                             f"of {self.atol!r} D accepts any step")
         if self.max_nfev is not None:
             object.__setattr__(self, "max_nfev", positive_int(self.max_nfev, "max_nfev"))
         if self.max_step != math.inf:

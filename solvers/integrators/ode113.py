@@ -69,7 +69,13 @@ class ODE113(OdeSolver):
                           stacklevel=3)
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
         n = self.n
+        if np.ndim(rtol) != 0:  # MATLAB's RelTol is one number; a per-component rtol is refused, not broadcast
+            raise ValueError(f"rtol must be a scalar (ode113's RelTol is one number), got an array of shape "
+                             f"{np.shape(rtol)}; give per-component tolerances as atol")
         self.rtol = float(rtol)
+        if np.ndim(atol) not in (0, 1) or (np.ndim(atol) == 1 and np.size(atol) != n):
+            raise ValueError(f"atol must be a scalar or a vector of length {n} (one per component), got shape "
+                             f"{np.shape(atol)}")
         if self.rtol < RTOL_FLOOR:  # MATLAB raises RelTol to 100 eps: below it the steps only chase rounding
             warnings.warn(f"rtol = {self.rtol:g} is below 100 * eps; using {RTOL_FLOOR:g}", stacklevel=3)
             self.rtol = RTOL_FLOOR

@@ -34,11 +34,12 @@ def drop_scale(n: int) -> float:
     return -5.0 / (32.0 * n)
 
 
-def check_backend(backend: str) -> str:
-    """The backend name if it is registered and usable here, else an InputError saying why (no GPU, ...)."""
+def check_backend(backend: str, here: bool = True) -> str:
+    """The backend name if it is registered (and, with `here`, usable on this machine), else an InputError
+    saying why (no GPU, ...)."""
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
-    if backend == "cuda":
+    if backend == "cuda" and here:
         from .cuda import cuda_module
 
         cuda_module()

@@ -1,0 +1,218 @@
+"""Issue 32: what a new user ran into, second round.  Each test failed before its fix; a refusal is one line
+on stderr, exit status 2, no traceback, and no stored drop lost or changed."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from solvers import Tolerance
+from solvers.__main__ import main
+from solvers.ensemble import Store, make_specs, run_drop, run_ensemble
+
+class InProcess:
+    def run(self, specs, on_done):
+        for s in specs:
+            on_done(run_drop(s))
+
+
+RNG_SEED = 20261217
+SMALL = ["--n-particles", "30", "--t-max", "12", "--seeds", "1", "--workers", "1", "--no-progress",
+         "--snapshot-seeds", "0"]
+
+
+@pytest.fixture(scope="module")
+def small_store(tmp_path_factory):
+    """Three tiny finished drops (N = 40, T_k = 20), computed once for the module."""
+    root = tmp_path_factory.mktemp("store")
+    specs = make_specs(40, [math.inf], 3, "ode113", Tolerance(1e-3, 1e-6), 20.0, snapshot_dt=4.0, snapshot_seeds=0)
+    run_ensemble(specs, Store(root), InProcess(), progress=False)
+    return root, specs
+
+
+def _copy(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def refused(capsys, argv, *words):
+    """main(argv) refuses in one line with exit status 2, naming every word."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "Traceback" not in err[0]
+    for w in words:
+        assert w in err[0], (w, err[0])
+    return err[0]
+
+
+# 3. mistyped record fields go to corrupt/, never block the report
+@pytest.mark.parametrize("field, value", [("variants", "oops"), ("detector_link", "2.5"), ("time", float("nan")),
+                                          ("variants", {"gap_0": {"broke": True, "time": None, "length": 3.0}})])
+def test_a_mistyped_field_is_quarantined_and_the_report_still_writes(small_store, tmp_path, capsys, field, value):
+    root = _copy(small_store[0], tmp_path / "s")
+    key = small_store[1][1].key
+    path = Store(root).path(key)
+    rec = json.loads(path.read_text())
+    rec["broke"], rec[field] = True, value
+    if field != "time":
+        rec["time"], rec["length"] = rec.get("time") or 10.0, rec.get("length") or 1.0
+    path.write_text(json.dumps(rec))
+    assert main(["report", "--out", str(root)]) == 0
+    err = capsys.readouterr().err
+    assert "moved to" in err and "1 record(s)" in err
+    assert (root / "corrupt" / path.name).exists()
+
+
+# 4. a record from a newer version is refused, not quarantined and recomputed
+def test_a_record_from_a_newer_version_is_refused_and_left_in_place(small_store, tmp_path, capsys):
+    root = _copy(small_store[0], tmp_path / "s")
+    path = Store(root).path(small_store[1][0].key)
+    rec = json.loads(path.read_text())
+    rec["record_version"] = 99
+    path.write_text(json.dumps(rec))
+    refused(capsys, ["report", "--out", str(root)], "newer version")
+    assert path.exists() and not (root / "corrupt").exists()
+
+
+# 12. the store's settings are written once, before the first drop
+def test_the_store_settings_are_fixed_by_the_first_run_before_any_drop(tmp_path, capsys):
+    from solvers.ensemble.store import SETTINGS_FILE, refuse_new_settings
+
+    store = Store(tmp_path)
+    a = make_specs(30, [math.inf], 1, t_max=10.0)
+    b = make_specs(30, [math.inf], 1, t_max=12.0)
+    refuse_new_settings(store, a)  # the first run's guard writes the settings, no drop yet
+    assert (tmp_path / SETTINGS_FILE).exists() and not list(store.drops.glob("*.json"))
+    with pytest.raises(ValueError, match="t_max"):
+        refuse_new_settings(store, b)
+    refuse_new_settings(store, a)  # the same settings: fine
+
+
+# 13. report rewrites drops.csv
+def test_report_rewrites_drops_csv(small_store, tmp_path):
+    root = _copy(small_store[0], tmp_path / "s")
+    (root / "drops.csv").write_text("stale\n")
+    assert main(["report", "--out", str(root)]) == 0
+    assert (root / "drops.csv").read_text().startswith("key") or "seed" in (root / "drops.csv").read_text()
+
+
+# 1. duplicate distances and sizes are run once, with a note
+def test_duplicate_distances_are_run_once_with_a_note(capsys):
+    from solvers.__main__ import _h_list
+
+    assert _h_list("5,5") == [5.0]
+    assert _h_list("inf,1e400") == [math.inf]
+    assert "repeats" in capsys.readouterr().err
+
+
+# 2, 6, 7, 8. sizes and numbers with no meaning are refused before any work
+@pytest.mark.parametrize("extra, words", [
+    (["--n-particles", "1180591620717411303424"], ["GiB per drop"]),
+    (["--n-particles", "1000000000"], ["GiB per drop"]),
+    (["--method", "abm4", "--dt", "1e-300", "--t-max", "1e300"], ["core-days", "--allow-large"]),
+    (["--seeds", "1000000000000"], ["drops in one run"]),
+    (["--rtol", "2"], ["rtol must lie in"]),
+    (["--rtol", "1e-300"], ["rtol must lie in"]),
+    (["--atol", "1e300"], ["atol must be below"]),
+    (["--h-over-d", "1e308"], ["use inf"]),
+    (["--method", "abm4", "--dt", "1e6", "--t-max", "10"], ["exceeds T_k"]),
+])
+def test_meaningless_or_absurd_settings_are_refused_in_one_line(tmp_path, capsys, extra, words):
+    refused(capsys, ["tables", "--out", str(tmp_path / "s"), "--no-progress", *extra], *words)
+    assert not (tmp_path / "s" / "drops").exists() or not list((tmp_path / "s" / "drops").iterdir())
+
+
+def test_an_empty_out_is_refused(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    refused(capsys, ["tables", "--out", "", *SMALL], "--out")
+    assert list(tmp_path.iterdir()) == []
+
+
+# 5. the environment's faults are the user's to fix: exit 2, one line
+def test_a_store_path_that_cannot_be_made_is_one_line(capsys, tmp_path):
+    (tmp_path / "f").write_text("")
+    refused(capsys, ["tables", "--out", str(tmp_path / "f" / "sub"), *SMALL])
+    refused(capsys, ["tables", "--out", str(tmp_path / ("x" * 300)), *SMALL])
+    store = tmp_path / "d"
+    store.mkdir()
+    (store / "drops").write_text("")
+    refused(capsys, ["tables", "--out", str(store), *SMALL])
+
+
+# 9. pictures' options are checked
+@pytest.mark.parametrize("extra, words", [(["--name", "../../escape.png"], ["plain file name"]),
+                                          (["--name", ""], ["plain file name"]),
+                                          (["--name", "nosuchdir/x.png"], ["plain file name"]),
+                                          (["--name", "foo.xyz"], [".png"]),
+                                          (["--fragments", "0"], ["--fragments"]),
+                                          (["--fragments", "-3"], ["--fragments"]),
+                                          (["--count", "1000000000"], ["--count"])])
+def test_picture_options_are_checked(small_store, capsys, extra, words):
+    refused(capsys, ["pictures", "--out", str(small_store[0]), *extra], *words)
+
+
+# 10, 11, 17. studies: a missing base, an empty cell list, --workers beside --scheduler
+def test_study_options_that_mean_nothing_are_refused(capsys, tmp_path):
+    refused(capsys, ["large-n", "--base", str(tmp_path / "nonexistent"), "--root", str(tmp_path / "r")], "--base")
+    refused(capsys, ["study", "--cells", "", "--root", str(tmp_path / "r")], "--cells")
+    refused(capsys, ["ladder", "--rungs", ",", "--root", str(tmp_path / "r")], "--rungs")
+    refused(capsys, ["tables", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2", "--out", str(tmp_path / "s")],
+            "--workers")
+
+
+# 16. the library's checks are SciPy's, or a one-line refusal
+def test_library_inputs_are_checked_in_one_line():
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    from solvers import ODE113, integrate
+    from solvers.validation import InputError
+
+    f = lambda t, y: -y  # noqa: E731
+    with pytest.raises(ValueError, match="rtol must be a scalar"):
+        solve_ivp(f, (0, 1), [1.0, 2.0], method=ODE113, rtol=np.array([1e-3, 1e-3]))
+    with pytest.raises(ValueError, match="atol must be a scalar or a vector of length 2"):
+        solve_ivp(f, (0, 1), [1.0, 2.0], method=ODE113, atol=np.array([1e-6, 1e-6, 1e-6]))
+    assert solve_ivp(f, (0, 1), [1.0, 2.0], method=ODE113, atol=np.array([1e-6, 1e-7])).status == 0
+    with pytest.raises(InputError, match="y0 must be"):
+        integrate(f, "abc", (0, 1))
+    with pytest.raises(InputError, match="snapshot_seeds"):
+        make_specs(700, [1.0], 2, snapshot_seeds="a")
+    with pytest.raises(InputError, match="at least one h/D"):
+        make_specs(700, [], 2)
+
+
+def test_the_closest_pair_is_found_without_a_dense_matrix():
+    import numpy as np
+
+    from solvers.rhs import DropRHS
+
+    p = np.random.default_rng(RNG_SEED).normal(size=(60, 3)) + [0, 0, 5]
+    p[41] = p[12] + [2e-4, 0, 0]
+    assert DropRHS(60, True).diagnose(p.ravel()) == (12, "particles 12 and 41 are 0.0002 D apart")
+
+
+def test_dask_tasks_run_on_one_numba_thread(monkeypatch):
+    import numba
+
+    from solvers.ensemble import executors
+
+    seen = []
+    monkeypatch.setattr(executors, "run_drop", lambda spec: seen.append(numba.get_num_threads()) or spec)
+    before = numba.get_num_threads()
+    try:
+        assert executors.run_drop_on_dask("spec") == "spec"
+    finally:
+        numba.set_num_threads(before)
+    assert seen == [executors.DASK_NUMBA_THREADS]
+
+
+def test_the_device_check_script_uses_a_python_that_exists():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "bench" / "device_check.sh").read_text()
+    assert "timeout 470 python " not in text and '"$PY" bench/device_check.py' in text
