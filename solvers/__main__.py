@@ -2,7 +2,9 @@
 
 Bad input gives a one-line message on stderr and exit status 2; Ctrl-C keeps
 every finished drop (re-run the same command to resume) and exits 130, SIGTERM
-likewise with 143.
+likewise with 143.  A run drained by SIGUSR1 (it starts no new drop and finishes
+those in flight) writes its report and exits 75 (EX_TEMPFAIL: run it again to go
+on), so scripts can tell it from a finished run (0).
 """
 from __future__ import annotations
 
@@ -29,6 +31,15 @@ PRESETS = {
     "smoke": {"n_particles": PAPER_N, "h_over_d": "inf,5,1", "seeds": 4, "method": "ode113", "t_max": 1500.0,
               "sensitivity": False},
 }
+
+
+DRAINED = 75  # exit status of a drained run: its report is written, some drops were not started
+
+
+def _status(counts: dict) -> int:
+    """0 for a run that did every drop it was asked for, DRAINED for one stopped early by SIGUSR1."""
+    per = counts.values() if counts and all(isinstance(v, dict) for v in counts.values()) else [counts]
+    return DRAINED if any(c.get("left") for c in per) else 0
 
 
 class UsageError(Exception):
@@ -297,7 +308,7 @@ def main(argv=None) -> int:
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
             study.report(args.seeds, args.root, command, cells, readme=args.readme)
             print(f"study report written to {args.root}")
-            return 0
+            return 0 if args.report_only else _status(counts)
         if args.command == "ladder":
             from . import ladder_study
 
@@ -322,7 +333,7 @@ def main(argv=None) -> int:
 
             ladder_report.report(args.seeds, args.root, command, readme=args.readme)
             print(f"model-ladder report written to {args.root}")
-            return 0
+            return 0 if args.report_only else _status(counts)
         if args.command == "large-n":
             from . import large_n
 
@@ -364,7 +375,7 @@ def main(argv=None) -> int:
             reported = list(large_n.SIZES) + [s for s in sizes if s.n_particles not in large_n.BY_N]
             large_n.report(reported, args.root, command, base, readme=args.readme)
             print(f"particle-number report written to {args.root}")
-            return 0
+            return 0 if args.report_only else _status(counts)
         if args.command == "pictures":
             from .report.pictures import draw, pick
 
@@ -419,7 +430,7 @@ def main(argv=None) -> int:
         report = write_report(store, out, command)
         print(f"tables and figures written to {out}")
         _say_missing(report, out)
-        return 0
+        return _status(counts)
     except (UsageError, InputError) as exc:  # bad input or environment: the user can fix it
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

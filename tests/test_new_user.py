@@ -38,10 +38,14 @@ def _copy(src, dst):
     return dst
 
 
-def refused(capsys, argv, *words):
-    """main(argv) refuses in one line with exit status 2, naming every word."""
+def refused(capsys, argv, *words, after_notes=False):
+    """main(argv) refuses in one line with exit status 2, naming every word (after_notes: the run's own
+    notes may come first, the refusal is then its last line)."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
+    if after_notes:
+        assert all(not e.startswith("Traceback") for e in err)
+        err = err[-1:]
     assert len(err) == 1, err
     assert "Traceback" not in err[0]
     for w in words:
@@ -216,3 +220,70 @@ def test_the_device_check_script_uses_a_python_that_exists():
 
     text = (Path(__file__).resolve().parent.parent / "bench" / "device_check.sh").read_text()
     assert "timeout 470 python " not in text and '"$PY" bench/device_check.py' in text
+
+
+# 14. SIGUSR1 drains a Dask run as it drains a local one; a drained run has its own exit status
+@pytest.mark.slow
+def test_the_drain_signal_drains_a_dask_run(tmp_path):
+    import os
+    import signal
+
+    distributed = pytest.importorskip("distributed")
+    from solvers.ensemble import DaskExecutor
+
+    specs = make_specs(30, [math.inf], 6, t_max=6.0, snapshot_seeds=0)
+    store = Store(tmp_path)
+    sent = []
+
+    def on_first(rec):
+        if not sent:
+            sent.append(os.kill(os.getpid(), signal.SIGUSR1))
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        ex = DaskExecutor(cluster.scheduler_address)
+        counts = run_ensemble(specs, store, _Tap(ex, on_first), progress=False)
+    assert sent and counts["ran"] >= 1 and counts["left"] >= 1
+    assert counts["ran"] + counts["left"] == len(specs)  # nothing lost: the rest resumes
+    from solvers.__main__ import DRAINED, _status
+
+    assert _status(counts) == DRAINED and _status({**counts, "left": 0}) == 0
+
+
+class _Tap:
+    """An executor that calls `tap` on each finished drop before passing it on."""
+
+    def __init__(self, inner, tap):
+        self.inner, self.tap = inner, tap
+
+    def run(self, specs, on_done):
+        self.inner.run(specs, lambda rec: (self.tap(rec), on_done(rec)))
+
+
+def test_a_scheduler_that_is_not_there_is_one_line(capsys, tmp_path):
+    args = ["--n-particles", "30", "--t-max", "12", "--seeds", "1", "--no-progress", "--out", str(tmp_path / "s")]
+    refused(capsys, ["tables", "--scheduler", "not a url", *args], "--scheduler", "cannot connect", after_notes=True)
+
+
+# 5. a full disk: exit 2 in one line, and no partial file, temporary file or claim left behind
+def test_a_full_disk_leaves_no_partial_file_and_no_claim(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from solvers.ensemble import store as store_module
+
+    real, calls = store_module.json.dump, []
+
+    def full(*a, **k):  # the store's settings fit; the first record does not
+        calls.append(1)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(*a, **k)
+
+    monkeypatch.setattr(store_module.json, "dump", full)
+    out = tmp_path / "s"
+    refused(capsys, ["tables", "--out", str(out), "--h-over-d", "inf", *SMALL], "No space left on device",
+            after_notes=True)
+    drops = out / "drops"
+    assert len(calls) == 2  # the record's write is what failed
+    assert [p.name for p in drops.iterdir()] == [], list(drops.iterdir())  # no record, tmp or claim
+    assert sorted(p.name for p in out.iterdir()) == ["drops", "settings.json"]

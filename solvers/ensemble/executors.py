@@ -189,15 +189,33 @@ class DaskExecutor:
         except ImportError:
             raise InputError("--scheduler needs dask.distributed: pip install -e '.[dask]'") from None
 
-        with Client(self.address, timeout="30s") as client:
+        try:
+            client = Client(self.address, timeout="30s")
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # a bad address, or nobody there
+            raise InputError(f"--scheduler {self.address}: cannot connect ({exc.__class__.__name__}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
+        with client, _Drain() as drain:
             self._wait_for_a_worker(client)
-            futures = [client.submit(run_drop_on_dask, s, key=f"drop-{s.key}", pure=True, retries=self.retries)
-                       for s in specs]
+            # a window of drops in flight, as the local executor keeps: DRAIN_SIGNAL then stops the
+            # submitting and the drops in flight finish and are recorded
+            window = max(1, 2 * sum(client.nthreads().values()))
+            specs = iter(specs)
+            pending = as_completed()
+
+            def submit(k):
+                for _ in range(k):
+                    spec = None if drain.requested else next(specs, None)
+                    if spec is None:
+                        return
+                    pending.add(client.submit(run_drop_on_dask, spec, key=f"drop-{spec.key}", pure=True,
+                                              retries=self.retries))
             try:
-                for fut in as_completed(futures):
+                submit(window)
+                for fut in pending:
                     on_done(fut.result())
+                    submit(1)
             except BaseException:
-                client.cancel(futures)
+                client.cancel(list(pending.futures))  # the drops not yet back
                 raise
 
 
@@ -262,9 +280,12 @@ def _run_stores(stores: dict, plan: list, executor, progress: bool) -> dict:
     seen = {"broke": 0, "failed": 0}
 
     def on_done(rec):
-        root = held.pop(rec.key)
-        stores[root].write(rec)
-        stores[root].release(rec.key)
+        root = held[rec.key]
+        try:
+            stores[root].write(rec)
+        finally:  # written or not (a full disk), the claim goes: a rerun takes the drop
+            stores[root].release(rec.key)
+            held.pop(rec.key)
         for c in (counts[root], seen):
             c["broke"] += rec.broke
             c["failed"] += rec.failed

@@ -85,11 +85,14 @@ class Store:
             record.snapshot_times = {label: float(t) for label, (t, _) in record.snapshots.items()}
             record.snapshots_file = self._write_snapshots(record.key, record.snapshots).name
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(record.to_json(), fh, indent=1, default=_jsonable)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "w") as fh:
+                json.dump(record.to_json(), fh, indent=1, default=_jsonable)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:  # a full disk: no partial file stays behind
+            tmp.unlink(missing_ok=True)
         return path
 
     def _write_snapshots(self, key: str, snapshots: dict) -> Path:
@@ -99,11 +102,14 @@ class Store:
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         arrays = {label: np.asarray(pos, dtype=np.float32) for label, (_, pos) in snapshots.items()}
         arrays.update({f"t_{label}": np.float64(t) for label, (t, _) in snapshots.items()})
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
         return path
 
     def snapshots(self, record: DropRecord) -> dict[str, tuple[float, "np.ndarray"]] | None:
@@ -174,8 +180,11 @@ class Store:
         # one temporary name per process, as for the drops: two runs sharing the store may export at the
         # same moment, and with a shared name one would rename the file the other is about to rename
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        self.frame().to_csv(tmp, index=False)
-        os.replace(tmp, path)
+        try:
+            self.frame().to_csv(tmp, index=False)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
         return path
 
 
@@ -243,11 +252,11 @@ def refuse_new_settings(store, specs) -> None:
         _refuse_if_different(store.root, setting_of(rec.settings), new, "holds drops with other settings")
     path = store.root / SETTINGS_FILE
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(new, fh, indent=1, sort_keys=True)
-        fh.flush()
-        os.fsync(fh.fileno())
     try:
+        with open(tmp, "w") as fh:
+            json.dump(new, fh, indent=1, sort_keys=True)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.link(tmp, path)  # atomic and exclusive: the file appears whole, and only once
     except FileExistsError:
         try:

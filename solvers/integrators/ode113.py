@@ -285,20 +285,28 @@ class ODE113(OdeSolver):
     def _dense_output_impl(self):
         k = self.klast
         return AdamsDenseOutput(self.t_old, self.t, self.y, self.phi[1 : k + 2].copy(),
-                                self.psi[1 : k + 2].copy(), k)
+                                self.psi[1 : k + 2].copy(), k, self.y_old)
 
 
 class AdamsDenseOutput(DenseOutput):
-    """Interpolant of the last step from the modified divided differences (SG's INTRP)."""
+    """Interpolant of the last step from the modified divided differences (SG's INTRP).
 
-    def __init__(self, t_old, t, y, phi, psi, order):
+    The polynomial through the step's right end returns y there exactly; at the left end it misses the
+    stored y_old by the interpolation error (6.7e-9 at rtol 1e-8 on a Kepler orbit), so there y_old itself
+    is returned: an event function that is zero at a step's start (solve_ivp's events at t0) then sees
+    exactly zero, as with SciPy's own solvers."""
+
+    def __init__(self, t_old, t, y, phi, psi, order, y_old=None):
         super().__init__(t_old, t)
+        self.y_old = None if y_old is None else np.array(y_old, copy=True)
         self.y = y.copy()
         self.phi = phi  # rows: phi_1 .. phi_{k+1} at t
         self.psi = psi
         self.ki = order + 1
 
     def _eval(self, tq: float) -> np.ndarray:
+        if tq == self.t_old and self.y_old is not None:
+            return self.y_old.copy()
         hi = tq - self.t
         ki = self.ki
         w = 1.0 / np.arange(1, ki + 1)

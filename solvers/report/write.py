@@ -14,6 +14,18 @@ from .markdown import readme_markers, seed_coverage, summary_markdown, update_re
 from .tables import comparison_tables, fits, sensitivity, table3, table4
 
 
+def _atomic(path: Path, write) -> None:
+    """write(tmp) then rename onto path: a full disk leaves the old file or none, never a partial one."""
+    import os
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def write_report(store, out_dir: Path, command: str, readme: Path | None = None) -> dict:
     """Write table3/table4/fits as CSV and Markdown, and the figures, into out_dir."""
     from ..provenance import markdown_footer, write_json
@@ -37,7 +49,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     footer = markdown_footer(command)
     for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens), *extra.items()):
         if not table.empty:
-            table.to_csv(out_dir / f"{name}.csv", index=False)
+            _atomic(out_dir / f"{name}.csv", lambda tmp, t=table: t.to_csv(tmp, index=False))
     coverage = seed_coverage(df)
     missing = store.quarantined()
     missing_note = (f"**{len(missing)} record(s) could not be read and were moved to `{store.corrupt}`; their "
@@ -66,7 +78,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                _markdown(sens[["variant", "h_over_d", "n_broke", "n_broke_main", "length", "length_shift_sigma",
                                "time", "time_shift_sigma"]])]
     md.append(footer)
-    (out_dir / "tables.md").write_text("\n".join(md))
+    _atomic(out_dir / "tables.md", lambda tmp: tmp.write_text("\n".join(md)))
     wall = float(df["wall_seconds"].sum())
     # each drop's end: its finished_unix, or its record file's time for stores written before that field
     mtime = {p.stem: p.stat().st_mtime for p in store.drops.glob("*.json")}
@@ -88,7 +100,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                                       for k, v in settings.items()}}, command)
     summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
-    (out_dir / "summary.md").write_text(summary)
+    _atomic(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))
     if readme is not None:
         update_readme(readme, summary, *readme_markers(out_dir))
     report_figures(df, t4, sens, extra, out_dir, command)
