@@ -130,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Rewrite the tables, fits and figures of a store without running any drop.")
     r.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
+    r.add_argument("--format", choices=["csv", "parquet"], default=None,
+                   help="the per-drop table beside the report: csv (drops.csv) or parquet (drops.csv and "
+                        "drops.parquet; needs pyarrow) (default: both where pyarrow is installed)")
     st = sub.add_parser("study", help="run or extend the statistical work-precision study, then its report",
                         description="Every cell of the study (solvers/study.py) at h/D = inf and 1, resumable, "
                                     "then cells.md, verdicts.csv and the chart in --root.")
@@ -174,6 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     ln.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the N dependence")
     ln.add_argument("--no-progress", action="store_true", help="no progress bar")
+    stp = sub.add_parser("status", help="what a store holds: drops done, failed, in flight, set aside, its settings",
+                         description="Counts of a results store, read without changing it: finished drops "
+                                     "(broken, unbroken by T_k, failed), drops in flight (live claims), records "
+                                     "set aside in corrupt/, and the store's settings.")
+    stp.add_argument("dir", type=_dir_arg, help="the results store directory")
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
     pic.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
     pic.add_argument("--count", type=int, default=4, help="how many drops, spread over h/D (default: 4)")
@@ -276,7 +284,7 @@ def main(argv=None) -> int:
             _writable_dir(args.out, "--out")
             _readme_file(args.readme)
             store = Store(args.out)
-            store.export_csv()  # drops.csv and the tables always say the same
+            store.export_csv(parquet=None if args.format is None else args.format == "parquet")  # as the tables
             report = write_report(store, args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
             _say_missing(report, args.out)
@@ -376,6 +384,11 @@ def main(argv=None) -> int:
             large_n.report(reported, args.root, command, base, readme=args.readme)
             print(f"particle-number report written to {args.root}")
             return 0 if args.report_only else _status(counts)
+        if args.command == "status":
+            from .ensemble.store import store_status
+
+            print(store_status(args.dir))
+            return 0
         if args.command == "pictures":
             from .report.pictures import draw, pick
 

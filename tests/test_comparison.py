@@ -132,7 +132,7 @@ def test_seed_coverage_says_when_a_store_is_still_filling():
     from solvers.report.markdown import seed_coverage
 
     full = pd.DataFrame({"h_over_d": [np.inf] * 3 + [1.0] * 3, "seed": [0, 1, 2] * 2})
-    assert seed_coverage(full) == "Seeds: 3 to 3 per h/D over 2 distances; seeds 0-2 at every h/D."
+    assert seed_coverage(full) == "Seeds: 3 per h/D over 2 distances; seeds 0-2 at every h/D."  # issue 32: not "3 to 3"
     filling = full.iloc[:5]
     text = seed_coverage(filling)
     assert "seeds 0-1 at every h/D" in text and "still filling" in text

@@ -287,3 +287,37 @@ def test_a_full_disk_leaves_no_partial_file_and_no_claim(tmp_path, capsys, monke
     assert len(calls) == 2  # the record's write is what failed
     assert [p.name for p in drops.iterdir()] == [], list(drops.iterdir())  # no record, tmp or claim
     assert sorted(p.name for p in out.iterdir()) == ["drops", "settings.json"]
+
+
+# what users expect: a loader, status, a summary that says what it is
+def test_load_store_gives_one_row_per_drop_with_lists_and_variant_columns(small_store, tmp_path):
+    import solvers
+
+    root = _copy(small_store[0], tmp_path / "s")
+    df = solvers.load_store(root)
+    assert len(df) == 3 and set(df["seed"]) == {0, 1, 2}
+    assert all(isinstance(v, list) and all(len(p) == 2 for p in v) for v in df["z_path"])
+    assert main(["report", "--out", str(root), "--format", "parquet"]) == 0
+    again = solvers.load_store(root)  # now from drops.parquet: the same table
+    assert (root / "drops.parquet").exists()
+    assert again["z_path"].tolist() == df["z_path"].tolist() and again["key"].tolist() == df["key"].tolist()
+    with pytest.raises(ValueError, match="not a results store"):
+        solvers.load_store(tmp_path / "nowhere")
+
+
+def test_status_counts_a_store_without_changing_it(small_store, capsys):
+    root = small_store[0]
+    before = sorted(p.name for p in (root / "drops").iterdir())
+    assert main(["status", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert "3 drops finished" in out and "h/D inf: 3 drops" in out and "n_particles 40" in out
+    assert sorted(p.name for p in (root / "drops").iterdir()) == before
+
+
+def test_the_summary_says_what_it_is_and_marks_sigma_off_protocol(small_store, tmp_path):
+    root = _copy(small_store[0], tmp_path / "s")
+    assert main(["report", "--out", str(root)]) == 0
+    text = (root / "summary.md").read_text()
+    assert "**What this is:** N = 40, T_k = 20 tau, ode113" in text
+    assert "Not the paper's protocol" in text and "length_diff_sigma\u2020" in text
+    assert "1 distances" not in text and "3 to 3" not in text and "experiments at" not in text

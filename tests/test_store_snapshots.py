@@ -220,4 +220,5 @@ def test_two_processes_exporting_the_csv_at_once_do_not_take_each_others_tempora
 
     monkeypatch.setattr(os, "replace", spy)
     store.export_csv()
-    assert names == [f".drops.csv.{os.getpid()}.tmp"] and (tmp_path / "drops.csv").exists()
+    assert names[0] == f".drops.csv.{os.getpid()}.tmp" and (tmp_path / "drops.csv").exists()
+    assert all(n.endswith(f".{os.getpid()}.tmp") for n in names)  # drops.parquet too, where pyarrow is there

@@ -175,17 +175,118 @@ class Store:
         """One row per drop, columns as record.frame names them."""
         return frame(self.stored())
 
-    def export_csv(self) -> Path:
+    def export_csv(self, parquet: bool | None = None) -> Path:
+        """drops.csv, and drops.parquet beside it (parquet None: where pyarrow is installed; True: or say
+        what to install).  Both from one frame, so they always agree."""
+        df = self.frame()
         path = self.root / "drops.csv"
-        # one temporary name per process, as for the drops: two runs sharing the store may export at the
-        # same moment, and with a shared name one would rename the file the other is about to rename
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        try:
-            self.frame().to_csv(tmp, index=False)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+        _atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
+        if parquet is None:
+            parquet = have_parquet()
+        elif parquet and not have_parquet():
+            raise InputError("drops.parquet needs pyarrow: pip install -e '.[parquet]'")
+        if parquet:
+            _atomic_write(self.root / PARQUET, lambda tmp: df.to_parquet(tmp, index=False))
         return path
+
+
+PARQUET = "drops.parquet"
+
+
+def have_parquet() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("pyarrow") is not None
+
+
+def _atomic_write(path: Path, write) -> None:
+    """write(tmp), then rename onto path.  One temporary name per process, as for the drops: two runs sharing
+    the store may export at the same moment, and with a shared name one would rename the file the other is
+    about to rename; a full disk leaves the old file or none, never a partial one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def load_store(path) -> "pd.DataFrame":
+    """Every drop of the store at `path` as a pandas DataFrame, one row per drop: its settings, how the run
+    ended and the detector's outcome; the list fields (z_path: [t, z] pairs every 10 tau; fragment_sizes)
+    as Python lists; each detector variant's outcome as variants/<name>/<field> columns.
+
+    Reads drops.parquet where it is newer than every record, else the records themselves."""
+    import pandas as pd
+
+    root = Path(path)
+    if not (root / "drops").is_dir():
+        raise InputError(f"{root} is not a results store (no drops/ folder)")
+    parquet = root / PARQUET
+    records = list((root / "drops").glob("*.json"))
+    fresh = (parquet.exists() and have_parquet()
+             and all(p.stat().st_mtime <= parquet.stat().st_mtime for p in records))
+    df = pd.read_parquet(parquet) if fresh else Store(root).frame()
+    if df.empty:
+        return df
+    df["h_over_d"] = df["h_over_d"].astype(float)
+    for col in [c for c in df.columns if c == "z_path" or c.endswith("fragment_sizes")]:
+        df[col] = [None if v is None or (isinstance(v, float) and math.isnan(v)) else _as_list(v) for v in df[col]]
+    return df
+
+
+def _as_list(v):
+    """A list field as Python lists (parquet gives nested numpy arrays, the records lists)."""
+    return [_as_list(x) if hasattr(x, "__len__") else x.item() if hasattr(x, "item") else x for x in v]
+
+
+def store_status(path) -> str:
+    """The status command's text: counts by outcome and h/D, live claims, quarantined records, settings."""
+    root = Path(path)
+    if not (root / "drops").is_dir():
+        raise InputError(f"{root} is not a results store (no drops/ folder)")
+    stored = [json.loads(p.read_text()) for p in sorted((root / "drops").glob("*.json")) if _readable(p)]
+    claims = [p for p in (root / "drops").glob(".*.claim") if _alive(_claim_owner(p))]
+    corrupt = sorted(p.name for p in (root / "corrupt").glob("*.json")) if (root / "corrupt").is_dir() else []
+    lines = [f"store {root}: {len(stored)} drops finished, {len(claims)} in flight (live claims), "
+             f"{len(corrupt)} set aside in corrupt/"]
+    by_h: dict = {}
+    for r in stored:
+        c = by_h.setdefault(float(r.get("h_over_d", math.nan)), {"broke": 0, "unbroken": 0, "failed": 0, "error": 0})
+        if r.get("reason") == RERUN_REASON:
+            c["error"] += 1
+        elif r.get("status", 0) < 0:
+            c["failed"] += 1
+        elif r.get("broke"):
+            c["broke"] += 1
+        else:
+            c["unbroken"] += 1
+    for h in sorted(by_h, reverse=True):
+        c = by_h[h]
+        lines.append(f"  h/D {h:g}: {sum(c.values())} drops: {c['broke']} broke, {c['unbroken']} unbroken by T_k, "
+                     f"{c['failed']} failed" + (f", {c['error']} errors (rerun on resume)" if c["error"] else ""))
+    settings = root / SETTINGS_FILE
+    fixed = json.loads(settings.read_text()) if settings.exists() else (setting_of(stored[0]) if stored else {})
+    if fixed:
+        lines.append("settings: " + ", ".join(f"{k} {v}" for k, v in sorted(fixed.items()) if v is not None))
+    if corrupt:
+        lines.append("set aside: " + ", ".join(corrupt) + " (run the same command again to recompute them)")
+    return "\n".join(lines)
+
+
+def _readable(path: Path) -> bool:
+    try:
+        json.loads(path.read_text())
+        return True
+    except (OSError, ValueError):
+        return False
+
+
+def _claim_owner(path: Path) -> int | None:
+    try:
+        return int(path.read_text() or "0")
+    except (OSError, ValueError):
+        return None
 
 
 def _writer_pid(name: str) -> int | None:

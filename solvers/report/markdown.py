@@ -75,24 +75,68 @@ def seed_coverage(df: pd.DataFrame) -> str:
     while whole in common:
         whole += 1
     sizes = per_h.map(len)
-    text = (f"Seeds: {int(sizes.min())} to {int(sizes.max())} per h/D over {len(per_h)} distances; seeds 0-{whole - 1} "
-            f"at every h/D" if whole else "Seeds: no seed is present at every h/D")
+    per = f"{int(sizes.min())}" if sizes.min() == sizes.max() else f"{int(sizes.min())} to {int(sizes.max())}"
+    where = "at the one h/D" if len(per_h) == 1 else f"per h/D over {len(per_h)} distances"
+    seeds = f"seed 0" if whole == 1 else f"seeds 0-{whole - 1}"
+    text = (f"Seeds: {per} {where}; {seeds} at every h/D" if whole else "Seeds: no seed is present at every h/D")
     if sizes.min() != sizes.max() or max((max(v) for v in per_h), default=-1) >= whole:
         text += " (the store is still filling: rows rest on different seeds)"
     return text + "."
 
 
+SIGMA_CAVEAT = "\u2020"  # marks each sigma column of a run not at the paper's settings
+
+
+def protocol_differences(settings: dict) -> list[str]:
+    """How a store's settings differ from the paper's protocol (empty: it is the paper's)."""
+    from ..protocol import PAPER_ATOL, PAPER_N, PAPER_RTOL, PAPER_T_MAX
+
+    paper = {"n_particles": PAPER_N, "t_max": PAPER_T_MAX, "method": "ode113", "rtol": PAPER_RTOL,
+             "atol": PAPER_ATOL, "model": "blake"}
+    out = []
+    for k, v in paper.items():
+        mine = settings.get(k, "blake" if k == "model" else None)
+        if mine is None or (isinstance(mine, float) and math.isnan(mine)):
+            mine = "blake" if k == "model" else None
+        if mine != v:
+            out.append(f"{k} {mine} (paper {v})")
+    return out
+
+
+def settings_header(settings: dict, seeds: str) -> list[str]:
+    """What a summary is, at its top: N, T_k, method and control, precision, model, seeds."""
+    control = (f"dt {settings['dt']:g}" if isinstance(settings.get("dt"), (int, float)) and not math.isnan(settings["dt"])
+               else f"rtol {settings.get('rtol'):g}, atol {settings.get('atol'):g}")
+    model = settings.get("model") if isinstance(settings.get("model"), str) else "blake"
+    lines = [f"**What this is:** N = {int(settings['n_particles'])}, T_k = {float(settings['t_max']):g} tau, "
+             f"{settings['method']} ({control}), {settings.get('precision', 'float64')} precision, wall model "
+             f"{model}. {seeds}"]
+    differs = protocol_differences(settings)
+    if differs:
+        lines += ["", f"**Not the paper's protocol** ({'; '.join(differs)}): every sigma column below, marked "
+                  f"{SIGMA_CAVEAT}, compares with the paper's numbers at its own settings, so read it as a contrast, "
+                  "not as a test of agreement."]
+    return lines
+
+
 def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, source: str,
-                     extra: dict | None = None, coverage: str | None = None) -> str:
+                     extra: dict | None = None, coverage: str | None = None, settings: dict | None = None) -> str:
     """The README's comparison block: generated, never typed."""
     extra = extra or {}
     lines = [f"Generated from `{source}` (see its `tables.md` for every column, machine and versions).", ""]
+    if settings:
+        lines += settings_header(settings, coverage or "") + [""]
+        coverage = None
+    caveat = SIGMA_CAVEAT if settings and protocol_differences(settings) else ""
     if coverage:
         lines += [coverage, ""]
     in_paper = t3["total_paper"].notna()
     tot = t3.loc[in_paper, ["breakup_2", "breakup_3", "no_breakup", "failed", "total"]].sum()
     ptot = t3.loc[in_paper, ["breakup_2_paper", "breakup_3_paper", "no_breakup_paper", "total_paper"]].sum()
-    lines.append(f"- Outcomes over the paper's {int(in_paper.sum())} distances, {int(tot['total'])} drops: "
+    rows = int(in_paper.sum())
+    where = (f"at h/D = {h_key(t3.loc[in_paper, 'h_over_d'].iloc[0])} (one of the paper's rows)" if rows == 1
+             else f"over the paper's {rows} distances")
+    lines.append(f"- Outcomes {where}, {int(tot['total'])} drops: "
                  f"{int(tot['breakup_2'])} broke into 2, {int(tot['breakup_3'])} into 3 or more, "
                  f"{int(tot['no_breakup'])} did not break by T_k, {int(tot['failed'])} failed (paper, "
                  f"{int(ptot['total_paper'])} drops: {int(ptot['breakup_2_paper'])}, "
@@ -141,15 +185,15 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                     f"{t}: {int(by.loc[n, 'three_or_more'])}/{int(by.loc[n, 'broke'])} (Fisher p = "
                     f"{by.loc[n, 'fisher_p']:.2g})" for n, t in moments) + ".")
     orient = extra.get("orientation")
-    if orient is not None and not orient.empty:
+    if orient is not None and not orient.empty and (orient["source"] == "simulation").any():
         sim = orient[orient["source"] == "simulation"]
         exp = orient[orient["source"] == "experiment"].iloc[0]
         near = sim[sim["h_over_d"] == exp["h_over_d"]]
         text = ("- Fragments' centre line within 30 deg of the wall (random: 1/3): "
-                + ", ".join(f"{r['h_over_d']}: {int(r['along_wall'])}/{int(r['drops'])}" for _, r in sim.iterrows())
-                + f"; experiments at h/D = {exp['h_over_d']}: {int(exp['along_wall'])}/{int(exp['drops'])}")
-        if len(near):
-            text += f" against {int(near.iloc[0]['along_wall'])}/{int(near.iloc[0]['drops'])} simulated"
+                + ", ".join(f"{r['h_over_d']}: {int(r['along_wall'])}/{int(r['drops'])}" for _, r in sim.iterrows()))
+        if len(near):  # the experiments only beside a simulated row at their distance
+            text += (f"; experiments at h/D = {exp['h_over_d']}: {int(exp['along_wall'])}/{int(exp['drops'])} "
+                     f"against {int(near.iloc[0]['along_wall'])}/{int(near.iloc[0]['drops'])} simulated")
         lines.append(text + ".")
     lines += _listed(extra.get("orientation_trends"), "Orientation against the wall distance (Spearman, wall drops): ",
                      lambda r: f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})")
@@ -178,8 +222,11 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
     if claims is not None and not claims.empty:
         lines += ["", "The paper's claims, one by one (`claims.csv`; each test at the 5 % level, 'cannot tell' where "
                   "it has no power):", "", markdown_table(claims[["claim", "verdict", "value", "test"]]).rstrip("\n")]
-    lines += ["", markdown_table(t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
-                                "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]], ".3g")]
+    shown = t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
+                "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]]
+    if caveat:
+        shown = shown.rename(columns={c: c + caveat for c in shown.columns if c.endswith("sigma")})
+    lines += ["", markdown_table(shown, ".3g")]
     return "\n".join(lines)
 
 

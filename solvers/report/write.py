@@ -98,7 +98,8 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
-    summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage) + "\n" + (missing_note + "\n\n" if missing else "") \
+    head = {**settings, "model": df.iloc[0].get("model") if "model" in df else "blake"}
+    summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage, head) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
     _atomic(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))
     if readme is not None:
