@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
+    t.add_argument("--trajectory-seeds", metavar="LIST",
+                   help="comma list of seeds whose drops also keep their positions every 4 tau, for "
+                        "`movie` (about 1 MB a drop at N = 700) (default: none)")
     t.add_argument("--allow-large", action="store_true",
                    help="run even above the limit on one drop's estimated time, a week of one core (solvers/limits.py; "
                         "the drops of one run stay capped at %d)" % MAX_DROPS)
@@ -177,6 +180,16 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     ln.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the N dependence")
     ln.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mov = sub.add_parser("movie", help="draw a drop breaking up (GIF or MP4) from its stored trajectory",
+                         description="One drop of a store that kept its trajectory (tables --trajectory-seeds), "
+                                     "drawn frame by frame from the stored positions: the wall, the body's "
+                                     "fragments coloured, the tail grey.")
+    mov.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
+    mov.add_argument("--key", help="the drop (its record's key); default: the first drop with a trajectory")
+    mov.add_argument("--seed", type=int, help="or the drop of this seed ...")
+    mov.add_argument("--h-over-d", type=float, help="... at this h/D")
+    mov.add_argument("--name", default="breakup.gif", help="file name in --out, .gif or .mp4 (default: breakup.gif)")
+    mov.add_argument("--fps", type=int, default=12, help="frames per second (default: 12)")
     stp = sub.add_parser("status", help="what a store holds: drops done, failed, in flight, set aside, its settings",
                          description="Counts of a results store, read without changing it: finished drops "
                                      "(broken, unbroken by T_k, failed), drops in flight (live claims), records "
@@ -191,6 +204,18 @@ def build_parser() -> argparse.ArgumentParser:
     pic.add_argument("--name", default="breakup_snapshots.png",
                      help="file name of the picture in --out (default: breakup_snapshots.png)")
     return p
+
+
+def _seed_list(text: str | None) -> list[int]:
+    if not text:
+        return []
+    try:
+        seeds = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--trajectory-seeds: {text!r} is not a comma list of seeds") from None
+    if any(k < 0 for k in seeds):
+        raise UsageError(f"--trajectory-seeds: seeds are >= 0, got {text}")
+    return seeds
 
 
 def _dir_arg(text: str) -> Path:
@@ -384,6 +409,20 @@ def main(argv=None) -> int:
             large_n.report(reported, args.root, command, base, readme=args.readme)
             print(f"particle-number report written to {args.root}")
             return 0 if args.report_only else _status(counts)
+        if args.command == "movie":
+            from .report.movie import FORMATS, draw_movie, pick_drop
+
+            if not (args.out / "drops").is_dir():
+                raise UsageError(f"--out: {args.out} is not a results store directory")
+            if not args.name or Path(args.name).name != args.name or Path(args.name).suffix.lower() not in FORMATS:
+                raise UsageError(f"--name must be a plain file name ending in {' or '.join(FORMATS)}, got {args.name!r}")
+            if not 1 <= args.fps <= 60:
+                raise UsageError(f"--fps must be between 1 and 60, got {args.fps}")
+            _writable_dir(args.out, "--out")
+            store = Store(args.out)
+            rec = pick_drop(store.records(), args.key, args.seed, args.h_over_d)
+            print(f"movie written to {draw_movie(store, rec, args.out / args.name, args.fps)}")
+            return 0
         if args.command == "status":
             from .ensemble.store import store_status
 
@@ -422,7 +461,7 @@ def main(argv=None) -> int:
         _writable_dir(out, "--out")
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                            sensitivity=s["sensitivity"], precision=args.precision, backend=args.backend,
-                           check_device=not args.scheduler,
+                           check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -321,3 +321,25 @@ def test_the_summary_says_what_it_is_and_marks_sigma_off_protocol(small_store, t
     assert "**What this is:** N = 40, T_k = 20 tau, ode113" in text
     assert "Not the paper's protocol" in text and "length_diff_sigma\u2020" in text
     assert "1 distances" not in text and "3 to 3" not in text and "experiments at" not in text
+
+
+# a movie: opt-in trajectory frames for chosen seeds, drawn by `movie` from the store
+def test_chosen_seeds_keep_a_trajectory_and_movie_draws_it(tmp_path, capsys):
+    import numpy as np
+    from PIL import Image
+
+    specs = make_specs(30, [1.0], 2, t_max=12.0, snapshot_seeds=0, trajectory_seeds=[1])
+    assert [s.trajectory_every for s in specs] == [0, 2]
+    assert [s.key for s in specs] == [s.key for s in make_specs(30, [1.0], 2, t_max=12.0)]  # not a setting
+    store = Store(tmp_path)
+    run_ensemble(specs, store, InProcess(), progress=False)
+    rec = {r.seed: r for r in store.records()}
+    assert rec[0].trajectory_file is None
+    times, frames = store.trajectory(rec[1])
+    assert np.allclose(times, [0, 4, 8, 12]) and frames.shape == (4, 30, 3)
+    assert np.allclose(frames[0], specs[1].scene.initial_positions(), atol=1e-6)  # frame 0 is the start
+    assert main(["movie", "--out", str(tmp_path), "--name", "m.gif", "--fps", "4"]) == 0
+    with Image.open(tmp_path / "m.gif") as im:
+        assert im.n_frames == 4
+    refused(capsys, ["movie", "--out", str(tmp_path), "--seed", "0"], "trajectory")
+    refused(capsys, ["movie", "--out", str(tmp_path), "--name", "m.xyz"], "--name")

@@ -31,7 +31,7 @@ SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", 
 RUN_FIELDS = ("t_final", "nfev", "nsteps", "nfailed", "integrate_seconds", "failure_time", "failure_particle")
 OUTCOME_FIELDS = tuple(f.name for f in fields(Outcome))
 # fields that say how and when a drop ran, not what it computed: a rerun of the same spec differs only here
-VOLATILE_FIELDS = ("code", "wall_seconds", "cpu_seconds", "threads", "cpu", "target", "finished_unix",
+VOLATILE_FIELDS = ("code", "trajectory_file", "wall_seconds", "cpu_seconds", "threads", "cpu", "target", "finished_unix",
                    "integrate_seconds")
 # what a record of an older store lacks, and what that meant (the code then did not measure it)
 FIELDS_ADDED = {"z_at_time": None, "fragment_sizes": None, "z_path": None}
@@ -70,6 +70,8 @@ class DropRecord:
     snapshots_file: str | None = None
     snapshots: dict | None = field(default=None, repr=False, compare=False)  # in memory only
     history: list | None = field(default=None, repr=False, compare=False)  # in memory only
+    trajectory: tuple | None = field(default=None, repr=False, compare=False)  # (times, positions): in memory
+    trajectory_file: str | None = None
 
     @property
     def h_over_d(self) -> float:
@@ -141,6 +143,8 @@ class DropRecord:
         if self.snapshots_file is not None:
             d["snapshot_times"] = self.snapshot_times
             d["snapshots_file"] = self.snapshots_file
+        if self.trajectory_file is not None:
+            d["trajectory_file"] = self.trajectory_file
         return d
 
     @classmethod
@@ -159,7 +163,8 @@ class DropRecord:
             traceback=d.get("traceback"), wall_seconds=d.get("wall_seconds"),
             cpu_seconds=d.get("cpu_seconds"), threads=d.get("threads"), cpu=d.get("cpu"), target=d.get("target"),
             finished_unix=d.get("finished_unix"),
-            snapshot_times=d.get("snapshot_times"), snapshots_file=d.get("snapshots_file"))
+            snapshot_times=d.get("snapshot_times"), snapshots_file=d.get("snapshots_file"),
+            trajectory_file=d.get("trajectory_file"))
 
 def _outcome(d: dict) -> Outcome:
     """The detector's outcome in a stored record (or variant); an error record has none."""

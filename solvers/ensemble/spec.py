@@ -36,6 +36,8 @@ class DropSpec:
     # the drop (the outcome is the same either way), so not in its key
     keep_snapshots: bool = field(default=False, compare=False)
     backend: str = "cpu"  # where the velocity sums run: "cpu" or "cuda" (another rounding: another drop)
+    # positions every trajectory_every snapshots (0: none), for movies; like the snapshots not in the key
+    trajectory_every: int = field(default=0, compare=False)
     # the wall rung of the model ladder (mobility.WALL_MODELS); without a wall every rung is the same sum, so
     # a free-space scene always holds the default, and one drop never has two keys
     model: str = DEFAULT_WALL_MODEL
@@ -94,12 +96,14 @@ class DropSpec:
 
 
 SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their positions around the event
+TRAJECTORY_EVERY = 2  # a trajectory frame every 2 snapshots (4 tau): ~8 KB a frame at N = 700, float32
 
 
 def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control | None = None,
                t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
                precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu",
-               model=DEFAULT_WALL_MODEL, check_device: bool = True) -> list[DropSpec]:
+               model=DEFAULT_WALL_MODEL, check_device: bool = True, trajectory_seeds=(),
+               trajectory_every: int = TRAJECTORY_EVERY) -> list[DropSpec]:
     """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
     tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
     m = get_method(method)
@@ -116,8 +120,11 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
     check_backend(backend, check_device)
     models = [resolve_model(model, h) for h in h_values]  # "auto": the cheapest rung enough at each h/D
     snapshot_seeds = nonnegative_int(snapshot_seeds, "snapshot_seeds")
+    trajectory_seeds = {nonnegative_int(k, "trajectory_seeds") for k in trajectory_seeds}
+    trajectory_every = positive_int(trajectory_every, "trajectory_every")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
-                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung)
+                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung,
+                     trajectory_every=trajectory_every if seed in trajectory_seeds else 0)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
             for seed in range(first_seed, first_seed + n_seeds) for h, rung in zip(h_values, models)]
 

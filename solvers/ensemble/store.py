@@ -81,6 +81,8 @@ class Store:
     def write(self, record: DropRecord) -> Path:
         """Store one drop: its positions (if it kept them) first, then its record."""
         path = self.path(record.key)
+        if record.trajectory is not None and len(record.trajectory[0]):
+            record.trajectory_file = self._write_trajectory(record.key, *record.trajectory).name
         if record.snapshots:
             record.snapshot_times = {label: float(t) for label, (t, _) in record.snapshots.items()}
             record.snapshots_file = self._write_snapshots(record.key, record.snapshots).name
@@ -111,6 +113,33 @@ class Store:
         finally:
             tmp.unlink(missing_ok=True)
         return path
+
+    def trajectory_path(self, key: str) -> Path:
+        return self.drops / f"{key}.trajectory.npz"
+
+    def _write_trajectory(self, key: str, times, positions) -> Path:
+        import numpy as np
+
+        path = self.trajectory_path(key)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, t=np.asarray(times, float), positions=np.asarray(positions, np.float32))
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return path
+
+    def trajectory(self, record: DropRecord):
+        """(times, positions (frames, N, 3)) kept for a movie, or None."""
+        import numpy as np
+
+        if not isinstance(record.trajectory_file, str):
+            return None
+        with np.load(self.drops / record.trajectory_file) as z:
+            return z["t"], z["positions"].astype(float)
 
     def snapshots(self, record: DropRecord) -> dict[str, tuple[float, "np.ndarray"]] | None:
         """{label: (t, positions (N, 3))} stored with a drop, or None if it kept none."""
