@@ -99,12 +99,25 @@ def test_the_console_script_names_itself():
     assert "rewrites them from a store" in out.stdout
 
 
+def test_the_readme_loader_example_runs_as_printed():
+    """Issue 32: the three lines that load the 300-drop reference and take T against h/D."""
+    import re
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    (loader,) = [b for b in re.findall(r"```python\n(.*?)```", readme, flags=re.S) if "load_store" in b]
+    scope: dict = {}
+    exec(compile(loader, "README.md", "exec"), scope)
+    T = scope["T"]
+    assert len(T) == 12 and (T > 100).all() and T.index.max() == float("inf")
+
+
 def test_the_readme_library_example_runs():
     """The README's library examples (solve_ivp, integrate with a control), executed as printed."""
     import re
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    solve_ivp_example, integrate_example = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    solve_ivp_example, integrate_example = [b for b in blocks if "load_store" not in b]
     scope: dict = {}
     exec(compile(solve_ivp_example, "README.md", "exec"), scope)
     assert scope["sol"].status == 0 and scope["positions"].shape == (700, 3)
