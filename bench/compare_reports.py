@@ -6,7 +6,7 @@
 
 Every file a report wrote (CSV, Markdown, JSON, PNG; not the drops) must be the same in both copies, but
 for what records when and where it ran: the Markdown footer (command, commit, date, machine) and, in JSON,
-the provenance and the elapsed time (from the copies' file times).  Writes results/refactor_reports.md.
+the provenance and the elapsed time (from the copies' file times).  Writes results/evidence/refactor_reports.md.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import shlex
 import sys
 from pathlib import Path
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
+RESULTS = Path(__file__).resolve().parent.parent / "results" / "evidence"  # development evidence, not science
 
 
 def normalized(path: Path) -> bytes:

@@ -17,7 +17,7 @@ SUSPENSION_DROPS_TARGET=zen1-avx2 in the environment, solvers/_jit.py):
   and the counters, per method, is written (--fingerprint-out) or compared with
   one written by the code before the change (--fingerprint-against).
 
-Writes results/refactor_identity.md and .json; exit status 1 if anything differs.
+Writes results/evidence/refactor_identity.md and .json; exit status 1 if anything differs.
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ import numpy as np
 
 from solvers.ensemble.record import VOLATILE_FIELDS as VOLATILE  # the fields a rerun may change
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
+RESULTS = Path(__file__).resolve().parent.parent / "results" / "evidence"  # development evidence, not science
 # one small wall scene, every method, samples every 2 tau: a cheap trace of each method's arithmetic
 FINGERPRINT_SCENE = {"n_particles": 40, "h_over_d": 1.5, "seed": 3, "t_max": 60.0}
 FINGERPRINT_RUNS = (
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
                         "than the field, the store target, 'native on <cpu>'); repeatable: --per-store of each")
     p.add_argument("--fingerprint-out", type=Path, help="write this code's fingerprints here")
     p.add_argument("--fingerprint-against", type=Path, help="fingerprints written by the code before the change")
-    p.add_argument("--name", default="refactor_identity", help="results/<name>.md and .json")
+    p.add_argument("--name", default="refactor_identity", help="results/evidence/<name>.md and .json")
     args = p.parse_args(argv)
     command = "python bench/rerun_identical.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     rows = [row for root in args.store

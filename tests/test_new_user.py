@@ -343,3 +343,22 @@ def test_chosen_seeds_keep_a_trajectory_and_movie_draws_it(tmp_path, capsys):
         assert im.n_frames == 4
     refused(capsys, ["movie", "--out", str(tmp_path), "--seed", "0"], "trajectory")
     refused(capsys, ["movie", "--out", str(tmp_path), "--name", "m.xyz"], "--name")
+
+
+def test_report_copes_with_a_store_of_error_records_only(tmp_path, capsys):
+    from solvers.ensemble import DropRecord
+    from solvers.ensemble.record import RERUN_REASON
+
+    specs = make_specs(30, [math.inf, 1.0], 1, t_max=10.0, snapshot_seeds=0)
+    store = Store(tmp_path)
+    for s in specs:
+        store.write(DropRecord(key=s.key, settings=s.settings(), code="x", status=-1, reason=RERUN_REASON,
+                               message="MemoryError: cannot allocate"))
+    refused(capsys, ["report", "--out", str(tmp_path)], "no finished drops", "error record", "MemoryError")
+
+
+def test_a_cuda_run_sent_to_a_cluster_is_not_refused_for_this_machine_having_no_gpu(capsys, tmp_path):
+    args = ["--n-particles", "30", "--t-max", "12", "--seeds", "1", "--no-progress", "--out", str(tmp_path / "s")]
+    err = refused(capsys, ["tables", "--backend", "cuda", "--scheduler", "not a url", *args], "--scheduler",
+                  after_notes=True)
+    assert "GPU" not in err

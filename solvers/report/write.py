@@ -35,6 +35,10 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     df = store.frame()
     if df.empty:
         raise InputError(f"the store at {store.root} holds no finished drops")
+    if "t_final" not in df or df["t_final"].isna().all():  # only drops that raised in our code: no outcome yet
+        first = df["message"].dropna().astype(str).iloc[0] if "message" in df and df["message"].notna().any() else ""
+        raise InputError(f"the store at {store.root} holds no finished drops, only {len(df)} error record(s) (an "
+                         f"exception in the code, rerun on resume; the first: {first[:120]!r})")
     df = df.copy()  # Store.frame() is sorted far-to-near, then by seed
     df["h_over_d"] = df["h_over_d"].astype(float)
     refuse_mixed_settings(df, store.root)
