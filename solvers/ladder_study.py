@@ -7,24 +7,13 @@ seeds, which results/ensemble_300 already holds (run with the detector variants;
 depend on them).  One store per rung under results/model_ladder/, interleaved by rounds of seeds so that a
 run cut short leaves every cell at about the same power.
 
-The margins are declared here, before any cell ran (report/ladder.py applies them):
-- MARGIN_LENGTH, MARGIN_TIME: a rung is "equivalent within the margin" at h/D where the 90 % interval of
-  its shift (two one-sided tests at 5 %) lies inside +-margin for both mean (L - V0 T)/D and the geometric
-  mean T.  Chosen from what the reference's spread lets 300 unpaired drops per cell show (the standard
-  error of a difference is 2.9 % in L and 4.5 % in T at these distances), so that a rung that shifts
-  nothing is shown equivalent with >= 80 % power: margin = (1.645 + 0.84) SE, rounded up.  They are
-  comparable to the paper's own row errors (its printed Table IV errors: median 13 % in L, 10 % in T), so
-  "equivalent" means that no paper-sized ensemble could tell the rung from full images.
-- MARGIN_FAILED: and where the rung loses no more drops to failures than full images do, beyond this
-  many percentage points (one-sided 95 % upper bound of the difference of the failed fractions,
-  Agresti-Caffo).  A model without images lets a tail particle drift through the wall, which ends its drop
-  (the wall is still there): a rung that does that often is not enough, whatever its L and T.  This
-  criterion was written after a first 40 drops showed such crossings under "none" (8 of 40), before any
-  statistic of L or T was computed; its size, 2 points, is the largest failed fraction full images show
-  at any distance of results/ensemble_300 (4 of 300, 1.3 %, at h/D = 0.75), rounded up: a rung may lose as
-  many drops as the paper's model loses anywhere.
-- STRICT_MARGINS: the tighter margins the issue gave as its example (+-5 % L, +-8 % T), reported beside
-  them; at 300 drops per cell they can be met only by shifts well under 1 %.
+The margins are the ones every study here uses (solvers/report/equivalence.py, declared before any cell of
+this study ran): a rung is "equivalent within the margin" at h/D where its shifts of mean L and of the
+geometric mean T pass two one-sided tests against them and it loses no more drops to failures than full
+images beyond MARGIN_FAILED (a model without images lets a tail particle drift through the wall, which ends
+its drop: the wall is still there).  The L and T margins were committed with this module (f9acca7) before
+its cells ran; the failure criterion was written after the first 40 drops showed such crossings under
+"none" (8 of 40), before any statistic of L or T was computed, and its size is not fitted to these cells.
 """
 from __future__ import annotations
 
@@ -35,6 +24,7 @@ from pathlib import Path
 from ._jit import STORE_TARGET
 from .integrators.control import Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
+from .report.equivalence import MARGIN_FAILED, MARGIN_LENGTH, MARGIN_TIME, STRICT_MARGINS, TOST_Z  # noqa: F401
 
 TARGET = STORE_TARGET  # as the work-precision study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "model_ladder"
@@ -45,11 +35,6 @@ LADDER_SEEDS = 300
 ROUND = 25  # seeds per interleaved round
 PRECISION = "mixed"
 CONTROL = Tolerance()  # the paper's rtol 1e-3 / atol 1e-6
-MARGIN_LENGTH = 0.08  # relative shift of mean (L - V0 T)/D
-MARGIN_TIME = 0.12  # relative shift of the geometric mean T
-MARGIN_FAILED = 0.02  # absolute difference of the failed fractions
-STRICT_MARGINS = (0.05, 0.08)  # (L, T)
-TOST_Z = 1.6448536269514722  # one-sided 5 %: the 90 % interval
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,8 @@ import numpy as np
 import pandas as pd
 
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
-                           family_z, indistinguishable, with_family_detectable)
+                           equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
+from .report.equivalence import margin_words
 from ._jit import STORE_TARGET
 from .integrators.control import Control, FixedStep, Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
@@ -141,11 +142,12 @@ def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, 
 
 def complete(table: pd.DataFrame, seeds: int) -> pd.Series:
     """Per cell: whether it holds every planned drop (seeds at each h/D).  A cell still filling has no
-    verdict: with few drops every test passes, and "indistinguishable" would only mean "no power"."""
+    verdict: with few drops every test passes, and "not distinguished" would only mean "no power"."""
     return table.groupby("cell")["drops"].agg(lambda d: len(d) == len(STUDY_H) and bool((d >= seeds).all()))
 
 
-SAME, DIFFERENT = "indistinguishable", "distinguishable"
+SAME, DIFFERENT = "not distinguished", "distinguishable"  # the family of tests: a statement about power
+EQUIVALENT, NOT_SHOWN = "equivalent", "not shown equivalent"  # TOST against the declared margins
 NOT_JUDGED = "not judged: "  # the verdict column's prefix for a cell that has none yet
 
 
@@ -166,31 +168,41 @@ def cell_verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -
             verdict = NOT_JUDGED + "cell still filling"
         else:
             verdict = SAME if indistinguishable(g) else DIFFERENT
+        if verdict.startswith(NOT_JUDGED):
+            eq = verdict
+        else:
+            eq = EQUIVALENT if equivalent(g) else f"{NOT_SHOWN} ({not_equivalent_because(g)})"
         rows.append({"cell": name, "drops": int(g["drops"].sum()),
                      "closest_test": f"{d['test']} at h/D {d['h_over_d']}" if d["test"] else "",
-                     "p": d["p"], "family_adjusted_p": d["adjusted_p"], "verdict": verdict})
-    return pd.DataFrame(rows, columns=["cell", "drops", "closest_test", "p", "family_adjusted_p", "verdict"])
+                     "p": d["p"], "family_adjusted_p": d["adjusted_p"], "verdict": verdict, "equivalence": eq})
+    return pd.DataFrame(rows, columns=["cell", "drops", "closest_test", "p", "family_adjusted_p", "verdict",
+                                       "equivalence"])
 
 
 def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
-    """Per method: the cheapest complete cell indistinguishable from the reference at every h/D, and its
+    """Per method: the cheapest complete cell not distinguished from the reference at every h/D (and the
+    cheapest shown equivalent within the declared margins), and its
     cost against the paper's setting (median nfev, and median CPU seconds, each summed over the h/D).
     Nothing is judged before the reference itself is complete (cell_verdicts)."""
     cost = table.groupby("cell")["nfev_median"].sum()
     cpu = table.groupby("cell")["cpu_seconds_median"].sum(min_count=len(STUDY_H))  # NaN unless every h/D has it
-    per_cell = cell_verdicts(table, seeds, reference).set_index("cell")["verdict"]
+    by_cell = cell_verdicts(table, seeds, reference).set_index("cell")
+    per_cell, equivalence = by_cell["verdict"], by_cell["equivalence"]
     rows = []
     for method in sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME}):
         names = [c for c in cost.index if c in BY_NAME and BY_NAME[c].method == method and c != reference]
         judged = [c for c in names if not per_cell[c].startswith(NOT_JUDGED)]
         ok = [c for c in judged if per_cell[c] == SAME]
         best = min(ok, key=lambda c: cost[c]) if ok else None
+        eq_ok = [c for c in judged if equivalence[c] == EQUIVALENT]
+        best_eq = min(eq_ok, key=lambda c: cost[c]) if eq_ok else None
         if best is None:
             verdict = "none" if len(judged) == len(names) else "not yet: cells still filling"
         else:
             verdict = best + ("" if len(judged) == len(names) else " (cheaper cells still filling)")
         rows.append({"method": method, "cells": len(names), "cells_complete": len(judged),
-                     "cheapest_indistinguishable": verdict, "cheapest_cell": best or "",
+                     "cheapest_not_distinguished": verdict, "cheapest_cell": best or "",
+                     "cheapest_equivalent": best_eq or ("none" if len(judged) == len(names) else "not yet"),
                      "cost_vs_paper_setting": (cost[best] / cost[PAPER_CELL]) if best and PAPER_CELL in cost
                      else float("nan"),
                      # per evaluation a mixed-precision cell is cheaper than the float64 paper setting: nfev hides it
@@ -254,6 +266,13 @@ def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
         "L shift % (95 %)": [pct(r["length_shift_pct"], half=r["length_shift_ci_pct"]) for _, r in table.iterrows()],
         "T shift % (95 %)": [pct(r["time_shift_pct"], r["time_shift_ci_low_pct"], r["time_shift_ci_high_pct"])
                              for _, r in table.iterrows()],
+        "L / T 90 % (%)": [f"[{100 * r['L_lo90']:+.1f}, {100 * r['L_hi90']:+.1f}] / [{100 * r['T_lo90']:+.1f}, "
+                           f"{100 * r['T_hi90']:+.1f}]" if pd.notna(r.get("L_lo90")) and pd.notna(r.get("T_lo90"))
+                           else "" for _, r in table.iterrows()],
+        "within margins (L, T, failed)": [
+            ", ".join("yes" if bool(r.get(c)) else "no" for c in ("L_equivalent", "T_equivalent",
+                                                                   "failures_within_margin"))
+            for _, r in table.iterrows()],
         "detectable L / T % (2σ; verdict)": [
             f"{r['min_detectable_length_pct']:.1f} / {r['min_detectable_time_pct']:.1f} "
             f"({r['family_detectable_length_pct']:.1f} / {r['family_detectable_time_pct']:.1f})"
@@ -287,11 +306,16 @@ def verdict_sentences(ver: pd.DataFrame, per_cell: pd.DataFrame) -> str:
             cost = f"{r['cost_vs_paper_setting']:.2g}× the paper setting's velocity evaluations"
             if pd.notna(r["cpu_vs_paper_setting"]):
                 cost += f" and {r['cpu_vs_paper_setting']:.2g}× its CPU time"
-            out.append(f"- {r['method']}: the cheapest setting indistinguishable from the reference is {c.label} "
-                       f"({c.precision}), at {cost}"
-                       + (" (cheaper cells still filling)." if r["cheapest_indistinguishable"] != best else "."))
-        elif r["cheapest_indistinguishable"] == "none":
-            out.append(f"- {r['method']}: no setting is indistinguishable from the reference.")
+            eq = r["cheapest_equivalent"]
+            eq_words = (f"; the cheapest equivalent within the margins ({margin_words()}) is "
+                        f"{BY_NAME[eq].label} ({BY_NAME[eq].precision})" if eq in BY_NAME
+                        else f"; none is shown equivalent within the margins ({margin_words()})")
+            out.append(f"- {r['method']}: the cheapest setting not distinguished from the reference (no test of "
+                       f"its family rejects) is {c.label} ({c.precision}), at {cost}"
+                       + (" (cheaper cells still filling)" if r["cheapest_not_distinguished"] != best else "")
+                       + eq_words + ".")
+        elif r["cheapest_not_distinguished"] == "none":
+            out.append(f"- {r['method']}: every setting is distinguished from the reference.")
     for _, v in per_cell[per_cell["verdict"] == DIFFERENT].iterrows():
         out.append(f"- {v['cell']} is distinguishable: {v['closest_test']}, p {v['p']:.2g} "
                    f"(family-adjusted {v['family_adjusted_p']:.2g}).")
@@ -357,13 +381,16 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              "(a random-failure model, failure_censoring_shift in solvers/report/cells.py); beside the measured "
              "shifts, they say how much of a lossy cell's shift its losses explain.", "",
              _markdown(table[[c for c in counts if c in table]]), "", "## Verdicts", "",
-             "Cheapest setting per method indistinguishable from the reference: no test of the cell's family "
+             "Cheapest setting per method not distinguished from the reference: no test of the cell's family "
              f"rejects ({', '.join(VERDICT_TESTS)} at each h/D; family-wise error {FAMILY_ALPHA:g}, Bonferroni, "
              f"so each of the {FAMILY_SIZE} p values is held to {FAMILY_ALPHA:g}/{FAMILY_SIZE}: a shift whose 95 % "
              "interval above excludes 0 does not by itself make a cell distinguishable; the shift the verdict sees "
              f"about half the time is family_detectable, {family_z(FAMILY_SIZE):.2f} spreads of the difference, "
              "beside min_detectable at 2). Cost as median nfev, and as median CPU seconds, against the paper's "
-             "setting. Only cells holding every planned drop are judged, and none before the reference is complete.",
+             "setting. Only cells holding every planned drop are judged, and none before the reference is complete. "
+             "Not distinguished is a statement about power; cheapest_equivalent is the stronger one: the 90 % "
+             f"intervals of both shifts inside the margins declared in solvers/report/equivalence.py ({margin_words()}), "
+             "at both h/D (two one-sided tests).",
              "", _markdown(ver), verdict_sentences(ver, per_cell)
              + "Per cell, the test closest to rejecting and its family-adjusted p (min(1, m p) over the m tests "
              f"measured; the cell is distinguishable when it is below {FAMILY_ALPHA:g}). For a cell still filling it "

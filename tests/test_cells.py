@@ -160,3 +160,18 @@ def test_failures_that_take_long_lived_drops_bias_mean_ln_t_low_and_the_report_s
     biased, unbiased = failure_censoring_shift(late, ref), failure_censoring_shift(early, ref)
     assert biased["time_pct"] < -2.0 and biased["length_pct"] < -2.0  # long-lived drops travel further
     assert abs(unbiased["time_pct"]) < 1.0 and abs(unbiased["length_pct"]) < 1.0
+
+
+def test_equivalence_bounds_a_replica_within_the_margins_and_not_a_shifted_cell():
+    """Issue 31: 'not distinguished' is about power; TOST against the declared margins bounds the shift."""
+    from solvers.report.cells import equivalent
+    from solvers.report.equivalence import MARGIN_TIME
+
+    rng = np.random.default_rng(RNG_SEED)
+    cells = {"ref": ensemble(rng, 300), "replica": ensemble(rng, 300),
+             "slow": ensemble(rng, 300, t_scale=1 + 1.5 * MARGIN_TIME)}
+    out = compare_cells(cells, "ref").set_index("cell")
+    rep, slow = out.loc["replica"], out.loc["slow"]
+    assert rep["L_lo90"] < rep["L_shift"] < rep["L_hi90"] and rep["T_lo90"] < rep["T_shift"] < rep["T_hi90"]
+    assert equivalent(rep) and rep["equivalent"]
+    assert not slow["T_equivalent"] and not equivalent(slow)

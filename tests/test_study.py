@@ -58,19 +58,20 @@ def test_only_complete_cells_get_a_verdict():
                  _row("vode-adams_rtol1e-3_mixed", h, 300, 1500, shift=20.0),  # complete and shifted
                  _row("vode-adams_rtol1e-2_mixed", h, 300, 1000, shift=20.0)]
     ver = study.verdicts(pd.DataFrame(rows), seeds=300).set_index("method")
-    assert ver.loc["ode113", "cheapest_indistinguishable"] == "ode113_rtol1e-3_float64 (cheaper cells still filling)"
+    assert ver.loc["ode113", "cheapest_not_distinguished"] == "ode113_rtol1e-3_float64 (cheaper cells still filling)"
     assert ver.loc["ode113", "cells_complete"] == 2 and ver.loc["ode113", "cost_vs_paper_setting"] == 1.0
     assert ver.loc["ode113", "cpu_vs_paper_setting"] == 1.0
     calm = pd.DataFrame(rows).replace({"length_shift_p": {1e-6: 1.0}, "time_shift_p": {1e-6: 1.0}})
     costs = study.verdicts(calm, seeds=300).set_index("method").loc["vode-adams"]
-    assert costs["cheapest_indistinguishable"] == "vode-adams_rtol1e-2_mixed"
+    assert costs["cheapest_not_distinguished"] == "vode-adams_rtol1e-2_mixed"
     assert costs["cost_vs_paper_setting"] == 1000 / 4000 and costs["cpu_vs_paper_setting"] == 1000 / 4000
     words = study.verdict_sentences(ver.reset_index(), study.cell_verdicts(pd.DataFrame(rows), seeds=300))
-    assert "- ode113: the cheapest setting indistinguishable from the reference is rtol 0.001 (float64), at 1× the " \
-           "paper setting's velocity evaluations and 1× its CPU time (cheaper cells still filling)." in words
-    assert "- vode-adams: no setting is indistinguishable from the reference." in words
+    assert "- ode113: the cheapest setting not distinguished from the reference (no test of its family rejects) is " \
+           "rtol 0.001 (float64), at 1× the paper setting's velocity evaluations and 1× its CPU time (cheaper cells " \
+           "still filling); none is shown equivalent within the margins" in words  # these rows carry no intervals
+    assert "- vode-adams: every setting is distinguished from the reference." in words
     assert "- vode-adams_rtol1e-2_mixed is distinguishable: length_shift_p at h/D inf, p 1e-06" in words
-    assert ver.loc["vode-adams", "cheapest_indistinguishable"] == "none"
+    assert ver.loc["vode-adams", "cheapest_not_distinguished"] == "none"
     per_cell = study.cell_verdicts(pd.DataFrame(rows), seeds=300).set_index("cell")
     assert study.REFERENCE not in per_cell.index
     assert per_cell.loc["vode-adams_rtol1e-2_mixed", "verdict"] == study.DIFFERENT
@@ -81,7 +82,7 @@ def test_only_complete_cells_get_a_verdict():
     table = pd.DataFrame(rows)
     table.loc[table["cell"] == study.REFERENCE, "drops"] = 100  # the reference still filling: nothing is judged
     ver = study.verdicts(table, seeds=300)
-    assert (ver["cheapest_indistinguishable"] == "not yet: cells still filling").all()
+    assert (ver["cheapest_not_distinguished"] == "not yet: cells still filling").all()
     assert (study.cell_verdicts(table, seeds=300)["verdict"] == study.NOT_JUDGED + "reference still filling").all()
     assert study.verdict_sentences(ver, study.cell_verdicts(table, seeds=300)) == ""  # nothing judged, nothing said
     block = study.readme_block(table, ver, 300)

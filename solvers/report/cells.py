@@ -18,6 +18,7 @@ import pandas as pd
 from scipy import stats
 
 from .comparison import broken
+from .equivalence import equivalence_columns
 from .statistics import lifetimes, seed_carry_over
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
@@ -139,6 +140,9 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame, cpu: str = UNRECORDED_CPU) -
     row["failed_p"] = (float(stats.fisher_exact([[failed, len(cell) - failed],
                                                  [ref_failed, len(ref) - ref_failed]]).pvalue)
                        if len(cell) and len(ref) else float("nan"))
+    # issue 31: the 90 % bounds of both shifts and the TOST against the declared margins (equivalence.py)
+    row.update(equivalence_columns(L, rL, b["time"].to_numpy(float), rb["time"].to_numpy(float), failed, len(cell),
+                                   ref_failed, len(ref)))
     bias = failure_censoring_shift(cell, ref)
     row["failure_bias_time_pct"], row["failure_bias_length_pct"] = bias["time_pct"], bias["length_pct"]
     # the cells share their seeds: the two-sample tests assume chaos has erased the common start
@@ -227,6 +231,21 @@ def with_family_detectable(table: pd.DataFrame, family_size: int) -> pd.DataFram
     return table.assign(family_detectable_length_pct=L, family_detectable_time_pct=T)
 
 
+def equivalent(rows: pd.DataFrame | pd.Series) -> bool:
+    """The cell's shifts of L and T lie within the declared margins (TOST) and its failures within theirs,
+    at every h/D it holds (equivalence.py)."""
+    frame = rows.to_frame().T if isinstance(rows, pd.Series) else rows
+    return "equivalent" in frame and bool(len(frame)) and bool(frame["equivalent"].astype(bool).all())
+
+
+def not_equivalent_because(rows: pd.DataFrame) -> str:
+    """Which criterion fails where, in words ("L at h/D 1, failures at h/D 1")."""
+    parts = [f"{name} at h/D {r['h_over_d']}" for _, r in rows.iterrows()
+             for name, col in (("L", "L_equivalent"), ("T", "T_equivalent"), ("failures", "failures_within_margin"))
+             if not bool(r.get(col, False))]
+    return ", ".join(parts)
+
+
 def deciding_test(rows: pd.DataFrame | pd.Series) -> dict:
     """The test of a cell's family closest to rejecting: its name, h/D and p, and the family's
     Bonferroni-adjusted p (min(1, m p) over the m tests measured), which is what the verdict compares
@@ -244,6 +263,7 @@ def deciding_test(rows: pd.DataFrame | pd.Series) -> dict:
 
 
 def indistinguishable(rows: pd.DataFrame | pd.Series, alpha: float = FAMILY_ALPHA) -> bool:
-    """A cell is indistinguishable from the reference at this power when no test of its family rejects
-    at family-wise error alpha (Bonferroni; Holm's procedure rejects nothing exactly when it does not)."""
+    """No test of the cell's family rejects at family-wise error alpha (Bonferroni; Holm's procedure rejects
+    nothing exactly when it does not): the cell is not distinguished from the reference at this power.  A
+    weaker statement than equivalence (equivalent, below), which bounds the shifts."""
     return deciding_test(rows)["adjusted_p"] >= alpha

@@ -27,6 +27,7 @@ import pandas as pd
 from .. import ladder_study as study
 from .cells import UNRECORDED_CPU, cell_row, cost_cpu
 from .comparison import broken
+from .equivalence import equivalence_columns, failed_difference_bound  # noqa: F401
 from .markdown import h_key, markdown_table
 
 README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
@@ -55,29 +56,6 @@ def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.RE
             if not df.empty:
                 out[rung] = df
     return out, cut(Store(reference).frame())
-
-
-def _ratio_interval(a: np.ndarray, b: np.ndarray, z: float) -> tuple[float, float, float]:
-    """mean(a)/mean(b) - 1 and its interval at z (delta method, independent samples)."""
-    ma, mb = a.mean(), b.mean()
-    sa, sb = a.std(ddof=1) / math.sqrt(len(a)), b.std(ddof=1) / math.sqrt(len(b))
-    d = ma / mb - 1.0
-    sd = abs(ma / mb) * math.hypot(sa / ma, sb / mb)
-    return d, d - z * sd, d + z * sd
-
-
-def _log_interval(a: np.ndarray, b: np.ndarray, z: float) -> tuple[float, float, float]:
-    """exp(mean ln a - mean ln b) - 1 and its interval at z (independent samples)."""
-    la, lb = np.log(a), np.log(b)
-    d = la.mean() - lb.mean()
-    sd = math.hypot(la.std(ddof=1) / math.sqrt(len(la)), lb.std(ddof=1) / math.sqrt(len(lb)))
-    return math.expm1(d), math.expm1(d - z * sd), math.expm1(d + z * sd)
-
-
-def failed_difference_bound(failed: int, n: int, ref_failed: int, ref_n: int, z: float = study.TOST_Z) -> float:
-    """One-sided upper bound of p_cell - p_ref (Agresti-Caffo: one failure and one success added to each)."""
-    p1, p2 = (failed + 1) / (n + 2), (ref_failed + 1) / (ref_n + 2)
-    return (p1 - p2) + z * math.sqrt(p1 * (1 - p1) / (n + 2) + p2 * (1 - p2) / (ref_n + 2))
 
 
 def paired(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
@@ -116,19 +94,9 @@ def ladder_row(rung: str, h: float, cell: pd.DataFrame, ref: pd.DataFrame, seeds
     row["reference_drops"] = len(ref)
     row["reference_failed"] = int((ref["status"] < 0).sum())
     b, rb = broken(cell), broken(ref)
-    z = study.TOST_Z
-    if len(b) >= 2 and len(rb) >= 2:
-        L, rL = b["length"].to_numpy(float), rb["length"].to_numpy(float)
-        T, rT = b["time"].to_numpy(float), rb["time"].to_numpy(float)
-        row["L_shift"], row["L_lo90"], row["L_hi90"] = _ratio_interval(L, rL, z)
-        row["T_shift"], row["T_lo90"], row["T_hi90"] = _log_interval(T, rT, z)
-    else:
-        row.update({k: float("nan") for k in ("L_shift", "L_lo90", "L_hi90", "T_shift", "T_lo90", "T_hi90")})
-    row["failed_diff_bound"] = failed_difference_bound(row["failed"], len(cell), row["reference_failed"], len(ref))
-    for tag, (mL, mT) in (("", (study.MARGIN_LENGTH, study.MARGIN_TIME)), ("strict_", study.STRICT_MARGINS)):
-        row[f"{tag}L_equivalent"] = bool(-mL < row["L_lo90"] and row["L_hi90"] < mL)
-        row[f"{tag}T_equivalent"] = bool(-mT < row["T_lo90"] and row["T_hi90"] < mT)
-    row["failures_within_margin"] = bool(row["failed_diff_bound"] < study.MARGIN_FAILED)
+    row.update(equivalence_columns(b["length"].to_numpy(float), rb["length"].to_numpy(float),
+                                   b["time"].to_numpy(float), rb["time"].to_numpy(float),
+                                   row["failed"], len(cell), row["reference_failed"], len(ref)))
     row.update(paired(cell, ref))
     row["complete"] = len(cell) >= seeds and len(ref) >= seeds
     ref_nfev = pd.to_numeric(ref["nfev"], errors="coerce").median()

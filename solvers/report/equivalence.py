@@ -1,0 +1,81 @@
+"""Equivalence of a cell with its reference: two one-sided tests (TOST) against margins declared here.
+
+One decision for every study that compares 300-drop cells with a 300-drop reference (the statistical
+work-precision study, the model ladder).  "Not distinguished" (no test rejects, at a stated power) is the
+weaker statement; "equivalent within +-m" is claimed only where the 90 % interval of the shift lies inside
++-m (TOST at 5 % each side).  The margins were declared before the verdicts they decide were computed:
+
+- MARGIN_LENGTH, MARGIN_TIME: mean (L - V0 T)/D and the geometric mean T.  Sized so that 300 unpaired drops
+  per side show equivalence with >= 80 % power when nothing shifts: the standard error of a difference is
+  2.9 % in L and 4.5 % in T at the reference's spread, and margin = (1.645 + 0.84) SE, rounded up.  They
+  are comparable to the paper's own row errors (its printed Table IV errors: median 13 % in L, 10 % in T),
+  so "equivalent" means that no paper-sized ensemble could tell the cell from its reference.
+- MARGIN_FAILED: the cell loses at most this much more of its drops to numerical failures than the
+  reference (one-sided 95 % upper bound of the difference of failed fractions, Agresti-Caffo): 2 points,
+  the largest failed fraction full images show at any distance of results/ensemble_300 (4 of 300 at h/D =
+  0.75), rounded up.
+- STRICT_MARGINS: the tighter example margins of issue 29 (+-5 % L, +-8 % T), reported beside them; at 300
+  drops per side they can be met only by shifts well under 1 %.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+MARGIN_LENGTH = 0.08
+MARGIN_TIME = 0.12
+MARGIN_FAILED = 0.02
+STRICT_MARGINS = (0.05, 0.08)  # (L, T)
+TOST_Z = 1.6448536269514722  # one-sided 5 %: the 90 % interval
+
+
+def ratio_interval(a: np.ndarray, b: np.ndarray, z: float = TOST_Z) -> tuple[float, float, float]:
+    """mean(a)/mean(b) - 1 and its interval at z (delta method, independent samples)."""
+    if len(a) < 2 or len(b) < 2:
+        return (math.nan,) * 3
+    ma, mb = a.mean(), b.mean()
+    sa, sb = a.std(ddof=1) / math.sqrt(len(a)), b.std(ddof=1) / math.sqrt(len(b))
+    d = ma / mb - 1.0
+    sd = abs(ma / mb) * math.hypot(sa / ma, sb / mb)
+    return d, d - z * sd, d + z * sd
+
+
+def log_interval(a: np.ndarray, b: np.ndarray, z: float = TOST_Z) -> tuple[float, float, float]:
+    """exp(mean ln a - mean ln b) - 1 and its interval at z (independent samples)."""
+    if len(a) < 2 or len(b) < 2:
+        return (math.nan,) * 3
+    la, lb = np.log(a), np.log(b)
+    d = la.mean() - lb.mean()
+    sd = math.hypot(la.std(ddof=1) / math.sqrt(len(la)), lb.std(ddof=1) / math.sqrt(len(lb)))
+    return math.expm1(d), math.expm1(d - z * sd), math.expm1(d + z * sd)
+
+
+def within(lo: float, hi: float, margin: float) -> bool:
+    """TOST: the 90 % interval [lo, hi] lies inside (-margin, +margin)."""
+    return bool(-margin < lo and hi < margin)
+
+
+def failed_difference_bound(failed: int, n: int, ref_failed: int, ref_n: int, z: float = TOST_Z) -> float:
+    """One-sided upper bound of p_cell - p_ref (Agresti-Caffo: one failure and one success added to each)."""
+    p1, p2 = (failed + 1) / (n + 2), (ref_failed + 1) / (ref_n + 2)
+    return (p1 - p2) + z * math.sqrt(p1 * (1 - p1) / (n + 2) + p2 * (1 - p2) / (ref_n + 2))
+
+
+def equivalence_columns(L, rL, T, rT, failed: int, n: int, ref_failed: int, ref_n: int) -> dict:
+    """The 90 % intervals of both shifts, the TOST at the declared and the strict margins, the failure bound."""
+    out = {}
+    out["L_shift"], out["L_lo90"], out["L_hi90"] = ratio_interval(np.asarray(L, float), np.asarray(rL, float))
+    out["T_shift"], out["T_lo90"], out["T_hi90"] = log_interval(np.asarray(T, float), np.asarray(rT, float))
+    for tag, (mL, mT) in (("", (MARGIN_LENGTH, MARGIN_TIME)), ("strict_", STRICT_MARGINS)):
+        out[f"{tag}L_equivalent"] = within(out["L_lo90"], out["L_hi90"], mL)
+        out[f"{tag}T_equivalent"] = within(out["T_lo90"], out["T_hi90"], mT)
+    out["failed_diff_bound"] = failed_difference_bound(failed, n, ref_failed, ref_n)
+    out["failures_within_margin"] = bool(out["failed_diff_bound"] < MARGIN_FAILED)
+    out["equivalent"] = bool(out["L_equivalent"] and out["T_equivalent"] and out["failures_within_margin"])
+    return out
+
+
+def margin_words() -> str:
+    return (f"+-{100 * MARGIN_LENGTH:g} % in mean L, +-{100 * MARGIN_TIME:g} % in the geometric mean T (90 % "
+            f"intervals, two one-sided tests), at most {100 * MARGIN_FAILED:g} points more drops lost to failures")
