@@ -76,9 +76,9 @@ def test_linearity_of_an_exact_line_holds_and_of_a_parabola_fails():
     x = np.array([0.0 if h == "inf" else 1 / float(h) for h in hs])
     base = pd.DataFrame({"h_over_d": hs, "n_broke": 30, "length_err": 1.0, "time_err": 5.0, "ln_time_err": 0.01})
     line = base.assign(length=200 - 80 * x, time=600 - 100 * x, ln_time=6.4 - 0.2 * x)
-    assert (claims.linearity(line)["verdict"] == "holds").all()
+    assert (claims.linearity(line)["verdict"] == "not rejected").all()  # issue 31: a test does not say "holds"
     bent = base.assign(length=200 - 400 * x ** 2, time=600 - 2000 * x ** 2, ln_time=6.4 - 3 * x ** 2)
-    assert claims.linearity(bent)["verdict"].str.startswith("fails: curved").all()
+    assert claims.linearity(bent)["verdict"].str.startswith("rejected: curved").all()
 
 
 def test_kaplan_meier_and_logrank_trend():
@@ -256,3 +256,23 @@ def test_equal_slopes_is_undefined_not_failed_when_every_line_is_exact():
     assert np.isnan(eq["p"]) and np.isnan(eq["mean_slope"])
     noisy = claims._equal_slopes(rows.assign(slope_err=[0.001, 0.001]))
     assert noisy["p"] < 1e-6 and noisy["mean_slope"] == pytest.approx(0.015)
+
+
+def test_the_omnibus_log_rank_is_scipys_for_two_groups_and_quiet_for_one_distribution():
+    """Issue 31: the k-group log-rank beside the trend test."""
+    from scipy import stats
+
+    from solvers.report.statistics import logrank_omnibus
+
+    rng = np.random.default_rng(20261217)
+    a, b = rng.exponential(1.0, 80), rng.exponential(1.3, 90)
+    ea, eb = rng.random(80) < 0.8, rng.random(90) < 0.7
+    sf = pd.DataFrame({"h_over_d": [1.0] * 80 + [5.0] * 90, "t": np.r_[a, b], "event": np.r_[ea, eb]})
+    ref = stats.logrank(stats.CensoredData(uncensored=a[ea], right=a[~ea]),
+                        stats.CensoredData(uncensored=b[eb], right=b[~eb]))
+    out = logrank_omnibus(sf)
+    assert out["dof"] == 1 and out["chi2"] == pytest.approx(ref.statistic ** 2) and out["p"] == pytest.approx(ref.pvalue)
+    same = pd.DataFrame({"h_over_d": np.repeat([1.0, 2.0, 5.0, np.inf], 200), "t": rng.exponential(1.0, 800),
+                         "event": rng.random(800) < 0.8})
+    quiet = logrank_omnibus(same)
+    assert quiet["dof"] == 3 and quiet["p"] > 0.01

@@ -18,7 +18,7 @@ from . import comparison
 from .comparison import broken
 from .markdown import h_key as _h_key
 from .statistics import inv_h as _inv_h
-from .statistics import logrank_trend, seed_carry_over, survival_frame
+from .statistics import logrank_omnibus, logrank_trend, seed_carry_over, survival_frame
 
 BLOCK = 30  # drops per block: the paper's ensemble size
 ALPHA = 0.05
@@ -139,18 +139,22 @@ def linearity(t4: pd.DataFrame, h_min: float = 1.0) -> pd.DataFrame:
     ok["x"] = ok["h_over_d"].map(lambda s: 0.0 if s == "inf" else 1.0 / float(s))
     ok = ok[ok["x"] <= 1.0 / h_min + 1e-12]
     rows = []
-    for q, y, s in (("(L - V0 T)/D", ok["length"], ok["length_err"]), ("T/tau", ok["time"], ok["time_err"]),
-                    ("ln T/tau", ok["ln_time"], ok["ln_time_err"])):
+    # one verdict for T: Table IV's T is exp(mean ln T), so its line is tested on ln T (a test of T itself
+    # would reuse the same numbers and differ only by where p falls against 0.05, issue 31)
+    for q, y, s in (("(L - V0 T)/D", ok["length"], ok["length_err"]),
+                    ("ln T/tau (Table IV's T is exp of its mean)", ok["ln_time"], ok["ln_time_err"])):
         if len(ok) < 4:
             continue
         c1, e1, chi1, dof1 = _wls(ok["x"], y, s, 1)
         c2, e2, chi2, dof2 = _wls(ok["x"], y, s, 2)
         p_lin = float(stats.chi2.sf(chi1, dof1))
         p_quad = float(2 * stats.norm.sf(abs(c2[0] / e2[0])))
+        # what a test can say: rejected, or not rejected (which is not "holds": see the quadratic's error)
         if p_lin < ALPHA:
-            verdict = "fails: curved" if p_quad < ALPHA else "fails: scatter about the line"
+            verdict = "rejected: curved" if p_quad < ALPHA else "rejected: scatter about the line"
         else:
-            verdict = "holds" if p_quad >= ALPHA else "holds roughly: a line fits, but the quadratic term is significant"
+            verdict = ("not rejected" if p_quad >= ALPHA
+                       else "not rejected by the line's chi2, but the quadratic term is significant")
         rows.append({"quantity": q, "rows": len(ok), "slope": c1[0], "slope_err": e1[0], "intercept": c1[1],
                      "intercept_err": e1[1], "chi2_dof_linear": chi1 / dof1, "p_linear": p_lin,
                      "quadratic": c2[0], "quadratic_err": e2[0], "p_quadratic": p_quad,
@@ -221,8 +225,12 @@ def spread(df: pd.DataFrame) -> pd.DataFrame:
             continue
         sd_l, sd_t = float(g["length"].std(ddof=1)), float(np.log(g["time"].astype(float)).std(ddof=1))
         k = 1.0 / math.sqrt(2 * (n - 1))  # SE of an SD, near-normal data
+        sd_T = float(g["time"].astype(float).std(ddof=1))
         rows.append({"h_over_d": _h_key(h), "inv_h": _inv_h(h), "drops": n, "sd_length": sd_l,
-                     "sd_length_err": sd_l * k, "sd_ln_time": sd_t, "sd_ln_time_err": sd_t * k})
+                     "sd_length_err": sd_l * k, "sd_ln_time": sd_t, "sd_ln_time_err": sd_t * k,
+                     # issue 31: the SD of L beside its coefficient of variation (they may trend apart, since
+                     # L itself grows away from the wall), and the SD of T itself, as the paper states it
+                     "cv_length": sd_l / float(g["length"].mean()), "sd_time": sd_T})
     return pd.DataFrame(rows)
 
 
@@ -306,7 +314,8 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
                                     else "holds" if eq["p"] >= ALPHA else "fails")})
     sp = spread(df)
     if len(sp) >= 4:
-        for col, name in (("sd_length", "SD of L"), ("sd_ln_time", "SD of ln T")):
+        for col, name in (("sd_length", "SD of L"), ("cv_length", "CV of L (SD / mean)"), ("sd_time", "SD of T"),
+                          ("sd_ln_time", "SD of ln T")):
             r = stats.spearmanr(sp["inv_h"], sp[col])
             verdict = ("holds" if r.statistic < 0 else "fails") if r.pvalue < ALPHA else "cannot tell"
             out.append({"claim": f"{name} wider farther from the wall", "test": "Spearman rho of SD with D/h",
@@ -320,11 +329,25 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
                              f"{int(np.sum(sk['normal_p_T'] < ALPHA))}, ln T in {int(np.sum(sk['normal_p_lnT'] < ALPHA))}",
                     "verdict": "holds" if more > len(sk) / 2 and p < ALPHA else ("fails" if more < len(sk) / 2 and p < ALPHA
                                                                                  else "cannot tell")})
-    tr = logrank_trend(survival_frame(df))
+    sf = survival_frame(df)
+    tr = logrank_trend(sf)
     if math.isfinite(tr["z"]):
-        out.append({"claim": "break-up hazard depends on D/h", "test": "log-rank trend test, score D/h",
-                    "value": f"z {tr['z']:+.2f} (p {tr['p']:.2g})",
-                    "verdict": "holds" if tr["p"] < ALPHA else "cannot tell"})
+        # issue 31: the trend beside the omnibus test and the trend without the rows nearest the wall; it
+        # holds only where all three reject (the curves cross, so proportional hazards, which the trend test
+        # assumes, is not given)
+        omni = logrank_omnibus(sf)
+        far = sf[sf["h_over_d"].astype(float) > 1.0]
+        tr_far = logrank_trend(far) if far["h_over_d"].nunique() > 2 else {"z": float("nan"), "p": float("nan")}
+        every = [tr["p"], omni["p"], tr_far["p"]]
+        verdict = ("holds" if all(p < ALPHA for p in every)
+                   else "not resolved: the tests disagree" if any(p < ALPHA for p in every) else "cannot tell")
+        out.append({"claim": "break-up hazard depends on D/h",
+                    "test": "log-rank trend test (score D/h), the omnibus log-rank over the h/D groups, the trend "
+                            "without h/D <= 1",
+                    "value": f"trend z {tr['z']:+.2f} (p {tr['p']:.2g}); omnibus chi2 {omni['chi2']:.1f} / "
+                             f"{omni['dof']} (p {omni['p']:.2g}); trend for h/D > 1 z {tr_far['z']:+.2f} "
+                             f"(p {tr_far['p']:.2g})",
+                    "verdict": verdict})
     ret = retained(df)
     fit = ret[ret["h_over_d"].astype(str).str.startswith("fit")] if not ret.empty else ret
     if len(fit):

@@ -140,7 +140,7 @@ def fits_figure(t4, linearity, paper_fits, out_dir, command):
         if f"{q}_paper" in ok:
             ax.errorbar(x + 0.012, ok[f"{q}_paper"], ok[f"{q}_err_paper"], fmt="s", mfc="none", capsize=3,
                         label="paper (Table IV)")
-        lin = linearity[linearity["quantity"] == label]
+        lin = linearity[linearity["quantity"].str.startswith(label)]  # T/tau has no line of its own (ln T's)
         if len(lin):
             r = lin.iloc[0]
             ax.plot(grid[fitted], r["intercept"] + r["slope"] * grid[fitted], color="C0",

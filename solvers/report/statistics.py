@@ -98,6 +98,31 @@ def logrank_trend(sf: pd.DataFrame) -> dict:
     return {"z": z, "p": float(2 * stats.norm.sf(abs(z))) if math.isfinite(z) else float("nan")}
 
 
+def logrank_omnibus(sf: pd.DataFrame) -> dict:
+    """The k-group log-rank test (no ordering of the h/D groups): chi2 with k - 1 dof, and its p."""
+    groups = sorted(sf["h_over_d"].unique(), key=lambda h: -float(h))
+    k = len(groups)
+    if k < 2:
+        return {"chi2": float("nan"), "dof": 0, "p": float("nan")}
+    g = np.searchsorted(np.array([-float(h) for h in groups]), -sf["h_over_d"].astype(float).to_numpy())
+    t, e = sf["t"].to_numpy(float), sf["event"].to_numpy(bool)
+    u = np.zeros(k)
+    v = np.zeros((k, k))
+    for tt in np.unique(t[e]):
+        risk = t >= tt
+        n = risk.sum()
+        d = np.sum((t == tt) & e)
+        n_g = np.bincount(g[risk], minlength=k).astype(float)
+        d_g = np.bincount(g[(t == tt) & e], minlength=k).astype(float)
+        u += d_g - d * n_g / n
+        if n > 1:
+            f = d * (n - d) / (n - 1) / n
+            v += f * (np.diag(n_g) - np.outer(n_g, n_g) / n)
+    uu, vv = u[:-1], v[:-1, :-1]  # one group is redundant
+    chi2 = float(uu @ np.linalg.solve(vv, uu))
+    return {"chi2": chi2, "dof": k - 1, "p": float(stats.chi2.sf(chi2, k - 1))}
+
+
 def logrank_p(a: pd.DataFrame, b: pd.DataFrame, h: float) -> float:
     """Log-rank test that two frames' break-up times at h have one distribution (censored as lifetimes), two-sided p."""
     return float(stats.logrank(lifetimes(a[a["h_over_d"].astype(float) == h]),
