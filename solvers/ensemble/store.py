@@ -100,19 +100,9 @@ class Store:
     def _write_snapshots(self, key: str, snapshots: dict) -> Path:
         import numpy as np
 
-        path = self.snapshot_path(key)
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         arrays = {label: np.asarray(pos, dtype=np.float32) for label, (_, pos) in snapshots.items()}
         arrays.update({f"t_{label}": np.float64(t) for label, (t, _) in snapshots.items()})
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
-        return path
+        return _write_npz(self.snapshot_path(key), arrays)
 
     def trajectory_path(self, key: str) -> Path:
         return self.drops / f"{key}.trajectory.npz"
@@ -120,17 +110,8 @@ class Store:
     def _write_trajectory(self, key: str, times, positions) -> Path:
         import numpy as np
 
-        path = self.trajectory_path(key)
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, t=np.asarray(times, float), positions=np.asarray(positions, np.float32))
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
-        return path
+        return _write_npz(self.trajectory_path(key), {"t": np.asarray(times, float),
+                                                      "positions": np.asarray(positions, np.float32)})
 
     def trajectory(self, record: DropRecord):
         """(times, positions (frames, N, 3)) kept for a movie, or None."""
@@ -209,13 +190,13 @@ class Store:
         what to install).  Both from one frame, so they always agree."""
         df = self.frame()
         path = self.root / "drops.csv"
-        _atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
+        atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
         if parquet is None:
             parquet = have_parquet()
         elif parquet and not have_parquet():
             raise InputError("drops.parquet needs pyarrow: pip install -e '.[parquet]'")
         if parquet:
-            _atomic_write(self.root / PARQUET, lambda tmp: df.to_parquet(tmp, index=False))
+            atomic_write(self.root / PARQUET, lambda tmp: df.to_parquet(tmp, index=False))
         return path
 
 
@@ -228,11 +209,26 @@ def have_parquet() -> bool:
     return importlib.util.find_spec("pyarrow") is not None
 
 
-def _atomic_write(path: Path, write) -> None:
+def _write_npz(path: Path, arrays: dict) -> Path:
+    """Compressed arrays beside a record, fsynced and renamed into place (before the record names them)."""
+    import numpy as np
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    atomic_write(path, write, suffix=".tmp.npz")
+    return path
+
+
+def atomic_write(path: Path, write, suffix: str = ".tmp") -> None:
     """write(tmp), then rename onto path.  One temporary name per process, as for the drops: two runs sharing
     the store may export at the same moment, and with a shared name one would rename the file the other is
     about to rename; a full disk leaves the old file or none, never a partial one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    stem = path.stem if suffix.endswith(".npz") else path.name  # .<key>.<pid>.tmp.npz, as stale-file cleanup reads
+    tmp = path.with_name(f".{stem}.{os.getpid()}{suffix}")
     try:
         write(tmp)
         os.replace(tmp, path)

@@ -1,6 +1,8 @@
 """write_report: a store's tables, CSVs, Markdown, figures and run totals, into its directory."""
 from __future__ import annotations
 
+from ..ensemble.store import atomic_write
+
 from pathlib import Path
 
 import numpy as np
@@ -12,18 +14,6 @@ from .figures import report_figures
 from .markdown import markdown_table as _markdown
 from .markdown import readme_markers, seed_coverage, summary_markdown, update_readme
 from .tables import comparison_tables, fits, sensitivity, table3, table4
-
-
-def _atomic(path: Path, write) -> None:
-    """write(tmp) then rename onto path: a full disk leaves the old file or none, never a partial one."""
-    import os
-
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def write_report(store, out_dir: Path, command: str, readme: Path | None = None) -> dict:
@@ -53,7 +43,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     footer = markdown_footer(command)
     for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens), *extra.items()):
         if not table.empty:
-            _atomic(out_dir / f"{name}.csv", lambda tmp, t=table: t.to_csv(tmp, index=False))
+            atomic_write(out_dir / f"{name}.csv", lambda tmp, t=table: t.to_csv(tmp, index=False))
     coverage = seed_coverage(df)
     missing = store.quarantined()
     missing_note = (f"**{len(missing)} record(s) could not be read and were moved to `{store.corrupt}`; their "
@@ -82,7 +72,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                _markdown(sens[["variant", "h_over_d", "n_broke", "n_broke_main", "length", "length_shift_sigma",
                                "time", "time_shift_sigma"]])]
     md.append(footer)
-    _atomic(out_dir / "tables.md", lambda tmp: tmp.write_text("\n".join(md)))
+    atomic_write(out_dir / "tables.md", lambda tmp: tmp.write_text("\n".join(md)))
     wall = float(df["wall_seconds"].sum())
     # each drop's end: its finished_unix, or its record file's time for stores written before that field
     mtime = {p.stem: p.stat().st_mtime for p in store.drops.glob("*.json")}
@@ -105,7 +95,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     head = {**settings, "model": df.iloc[0].get("model") if "model" in df else "blake"}
     summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage, head) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
-    _atomic(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))
+    atomic_write(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))
     if readme is not None:
         update_readme(readme, summary, *readme_markers(out_dir))
     report_figures(df, t4, sens, extra, out_dir, command)
