@@ -16,7 +16,9 @@ import sys
 import traceback
 from pathlib import Path
 
+from .ensemble.spec import AUTO_MODEL
 from .limits import MAX_DROPS
+from .mobility import DEFAULT_WALL_MODEL, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
 
@@ -121,6 +123,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
+    t.add_argument("--model", choices=[*WALL_MODELS, AUTO_MODEL], default=DEFAULT_WALL_MODEL,
+                   help="the wall model (the model ladder, README 'Which model a scene needs'): blake (full images, "
+                        "the paper's), drift (the images' field linearised at the body centre), none (no images), "
+                        "or auto (the cheapest the ladder's verdict allows at each h/D, solvers/ladder.py; recorded "
+                        "per drop) (default: %(default)s)")
     t.add_argument("--trajectory-seeds", metavar="LIST",
                    help="comma list of seeds whose drops also keep their positions every 4 tau, for "
                         "`movie` (about 1 MB a drop at N = 700) (default: none)")
@@ -177,6 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
     ln.add_argument("--backend", choices=["cpu", "cuda"], default="cpu", help="where the velocity sums run")
     ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
+    ln.add_argument("--rtol", type=float, help="ode113's rtol, atol = 1e-3 rtol (default: the paper's 1e-3 / 1e-6); "
+                                               "give such a run its own --root")
     ln.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     ln.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the N dependence")
     ln.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -401,7 +410,7 @@ def main(argv=None) -> int:
 
                 executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
                 counts = large_n.run(sizes, executor, args.root, args.seeds, progress=not args.no_progress,
-                                     t_max=args.t_max, backend=args.backend)
+                                     t_max=args.t_max, backend=args.backend, rtol=args.rtol)
                 for n, c in counts.items():
                     print(f"N = {n}: {counts_line(c)}", file=sys.stderr)
             # the report covers every planned size the root holds, not only the ones this call ran
@@ -462,6 +471,7 @@ def main(argv=None) -> int:
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                            sensitivity=s["sensitivity"], precision=args.precision, backend=args.backend,
                            check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
+                           model=args.model,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -37,12 +37,16 @@ SIZES = (Size(1400, 100), Size(2800, 50), Size(7100, 10))
 BY_N = {s.n_particles: s for s in SIZES}
 
 
-def specs(size: Size, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu"):
+def specs(size: Size, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu",
+          rtol: float | None = None):
+    """The size's drops at the paper's protocol; rtol (issue 31's tolerance check at large N) moves the
+    tolerance with atol = 1e-3 rtol, as the work-precision study's cells do."""
     from .ensemble import make_specs
     from .integrators import Tolerance
 
+    control = Tolerance() if rtol is None else Tolerance(rtol, 1e-3 * rtol)
     return make_specs(size.n_particles, list(LARGE_N_H), size.seeds if seeds is None else seeds, "ode113",
-                      Tolerance(), t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend)
+                      control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend)
 
 
 def run(sizes, executor, root: Path = ROOT, seeds: int | None = None, progress: bool = True, **spec_kw) -> dict:

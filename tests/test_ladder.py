@@ -84,3 +84,16 @@ def test_the_plan_interleaves_rounds_of_seeds_over_every_cell():
     assert {(s.model, s.scene.h_over_d) for _, s in first} == {(c.rung, c.h_over_d) for c in study.CELLS}
     assert max(s.scene.seed for _, s in first) == study.ROUND - 1
     assert all(s.model in study.RUNGS and s.method == "ode113" and s.precision == study.PRECISION for _, s in plan)
+
+
+def test_auto_follows_the_committed_verdict_table():
+    """ENOUGH_FROM is written from the ladder's verdict, never before it: it must say what cells.csv says."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / study.ROOT / "cells.csv"
+    if not path.exists():
+        assert ladder.ENOUGH_FROM == {}  # no verdict yet: auto is full images everywhere
+        return
+    table = pd.read_csv(path)
+    enough = report.enough_from(table)
+    assert {r: h for r, h in enough.items() if h is not None} == ladder.ENOUGH_FROM

@@ -91,6 +91,7 @@ def ladder_row(rung: str, h: float, cell: pd.DataFrame, ref: pd.DataFrame, seeds
                cpu: str) -> dict:
     row = {"rung": rung, "h_over_d": h}
     row.update(cell_row(cell, ref, cpu))
+    row["failed_wall_crossing"] = int(((cell["status"] < 0) & (cell["reason"] == "wall_crossing")).sum())
     row["reference_drops"] = len(ref)
     row["reference_failed"] = int((ref["status"] < 0).sum())
     b, rb = broken(cell), broken(ref)
@@ -158,9 +159,9 @@ def chart(table: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
     markers = {"none": "o", "drift": "s"}
-    for ax, (key, margin, strict, name) in zip(axes, (("L", study.MARGIN_LENGTH, study.STRICT_MARGINS[0],
+    for ax, (key, margin, strict, name) in zip(axes[:2], (("L", study.MARGIN_LENGTH, study.STRICT_MARGINS[0],
                                                        "mean (L - V0 T)/D"),
                                                       ("T", study.MARGIN_TIME, study.STRICT_MARGINS[1],
                                                        "geometric mean T"))):
@@ -179,6 +180,20 @@ def chart(table: pd.DataFrame, path: Path) -> None:
         ax.set_xlabel("CPU cost per drop / full images")
         ax.set_ylabel(f"shift of {name} (%), 90 % interval")
         ax.set_title(f"{name}: rung against full images")
+    ax = axes[2]  # what decides here: the drops lost to failures (wall crossings), against the reference's
+    for rung, g in table.groupby("rung", sort=False):
+        x = g["cost_vs_blake"].to_numpy(float)
+        ax.plot(x, 100 * g["failed"] / g["drops"], markers.get(rung, "^"), label=rung)
+        for xi, yi, h in zip(x, 100 * g["failed"] / g["drops"], g["h_over_d"]):
+            ax.annotate(f"h/D {h:g}", (xi, yi), textcoords="offset points", xytext=(5, 4), fontsize=8)
+    ref = 100 * table["reference_failed"].max() / table["reference_drops"].max()
+    ax.axhspan(0, ref + 100 * study.MARGIN_FAILED, color="0.9",
+               label=f"full images' worst + {100 * study.MARGIN_FAILED:g} points")
+    ax.set_yscale("symlog", linthresh=5)
+    ax.set_xlabel("CPU cost per drop / full images")
+    ax.set_ylabel("drops failed (wall crossings), %")
+    ax.set_title("drops lost to failures")
+    ax.legend(fontsize=8, loc="best")
     axes[0].legend(fontsize=8, loc="best")
     fig.suptitle("Statistical model-precision: the wall rungs at h/D = 30, 10, 5 (300 seeds each)", fontsize=10)
     fig.tight_layout()
@@ -198,9 +213,12 @@ def block(table: pd.DataFrame, seeds: int, root: Path) -> str:
     lines = [f"Generated from `{Path(root).as_posix()}` (see its `ladder.md`): each rung below full images at "
              f"h/D = {', '.join(f'{h:g}' for h in study.LADDER_H)}, seeds 0-{seeds - 1}, against full images on the "
              "same seeds (`results/ensemble_300`), the paper's protocol otherwise. Margins declared in "
-             f"`solvers/ladder_study.py` before the cells ran: +-{100 * study.MARGIN_LENGTH:g} % in mean L, "
+             f"`solvers/report/equivalence.py` before the cells ran: +-{100 * study.MARGIN_LENGTH:g} % in mean L, "
              f"+-{100 * study.MARGIN_TIME:g} % in the geometric mean T (90 % intervals, two one-sided tests), and at "
-             f"most {100 * study.MARGIN_FAILED:g} points more drops lost to failures (one-sided 95 %).", ""]
+             f"most {100 * study.MARGIN_FAILED:g} points more drops lost to failures (one-sided 95 %). Of the rungs' "
+             f"{int(table['failed'].sum())} failed drops, {int(table['failed_wall_crossing'].sum())} are wall crossings "
+             "(a particle through z = 0: below full images nothing keeps the tail off the wall). cost / blake: median evaluations per drop as run (a failed drop ends early) over full images', "
+             "times the cost per evaluation measured in one run (`velocity_error.md`).", ""]
     view = pd.DataFrame({
         "rung": table["rung"], "h/D": table["h_over_d"].map(h_key), "drops": table["drops"],
         "failed (ref)": [f"{f} ({rf})" for f, rf in zip(table["failed"], table["reference_failed"])],
@@ -240,7 +258,7 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
     table.to_csv(root / "cells.csv", index=False)
     chart(table, root / "model_precision.png")
     text = block(table, seeds, root)
-    cols = ["rung", "h_over_d", "drops", "failed", "reference_failed", "failed_diff_bound", "breakup_2",
+    cols = ["rung", "h_over_d", "drops", "failed", "failed_wall_crossing", "reference_failed", "failed_diff_bound", "breakup_2",
             "breakup_3", "no_breakup", "length", "length_err", "L_shift", "L_lo90", "L_hi90", "T_shift", "T_lo90",
             "T_hi90", "L_equivalent", "T_equivalent", "strict_L_equivalent", "strict_T_equivalent",
             "failures_within_margin", "logrank_p", "anderson_darling_L_p", "failed_p", "rho_L", "rho_lnT",
