@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from solvers import _jit, kernels
+from solvers.mobility import cpu
 
 
 @pytest.mark.slow
@@ -25,12 +26,12 @@ def test_pair_loop_is_packed_and_gather_free(wall, precision):
     fresh = _jit.kernel(parallel=True, cache=False)(src.py_func)
     # run the fresh copy with exactly the arguments VelocityKernel passes
     name = "wall_sum" if wall else "free_space_sum"
-    original = getattr(kernels, name)
-    setattr(kernels, name, lambda *args: (captured.setdefault("args", args), fresh(*args)))
+    original = getattr(cpu, name)  # the CPU backend's module, where the sum is called from
+    setattr(cpu, name, lambda *args: (captured.setdefault("args", args), fresh(*args)))
     try:
         k(p, np.empty_like(p))
     finally:
-        setattr(kernels, name, original)
+        setattr(cpu, name, original)
     assert "args" in captured
     asm = fresh.inspect_asm(fresh.signatures[0]).lower()
     packed = "sqrtpd" if dtype is np.float64 else "sqrtps"
