@@ -440,8 +440,8 @@ def main(argv=None) -> int:
         if args.command == "pictures":
             from .report.pictures import draw, pick
 
-            if not args.out.is_dir():
-                raise UsageError(f"--out: {args.out} is not a results store directory")
+            if not (args.out / "drops").is_dir():
+                raise UsageError(f"--out: {args.out} is not a results store directory (no drops/ folder)")
             if not 1 <= args.count <= MAX_PICTURES:
                 raise UsageError(f"--count must be between 1 and {MAX_PICTURES} (drops in one picture), got {args.count}")
             if args.fragments < 2:

@@ -362,3 +362,8 @@ def test_a_cuda_run_sent_to_a_cluster_is_not_refused_for_this_machine_having_no_
     err = refused(capsys, ["tables", "--backend", "cuda", "--scheduler", "not a url", *args], "--scheduler",
                   after_notes=True)
     assert "GPU" not in err
+
+
+def test_a_store_under_proc_or_a_non_store_is_one_line(capsys):
+    refused(capsys, ["tables", "--out", "/proc/no/such/store", *SMALL], "/proc")
+    refused(capsys, ["pictures", "--out", "/proc"], "not a results store")
