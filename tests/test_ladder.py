@@ -97,3 +97,18 @@ def test_auto_follows_the_committed_verdict_table():
     table = pd.read_csv(path)
     enough = report.enough_from(table)
     assert {r: h for r, h in enough.items() if h is not None} == ladder.ENOUGH_FROM
+
+
+def test_auto_runs_the_paper_protocol_drop_for_drop_as_full_images_while_no_rung_is_enough():
+    """With the verdict as committed (no rung equivalent anywhere), auto's drops are blake's, key for key: a
+    run under auto is the blake run, and its time is blake's (nothing to time apart)."""
+    from solvers.__main__ import _h_list
+    from solvers.ensemble import make_specs
+    from solvers.protocol import EXPERIMENT_H, PAPER_H
+
+    if ladder.ENOUGH_FROM:
+        pytest.skip("a rung is enough somewhere: auto differs from full images there")
+    h = _h_list(PAPER_H + "," + EXPERIMENT_H)
+    auto = make_specs(700, h, 2, model="auto", sensitivity=True)
+    blake = make_specs(700, h, 2, sensitivity=True)
+    assert [s.key for s in auto] == [s.key for s in blake]
