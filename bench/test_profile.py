@@ -7,6 +7,7 @@ settings (N = 700, ode113 at rtol 1e-3, snapshots every 2 tau).
 from __future__ import annotations
 
 import cProfile
+import os
 import math
 import pstats
 import time
@@ -41,7 +42,8 @@ def test_profile_one_drop(where, sensitivity, precision, tmp_path):
     prof.disable()
     total = time.perf_counter() - start
     st = pstats.Stats(prof)
-    kernel = _cum(st, lambda k: k[2] == "__call__" and k[0].endswith("kernels.py"))
+    # the velocity sum's call: the backend's pair sum (solvers/mobility/cpu.py), as the interface runs it
+    kernel = _cum(st, lambda k: k[2] == "__call__" and k[0].endswith(os.path.join("mobility", "cpu.py")))
     line = _detector_line(sensitivity)
     detector = _cum(st, lambda k: k[0].endswith("breakup.py") and k[1] == line)
     io = _cum(st, lambda k: k[2] == "write" and k[0].endswith("store.py"))
