@@ -367,3 +367,14 @@ def test_a_cuda_run_sent_to_a_cluster_is_not_refused_for_this_machine_having_no_
 def test_a_store_under_proc_or_a_non_store_is_one_line(capsys):
     refused(capsys, ["tables", "--out", "/proc/no/such/store", *SMALL], "/proc")
     refused(capsys, ["pictures", "--out", "/proc"], "not a results store")
+
+
+def test_a_wall_model_is_a_setting_per_distance_and_the_summary_names_it(tmp_path, capsys):
+    args = ["--n-particles", "30", "--t-max", "10", "--seeds", "1", "--workers", "1", "--no-progress",
+            "--snapshot-seeds", "0", "--out", str(tmp_path)]
+    assert main(["tables", "--model", "drift", "--h-over-d", "inf,5", *args]) == 0  # free space has no model
+    assert "wall model drift" in (tmp_path / "summary.md").read_text()
+    refused(capsys, ["tables", "--model", "none", "--h-over-d", "5", *args], "h/D = 5 with model drift",
+            after_notes=True)
+    capsys.readouterr()
+    assert main(["tables", "--model", "none", "--h-over-d", "inf", *args]) == 0  # the free-space drop is shared

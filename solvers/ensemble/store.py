@@ -349,7 +349,10 @@ def _jsonable(v):
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
-                   "precision", "max_nfev", "backend", "model")
+                   "precision", "max_nfev", "backend")
+# the wall model is a setting per h/D, not per store: free space has none, and `auto` picks one per distance;
+# what a store must not do is hold two models at one h/D
+PER_H_SETTING = "model"
 SETTINGS_FILE = "settings.json"  # the store's one setting, written once, atomically, before its first drop
 
 
@@ -374,8 +377,14 @@ def refuse_new_settings(store, specs) -> None:
     if not specs:
         return
     new = json.loads(json.dumps(setting_of(specs[0].settings()), default=str))
+    models = {float(s.scene.h_over_d): s.settings().get(PER_H_SETTING, "blake") for s in specs}
     for rec in store.records():  # drops already stored (a store older than the settings file, too)
         _refuse_if_different(store.root, setting_of(rec.settings), new, "holds drops with other settings")
+        h = float(rec.h_over_d)
+        if h in models and rec.settings.get(PER_H_SETTING, "blake") != models[h]:
+            raise InputError(f"the store at {store.root} holds drops at h/D = {h:g} with model "
+                             f"{rec.settings.get(PER_H_SETTING, 'blake')}, and this run asks {models[h]} there; "
+                             "give this run its own --out")
     path = store.root / SETTINGS_FILE
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -402,6 +411,11 @@ def refuse_mixed_settings(df, root) -> None:
         values = {("absent" if (isinstance(v, float) and math.isnan(v)) or v is None else v) for v in df[c]}
         if len(values) > 1:
             differing.append(f"{c} ({', '.join(sorted(map(str, values)))})")
+    if PER_H_SETTING in df.columns:
+        per_h = df.assign(_m=df[PER_H_SETTING].where(df[PER_H_SETTING].notna(), "blake")).groupby("h_over_d")["_m"]
+        for h, n in per_h.nunique().items():
+            if n > 1:
+                differing.append(f"{PER_H_SETTING} at h/D {h} ({', '.join(sorted(per_h.get_group(h).unique()))})")
     if differing:
         raise InputError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
                          "give each setting its own --out")

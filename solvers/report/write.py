@@ -92,7 +92,10 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
                                                       for k, v in settings.items()}}, command)
-    head = {**settings, "model": df.iloc[0].get("model") if "model" in df else "blake"}
+    # the wall model is per h/D (free space has none): name the ones the wall rows ran
+    walls = df[np.isfinite(df["h_over_d"])]
+    models = sorted(set(walls["model"].fillna("blake"))) if "model" in walls and len(walls) else ["blake"]
+    head = {**settings, "model": ", ".join(models)}
     summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage, head) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
     atomic_write(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))
