@@ -17,6 +17,7 @@ import traceback
 from pathlib import Path
 
 from .ensemble.spec import AUTO_MODEL
+from .ladder_study import LADDER_SEEDS
 from .limits import MAX_DROPS
 from .mobility import DEFAULT_WALL_MODEL, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
@@ -162,7 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Each wall rung below full images (solvers/ladder_study.py) at h/D = 30, 10 "
                                      "and 5, resumable, against full images on the same seeds (results/ensemble_300); "
                                      "then the verdicts against the margins declared in solvers/ladder_study.py.")
-    lad.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per rung and h/D (default: 300)")
+    lad.add_argument("--seeds", type=int, help="seeds 0..S-1 per rung and h/D (default: the study's %d)"
+                                               % LADDER_SEEDS)
     lad.add_argument("--rungs", help="comma list of rungs (default: none,drift)")
     lad.add_argument("--root", type=_dir_arg, default=Path("results") / "model_ladder",
                      help="where the rungs' stores and the report go (default: results/model_ladder)")
@@ -360,6 +362,7 @@ def main(argv=None) -> int:
             unknown = [r for r in rungs if r not in ladder_study.RUNGS]
             if unknown:
                 raise UsageError(f"--rungs: unknown {', '.join(unknown)}; known: {', '.join(ladder_study.RUNGS)}")
+            args.seeds = ladder_study.LADDER_SEEDS if args.seeds is None else args.seeds
             if args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
             _writable_dir(args.root, "--root")

@@ -10,7 +10,7 @@ run cut short leaves every cell at about the same power.
 The margins are the ones every study here uses (solvers/report/equivalence.py, declared before any cell of
 this study ran): a rung is "equivalent within the margin" at h/D where its shifts of mean L and of the
 geometric mean T pass two one-sided tests against them and it loses no more drops to failures than full
-images beyond MARGIN_FAILED (a model without images lets a tail particle drift through the wall, which ends
+images beyond equivalence.MARGIN_FAILED (a model without images lets a tail particle drift through the wall, which ends
 its drop: the wall is still there).  The L and T margins were committed with this module (f9acca7) before
 its cells ran; the failure criterion was written after the first 40 drops showed such crossings under
 "none" (8 of 40), before any statistic of L or T was computed, and its size is not fitted to these cells.
@@ -24,7 +24,6 @@ from pathlib import Path
 from ._jit import STORE_TARGET
 from .integrators.control import Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
-from .report.equivalence import MARGIN_FAILED, MARGIN_LENGTH, MARGIN_TIME, STRICT_MARGINS, TOST_Z  # noqa: F401
 
 TARGET = STORE_TARGET  # as the work-precision study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "model_ladder"

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from solvers import ladder, ladder_study as study
-from solvers.report import ladder as report
+from solvers.report import equivalence, ladder as report
 
 RNG = 20261217
 
@@ -46,8 +46,8 @@ def test_a_shift_beyond_the_margin_is_not_shown_equivalent_and_says_which(scales
 def test_a_rung_that_loses_drops_to_the_wall_is_not_enough_whatever_its_l_and_t():
     r = row(ensemble(300, RNG, 10.0, failed=20), ensemble(300, RNG + 1, 10.0))
     assert not r["failures_within_margin"] and "failures" in r["why"]
-    assert report.failed_difference_bound(0, 300, 0, 300) < study.MARGIN_FAILED
-    assert report.failed_difference_bound(12, 300, 0, 300) > study.MARGIN_FAILED
+    assert equivalence.failed_difference_bound(0, 300, 0, 300) < equivalence.MARGIN_FAILED
+    assert equivalence.failed_difference_bound(12, 300, 0, 300) > equivalence.MARGIN_FAILED
 
 
 def test_a_cell_still_filling_has_no_verdict():
@@ -65,8 +65,8 @@ def test_enough_from_needs_every_larger_distance_equivalent():
 
 
 def test_the_margins_are_declared_once_and_tighter_strict_ones_beside_them():
-    assert 0 < study.STRICT_MARGINS[0] < study.MARGIN_LENGTH < 0.2
-    assert 0 < study.STRICT_MARGINS[1] < study.MARGIN_TIME < 0.2
+    assert 0 < equivalence.STRICT_MARGINS[0] < equivalence.MARGIN_LENGTH < 0.2
+    assert 0 < equivalence.STRICT_MARGINS[1] < equivalence.MARGIN_TIME < 0.2
     assert study.CELLS == tuple(study.LadderCell(r, h) for r in study.RUNGS for h in study.LADDER_H)
 
 

@@ -27,7 +27,8 @@ import pandas as pd
 from .. import ladder_study as study
 from .cells import UNRECORDED_CPU, cell_row, cost_cpu
 from .comparison import broken
-from .equivalence import equivalence_columns, failed_difference_bound  # noqa: F401
+from . import equivalence as eq
+from .equivalence import equivalence_columns
 from .markdown import h_key, markdown_table
 
 README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
@@ -114,7 +115,7 @@ def verdict(row: dict) -> tuple[str, str]:
     failed = [name for name, ok in (("L", row["L_equivalent"]), ("T", row["T_equivalent"]),
                                     ("failures", row["failures_within_margin"])) if not ok]
     if not failed:
-        return f"{EQUIVALENT} within +-{100 * study.MARGIN_LENGTH:g} % L, +-{100 * study.MARGIN_TIME:g} % T", ""
+        return f"{EQUIVALENT} within +-{100 * eq.MARGIN_LENGTH:g} % L, +-{100 * eq.MARGIN_TIME:g} % T", ""
     return NOT_SHOWN, "outside the margin: " + ", ".join(failed)
 
 
@@ -161,9 +162,9 @@ def chart(table: pd.DataFrame, path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
     markers = {"none": "o", "drift": "s"}
-    for ax, (key, margin, strict, name) in zip(axes[:2], (("L", study.MARGIN_LENGTH, study.STRICT_MARGINS[0],
+    for ax, (key, margin, strict, name) in zip(axes[:2], (("L", eq.MARGIN_LENGTH, eq.STRICT_MARGINS[0],
                                                        "mean (L - V0 T)/D"),
-                                                      ("T", study.MARGIN_TIME, study.STRICT_MARGINS[1],
+                                                      ("T", eq.MARGIN_TIME, eq.STRICT_MARGINS[1],
                                                        "geometric mean T"))):
         ax.axhspan(-100 * margin, 100 * margin, color="0.9", label=f"margin +-{100 * margin:g} %")
         for s in (-strict, strict):
@@ -187,8 +188,8 @@ def chart(table: pd.DataFrame, path: Path) -> None:
         for xi, yi, h in zip(x, 100 * g["failed"] / g["drops"], g["h_over_d"]):
             ax.annotate(f"h/D {h:g}", (xi, yi), textcoords="offset points", xytext=(5, 4), fontsize=8)
     ref = 100 * table["reference_failed"].max() / table["reference_drops"].max()
-    ax.axhspan(0, ref + 100 * study.MARGIN_FAILED, color="0.9",
-               label=f"full images' worst + {100 * study.MARGIN_FAILED:g} points")
+    ax.axhspan(0, ref + 100 * eq.MARGIN_FAILED, color="0.9",
+               label=f"full images' worst + {100 * eq.MARGIN_FAILED:g} points")
     ax.set_yscale("symlog", linthresh=5)
     ax.set_xlabel("CPU cost per drop / full images")
     ax.set_ylabel("drops failed (wall crossings), %")
@@ -213,9 +214,9 @@ def block(table: pd.DataFrame, seeds: int, root: Path) -> str:
     lines = [f"Generated from `{Path(root).as_posix()}` (see its `ladder.md`): each rung below full images at "
              f"h/D = {', '.join(f'{h:g}' for h in study.LADDER_H)}, seeds 0-{seeds - 1}, against full images on the "
              "same seeds (`results/ensemble_300`), the paper's protocol otherwise. Margins declared in "
-             f"`solvers/report/equivalence.py` before the cells ran: +-{100 * study.MARGIN_LENGTH:g} % in mean L, "
-             f"+-{100 * study.MARGIN_TIME:g} % in the geometric mean T (90 % intervals, two one-sided tests), and at "
-             f"most {100 * study.MARGIN_FAILED:g} points more drops lost to failures (one-sided 95 %). Of the rungs' "
+             f"`solvers/report/equivalence.py` before the cells ran: +-{100 * eq.MARGIN_LENGTH:g} % in mean L, "
+             f"+-{100 * eq.MARGIN_TIME:g} % in the geometric mean T (90 % intervals, two one-sided tests), and at "
+             f"most {100 * eq.MARGIN_FAILED:g} points more drops lost to failures (one-sided 95 %). Of the rungs' "
              f"{int(table['failed'].sum())} failed drops, {int(table['failed_wall_crossing'].sum())} are wall crossings "
              "(a particle through z = 0: below full images nothing keeps the tail off the wall). cost / blake: median evaluations per drop as run (a failed drop ends early) over full images', "
              "times the cost per evaluation measured in one run (`velocity_error.md`).", ""]
@@ -267,7 +268,7 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
     lines = ["# The model ladder: which wall model a scene needs", "", text, "", "## Every column", "",
              "Shifts as fractions (L: ratio of means - 1; T: ratio of geometric means - 1) with 90 % intervals; "
              "strict_*: the same TOST at the strict margins "
-             f"(+-{100 * study.STRICT_MARGINS[0]:g} % L, +-{100 * study.STRICT_MARGINS[1]:g} % T). "
+             f"(+-{100 * eq.STRICT_MARGINS[0]:g} % L, +-{100 * eq.STRICT_MARGINS[1]:g} % T). "
              "failed_diff_bound: one-sided 95 % upper bound of the difference of failed fractions. Cost: median "
              "nfev over full images' median, times the cost per evaluation measured in one run "
              "(velocity_error.md); cpu_seconds_median from this store's own records.", "",
