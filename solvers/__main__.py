@@ -19,7 +19,7 @@ from pathlib import Path
 from .ensemble.spec import AUTO_MODEL
 from .ladder_study import LADDER_SEEDS
 from .limits import MAX_DROPS
-from .mobility import DEFAULT_WALL_MODEL, WALL_MODELS
+from .mobility import DEFAULT_WALL_MODEL, POINT_SIZE, SIZES, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
 
@@ -129,6 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "the paper's), drift (the images' field linearised at the body centre), none (no images), "
                         "or auto (the cheapest the ladder's verdict allows at each h/D, solvers/ladder.py; recorded "
                         "per drop) (default: %(default)s)")
+    t.add_argument("--size", choices=SIZES, default=POINT_SIZE,
+                   help="point forces (the paper's model) or finite-size spheres (RPY, beside the wall Swan & Brady) "
+                        "of the paper's radius rules: I (N (d/D)^3 = 0.1) or II (d = 25 um in D = 1.13 mm); "
+                        "README 'Finite size' (default: %(default)s)")
     t.add_argument("--trajectory-seeds", metavar="LIST",
                    help="comma list of seeds whose drops also keep their positions every 4 tau, for "
                         "`movie` (about 1 MB a drop at N = 700) (default: none)")
@@ -172,6 +176,19 @@ def build_parser() -> argparse.ArgumentParser:
     lad.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     lad.add_argument("--no-progress", action="store_true", help="no progress bar")
     lad.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the model ladder")
+    fs = sub.add_parser("finite-size", help="run or extend the finite-size study (RPY spheres, the paper's models I "
+                                            "and II, at h/D = inf and 1.77), then its report",
+                        description="Spheres of the paper's radius rules (solvers/finite_size.py) at N = 700 and "
+                                    "2800, h/D = inf and 1.77, resumable, on the seeds of the point-force stores "
+                                    "they pair with; model I at N = 700 first.")
+    fs.add_argument("--phases", help="comma list of phases (default: I_N700,II_N700,I_N2800,II_N2800)")
+    fs.add_argument("--seeds", type=int, help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
+    fs.add_argument("--root", type=_dir_arg, default=Path("results") / "finite_size",
+                    help="where the phases' stores and the report go (default: results/finite_size)")
+    fs.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    fs.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    fs.add_argument("--readme", type=Path, help="also rewrite the README's generated block on finite size")
+    fs.add_argument("--no-progress", action="store_true", help="no progress bar")
     ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
                         description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
                                     "its own store under --root; N = 700 comes from --base. Then n_dependence.md, "
@@ -379,6 +396,28 @@ def main(argv=None) -> int:
             ladder_report.report(args.seeds, args.root, command, readme=args.readme)
             print(f"model-ladder report written to {args.root}")
             return 0 if args.report_only else _status(counts)
+        if args.command == "finite-size":
+            from . import finite_size
+
+            names = [v for v in (args.phases or "").split(",") if v] or [ph.name for ph in finite_size.PHASES]
+            phases = [finite_size.phase_named(v) for v in dict.fromkeys(names)]
+            if args.seeds is not None and args.seeds < 1:
+                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
+            _writable_dir(args.root, "--root")
+            _readme_file(args.readme)
+            counts = {}
+            if not args.report_only:
+                from .ensemble import LocalExecutor, counts_line
+
+                counts = finite_size.run(phases, LocalExecutor(args.workers, target=finite_size.TARGET), args.seeds,
+                                         args.root, progress=not args.no_progress)
+                for name, c in counts.items():
+                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
+            from .report import finite_size as finite_size_report
+
+            finite_size_report.report(args.root, command, readme=args.readme)
+            print(f"finite-size report written to {args.root}")
+            return 0 if args.report_only else _status(counts)
         if args.command == "large-n":
             from . import large_n
 
@@ -474,7 +513,7 @@ def main(argv=None) -> int:
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                            sensitivity=s["sensitivity"], precision=args.precision, backend=args.backend,
                            check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
-                           model=args.model,
+                           model=args.model, size=args.size,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mobility import NEAR, POINT_FORCES, PointForces, geometry_for, make_kernel
+from .mobility import NEAR, POINT_FORCES, FiniteSize, PointForces, geometry_for, make_kernel
 
 
 class DropRHS:
     """N identical point forces along -x, free space or beside the wall z = 0, in D and tau."""
 
     def __init__(self, n_particles: int, wall: bool, precision: str = "float64", backend: str = "cpu",
-                 model: PointForces = POINT_FORCES):
+                 model: PointForces | FiniteSize = POINT_FORCES):
         self.n = int(n_particles)
         self.geometry = geometry_for(bool(wall))
         self.model = model

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .protocol import PAPER_T_MAX
-from .mobility import POINT_FORCES, PointForces
+from .mobility import POINT_FORCES, FiniteSize, PointForces
 from .rhs import DropRHS
 from .validation import h_over_d as _check_h, nonnegative_int, positive_finite, positive_int
 
@@ -64,7 +64,8 @@ class Scene:
     def y0(self) -> np.ndarray:
         return self.initial_positions().ravel()
 
-    def rhs(self, precision: str = "float64", backend: str = "cpu", model: PointForces = POINT_FORCES) -> DropRHS:
+    def rhs(self, precision: str = "float64", backend: str = "cpu",
+            model: PointForces | FiniteSize = POINT_FORCES) -> DropRHS:
         return DropRHS(self.n_particles, self.wall, precision, backend, model)
 
     def label(self) -> str:

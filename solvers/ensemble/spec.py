@@ -14,7 +14,8 @@ from dataclasses import asdict, dataclass, field
 
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
-from ..mobility import DEFAULT_WALL_MODEL, PointForces, check_backend, check_precision, check_wall_model
+from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, FiniteSize, PointForces, check_backend, check_precision,
+                        check_size, check_wall_model, model_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, nonnegative_int, positive_finite, positive_int
@@ -41,6 +42,9 @@ class DropSpec:
     # the wall rung of the model ladder (mobility.WALL_MODELS); without a wall every rung is the same sum, so
     # a free-space scene always holds the default, and one drop never has two keys
     model: str = DEFAULT_WALL_MODEL
+    # point forces, or spheres sized by one of the paper's rules (mobility.SIZES: "I", "II"); RPY pairs then,
+    # and the dynamics depend on the radius even in free space
+    size: str = POINT_SIZE
 
     def __post_init__(self):
         get_method(self.method).check(self.control)
@@ -49,12 +53,15 @@ class DropSpec:
             raise InputError(f"dt = {dt:g} tau exceeds T_k = {self.scene.t_max:g} tau: a fixed step longer than "
                              "the whole run is no integration (the step would be cut to T_k)")
         check_wall_model(self.model)
+        check_size(self.size)
         if not self.scene.wall:
             object.__setattr__(self, "model", DEFAULT_WALL_MODEL)
+        self.mobility_model  # spheres take every image: say so now, not in a worker
 
     @property
-    def point_model(self) -> PointForces:
-        return PointForces(self.model)
+    def mobility_model(self) -> PointForces | FiniteSize:
+        """The model value the drop's kernel sums (mobility.model_for)."""
+        return model_for(self.model, self.size, self.scene.n_particles)
 
     def settings(self) -> dict:
         c = self.control.settings()
@@ -72,6 +79,8 @@ class DropSpec:
             d["backend"] = self.backend
         if self.model != DEFAULT_WALL_MODEL:  # and for full images (every store before the model ladder)
             d["model"] = self.model
+        if self.size != POINT_SIZE:  # and for point forces
+            d["size"] = self.size
         return d
 
     @classmethod
@@ -83,7 +92,8 @@ class DropSpec:
                                                   dt=rec.setting("dt"), max_nfev=rec.setting("max_nfev"))
         spec = cls(scene, method, control, rec.setting("snapshot_dt"), rec.detector_parameters(),
                    bool(rec.setting("sensitivity", False)), rec.setting("precision", "float64"),
-                   backend=rec.setting("backend", "cpu"), model=rec.setting("model", DEFAULT_WALL_MODEL))
+                   backend=rec.setting("backend", "cpu"), model=rec.setting("model", DEFAULT_WALL_MODEL),
+                   size=rec.setting("size", POINT_SIZE))
         if spec.key != rec.key:
             raise InputError(f"record {rec.key} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -102,7 +112,7 @@ TRAJECTORY_EVERY = 2  # a trajectory frame every 2 snapshots (4 tau): ~8 KB a fr
 def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control | None = None,
                t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
                precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu",
-               model=DEFAULT_WALL_MODEL, check_device: bool = True, trajectory_seeds=(),
+               model=DEFAULT_WALL_MODEL, check_device: bool = True, trajectory_seeds=(), size=POINT_SIZE,
                trajectory_every: int = TRAJECTORY_EVERY) -> list[DropSpec]:
     """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
     tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
@@ -118,12 +128,13 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
     # no GPU here: say so now, in one line, not once per drop; unless the drops run elsewhere (check_device
     # False: a Dask cluster's workers hold the GPUs, the machine that drives the run need not)
     check_backend(backend, check_device)
+    check_size(size)
     models = [resolve_model(model, h) for h in h_values]  # "auto": the cheapest rung enough at each h/D
     snapshot_seeds = nonnegative_int(snapshot_seeds, "snapshot_seeds")
     trajectory_seeds = {nonnegative_int(k, "trajectory_seeds") for k in trajectory_seeds}
     trajectory_every = positive_int(trajectory_every, "trajectory_every")
     return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
-                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung,
+                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung, size=size,
                      trajectory_every=trajectory_every if seed in trajectory_seeds else 0)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
             for seed in range(first_seed, first_seed + n_seeds) for h, rung in zip(h_values, models)]

@@ -3,8 +3,8 @@
     kernel = make_kernel(n, geometry, model, precision, backend)   # configured once, checked once
     kernel(positions, out)                                         # the hot call: arrays only, no allocation
 
-Geometry (`FreeSpace`, `Wall`) and model (`PointForces(images=...)`, the wall rungs of the model ladder)
-are values; backends are siblings in one registry (`BACKENDS`: the CPU's Numba sums, the CUDA sums), each
+Geometry (`FreeSpace`, `Wall`) and model (`PointForces(images=...)`, the wall rungs of the model ladder;
+`FiniteSize(radius)`, RPY spheres) are values; backends are siblings in one registry (`BACKENDS`: the CPU's Numba sums, the CUDA sums), each
 offering the two pair sums "free" and "wall" with one call.  The pair formulas live once, in pairs.py, and
 both backends compile them.  A rung below "blake" is a free-space sum from the backend, plus (for "drift")
 the O(N) linearised image field on the host.
@@ -18,11 +18,13 @@ import importlib
 
 from ..validation import InputError
 from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
-from .models import DEFAULT_WALL_MODEL, POINT_FORCES, WALL_MODELS, PointForces, check_wall_model
+from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZES, WALL_MODELS, FiniteSize, PointForces,
+                     check_size, check_wall_model, radius_for, v0_in_d_per_tau)
 from .precision import PRECISIONS, check_precision
 
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
-           "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "PRECISIONS", "BACKENDS", "check_backend",
+           "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "POINT_SIZE", "check_size",
+           "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "BACKENDS", "check_backend",
            "check_precision", "check_wall_model", "NEAR"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
@@ -51,17 +53,26 @@ def _backend_sum(backend: str):
     return getattr(importlib.import_module(module), name)
 
 
-def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces = POINT_FORCES, precision: str = "float64",
-                backend: str = "cpu", scale: float | None = None):
-    """A velocity kernel for N point forces: kernel(positions (N, 3) or flat, out) writes into out, returns it."""
+def model_for(images: str, size: str, n: int):
+    """The model value of a drop: point forces with a wall rung, or spheres of the size rule's radius at N."""
+    radius = radius_for(size, n)
+    return PointForces(images) if radius is None else FiniteSize(radius, images)
+
+
+def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = POINT_FORCES,
+                precision: str = "float64", backend: str = "cpu", scale: float | None = None):
+    """A velocity kernel for N point forces or spheres: kernel(positions (N, 3) or flat, out) writes into out,
+    returns it."""
     n = int(n)
     precision = check_precision(precision)
-    if not isinstance(model, PointForces):
-        raise InputError(f"model must be a PointForces, got {model!r}")
+    if not isinstance(model, (PointForces, FiniteSize)):
+        raise InputError(f"model must be a PointForces or a FiniteSize, got {model!r}")
     if not isinstance(geometry, (FreeSpace, Wall)):
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
     pair_sum = _backend_sum(backend)
     scale = drop_scale(n) if scale is None else float(scale)
+    if isinstance(model, FiniteSize):
+        return pair_sum(n, "wall" if geometry.has_wall else "free", precision, scale, radius=model.radius)
     images = model.images if geometry.has_wall else "none"
     if images == "blake":
         return pair_sum(n, "wall", precision, scale)

@@ -15,7 +15,7 @@ import numpy as np
 from numba import prange, uint64
 
 from .._jit import kernel
-from .pairs import low_part, oseen_x, pair_diff, wall_pair_x
+from .pairs import damped, free_pair, low_part, pair_diff, row_end, rpy_constants, wall_pair
 from .precision import Layout
 
 BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
@@ -29,7 +29,7 @@ CHUNKS = 16  # fixed partition of the free-space pairs: the sum order is the sam
 
 
 @kernel(inline="always")
-def _free_row(a, x, xl, y, yl, z, zl, one, part):
+def _free_row(a, x, xl, y, yl, z, zl, one, c, part):
     """Pairs (a, b > a): G is even in r, so each pair term goes to both rows; b's share into part."""
     n = x.shape[0]
     xa, xla = x[a], low_part(xl, a)
@@ -42,7 +42,7 @@ def _free_row(a, x, xl, y, yl, z, zl, one, part):
         dx = pair_diff(xa, xla, x, xl, b)
         dy = pair_diff(ya, yla, y, yl, b)
         dz = pair_diff(za, zla, z, zl, b)
-        gx, gy, gz = oseen_x(dx, dy, dz, one / np.sqrt(dx * dx + dy * dy + dz * dz))
+        gx, gy, gz = free_pair(dx, dy, dz, one, c)
         ux += gx
         uy += gy
         uz += gz
@@ -55,13 +55,13 @@ def _free_row(a, x, xl, y, yl, z, zl, one, part):
 
 
 @kernel(parallel=True)
-def free_space_sum(x, xl, y, yl, z, zl, one, scale, part, out):
+def free_space_sum(x, xl, y, yl, z, zl, one, sc, scale, part, out):
     """out[a] = scale * sum_{b != a} G(r_a - r_b) . x_hat in free space, each pair computed once.
 
     x, y, z: contiguous coordinates, float64, or for mixed precision the
     float32 high parts with xl, yl, zl their float32 low parts (None for
-    float64); `one` of the pair arithmetic's type (see precision.PRECISIONS).  All sums
-    in float64.
+    float64); `one` of the pair arithmetic's type (see precision.PRECISIONS); sc None for point
+    forces (Oseen pairs), or the RPY constants (pairs.rpy_constants) for spheres.  All sums in float64.
     part: float64 scratch (CHUNKS, 3, n).  Chunk c takes the row pairs
     (p, n-1-p) for p = c, c + CHUNKS, ...: each row pair holds n - 1 pair
     terms, so the chunks carry equal work, and each accumulates into its own
@@ -75,10 +75,10 @@ def free_space_sum(x, xl, y, yl, z, zl, one, scale, part, out):
         pc = part[c]
         pc[:] = 0.0
         for p in range(c, half, CHUNKS):
-            _free_row(p, x, xl, y, yl, z, zl, one, pc)
-            _free_row(n - 1 - p, x, xl, y, yl, z, zl, one, pc)
+            _free_row(p, x, xl, y, yl, z, zl, one, sc, pc)
+            _free_row(n - 1 - p, x, xl, y, yl, z, zl, one, sc, pc)
         if n % 2 == 1 and c == CHUNKS - 1:
-            _free_row(half, x, xl, y, yl, z, zl, one, pc)
+            _free_row(half, x, xl, y, yl, z, zl, one, sc, pc)
     for a in prange(n):
         sx = 0.0
         sy = 0.0
@@ -93,11 +93,12 @@ def free_space_sum(x, xl, y, yl, z, zl, one, scale, part, out):
 
 
 @kernel(parallel=True)
-def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
+def wall_sum(x, xl, y, yl, z, zl, zabs, one, c, w, scale, out):
     """out[a] = scale * sum_b [G(r_a - r_b)(b != a) + image of b] . x_hat, wall at z = 0.
 
     Coordinates as for free_space_sum (float64, or float32 high parts x, y, z with low parts xl, yl,
-    zl); heights from zabs, in the pair arithmetic's type, since z is centred.
+    zl); heights from zabs, in the pair arithmetic's type, since z is centred.  c None and w None for point
+    forces; for spheres the RPY constants and each sphere's damping (CpuSum: 1 unless within a of the wall).
     """
     n = x.shape[0]
     zero = one - one
@@ -119,34 +120,63 @@ def wall_sum(x, xl, y, yl, z, zl, zabs, one, scale, out):
                 dx = pair_diff(xa, xla, x, xl, b)
                 dy = pair_diff(ya, yla, y, yl, b)
                 dz = pair_diff(za, zla, z, zl, b)
-                wx, wy, wz = wall_pair_x(dx, dy, dz, ha, zabs[b], same, one)
+                wx, wy, wz = wall_pair(dx, dy, dz, ha, zabs[b], same, one, c)
+                wx, wy, wz = damped(w, b, wx, wy, wz)
                 bx += wx
                 by += wy
                 bz += wz
             ux += bx
             uy += by
             uz += bz
+        ux, uy, uz = row_end(w, a, c, ux, uy, uz)
         out[a, 0] = scale * ux
         out[a, 1] = scale * uy
         out[a, 2] = scale * uz
 
 
 class CpuSum:
-    """One pair sum ("free" or "wall") on the CPU: positions (N, 3) or flat -> velocities, into `out`."""
+    """One pair sum ("free" or "wall") on the CPU: positions (N, 3) or flat -> velocities, into `out`.
+
+    radius None: point forces; else spheres of that radius (D), RPY pairs.  Beside the wall a sphere whose
+    centre is nearer than a is summed at height a and its row and column damped by h/a (Swan & Brady's
+    formulas hold for h >= a only; the blob-wall overlap rule of Usabiaga et al. 2016, J. Comput. Phys.
+    325, 180, Sec. 3.1, as in RigidMultiblobsWall): the mobility stays symmetric positive definite and a
+    sphere's velocity vanishes as its centre reaches the wall.
+    """
 
     backend = "cpu"
 
-    def __init__(self, n: int, pairs: str, precision: str, scale: float):
+    def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None):
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
         self.layout = Layout(self.n, precision)
         self.one = self.layout.one
         self.part = np.empty((CHUNKS, 3, self.n)) if pairs == "free" else None
+        self.radius = None if radius is None else float(radius)
+        self.c = None if radius is None else rpy_constants(radius, type(self.one))
+        sphere_wall = radius is not None and pairs == "wall"
+        self.w = np.empty(self.n, dtype=type(self.one)) if sphere_wall else None
+        self.lifted = np.empty((self.n, 3)) if sphere_wall else None
+        self._ratio = np.empty(self.n) if sphere_wall else None
+
+    def _lift(self, p: np.ndarray) -> np.ndarray:
+        """Spheres nearer the wall than a: their heights lifted to a, their damping h/a into self.w."""
+        a, q = self.radius, self.lifted
+        np.copyto(q, p)
+        np.maximum(p[:, 2], a, out=q[:, 2])
+        r = self._ratio
+        np.divide(p[:, 2], a, out=r)
+        np.minimum(r, 1.0, out=r)
+        np.copyto(self.w, r, casting="same_kind")
+        return q
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
         o = out.reshape(self.n, 3)
-        x, xl, y, yl, z, zl, zabs = self.layout(pos.reshape(self.n, 3))
+        p = pos.reshape(self.n, 3)
+        if self.w is not None:
+            p = self._lift(p)
+        x, xl, y, yl, z, zl, zabs = self.layout(p)
         if self.part is None:
-            wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.scale, o)
+            wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.c, self.w, self.scale, o)
         else:
-            free_space_sum(x, xl, y, yl, z, zl, self.one, self.scale, self.part, o)
+            free_space_sum(x, xl, y, yl, z, zl, self.one, self.c, self.scale, self.part, o)
         return out

@@ -70,9 +70,9 @@ def _device(fn, **names):
                                                     py.__closure__))
 
 
-def _build(wall: bool, mixed: bool):
-    """Compile (once) the kernel for a scene and a precision."""
-    key = (wall, mixed)
+def _build(wall: bool, mixed: bool, spheres: bool = False):
+    """Compile (once) the kernel for a scene, a precision and a model (point forces or RPY spheres)."""
+    key = (wall, mixed, spheres)
     if key in _COMPILED:
         return _COMPILED[key]
     cuda_module()
@@ -81,15 +81,21 @@ def _build(wall: bool, mixed: bool):
     pair_t = float32 if mixed else float64
     # the CPU kernel's pair formulas, compiled again as device functions (NVVM inlines them)
     oseen = _device(pairs.oseen_x)
-    wall_pair = _device(pairs.wall_pair_x, oseen_x=oseen, image_x=_device(pairs.image_x), np=math)
+    image = _device(pairs.image_x)
+    wall_pair = _device(pairs.wall_pair_x, oseen_x=oseen, image_x=image, np=math)
+    rpy = _device(pairs.rpy_x)
+    rpy_free = _device(pairs.rpy_free_x, rpy_x=rpy, np=math)
+    rpy_wall = _device(pairs.rpy_wall_pair_x, rpy_x=rpy, image_x=image, swan_brady_x=_device(pairs.swan_brady_x),
+                       np=math)
 
     @cuda.jit(fastmath=False)
-    def velocity_sum(coords, one, scale, out):
-        # coords rows: x, xl, y, yl, z, zl (centred; lo rows zero in float64), zabs (heights)
+    def velocity_sum(coords, one, c, scale, out):
+        # coords rows: x, xl, y, yl, z, zl (centred; lo rows zero in float64), zabs (heights), w (the damping
+        # of spheres within a of the wall, 1 elsewhere and for point forces); c: the RPY constants (spheres)
         n = coords.shape[1]
         a = cuda.grid(1)
         t = cuda.threadIdx.x
-        sh = cuda.shared.array((7, TILE), dtype=pair_t)
+        sh = cuda.shared.array((8, TILE), dtype=pair_t)
         zero = one - one
         inside = a < n
         xa = zero
@@ -99,6 +105,7 @@ def _build(wall: bool, mixed: bool):
         za = zero
         zla = zero
         ha = zero
+        wa = one
         if inside:
             xa = coords[0, a]
             xla = coords[1, a]
@@ -107,13 +114,14 @@ def _build(wall: bool, mixed: bool):
             za = coords[4, a]
             zla = coords[5, a]
             ha = coords[6, a]
+            wa = coords[7, a]
         ux = 0.0
         uy = 0.0
         uz = 0.0
         for t0 in range(0, n, TILE):
             b = t0 + t
             if b < n:
-                for k in range(7):
+                for k in range(8):
                     sh[k, t] = coords[k, b]
             cuda.syncthreads()
             if inside:
@@ -126,11 +134,23 @@ def _build(wall: bool, mixed: bool):
                     dx = (xa - sh[0, j]) + (xla - sh[1, j])
                     dy = (ya - sh[2, j]) + (yla - sh[3, j])
                     dz = (za - sh[4, j]) + (zla - sh[5, j])
-                    if wall:
+                    if wall and spheres:
+                        wx, wy, wz = rpy_wall(dx, dy, dz, ha, sh[6, j], same, one, c)
+                        wb = sh[7, j]
+                        bx += wx * wb
+                        by += wy * wb
+                        bz += wz * wb
+                    elif wall:
                         wx, wy, wz = wall_pair(dx, dy, dz, ha, sh[6, j], same, one)
                         bx += wx
                         by += wy
                         bz += wz
+                    elif spheres:
+                        keep = one - same
+                        gx, gy, gz = rpy_free(dx, dy, dz + same, one, c)  # the diagonal lifted, then dropped
+                        bx += gx * keep
+                        by += gy * keep
+                        bz += gz * keep
                     else:
                         inv = (one - same) / math.sqrt(dx * dx + dy * dy + dz * dz + same)
                         gx, gy, gz = oseen(dx, dy, dz, inv)
@@ -142,6 +162,11 @@ def _build(wall: bool, mixed: bool):
                 uz += bz
             cuda.syncthreads()
         if inside:
+            if wall and spheres:  # pairs.row_end: the target's damping and the damped part of its self term
+                w64 = float64(wa)
+                ux = w64 * ux + (w64 * w64 - 1.0) * float64(c[3])
+                uy = w64 * uy
+                uz = w64 * uz
             out[a, 0] = scale * ux
             out[a, 1] = scale * uy
             out[a, 2] = scale * uz
@@ -152,29 +177,46 @@ def _build(wall: bool, mixed: bool):
 
 class CudaSum:
     """One pair sum ("free" or "wall") on the GPU: the host centres and splits the coordinates (the CPU's
-    Layout), the device sums.  A sibling of cpu.CpuSum with the same call."""
+    Layout, with CpuSum's lift of spheres within a of the wall), the device sums.  A sibling of
+    cpu.CpuSum with the same call."""
 
     backend = "cuda"
 
-    def __init__(self, n: int, pairs: str, precision: str, scale: float):
+    def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None):
+        from .cpu import CpuSum
+
         self._cuda = cuda_module()
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
-        self.layout = Layout(self.n, precision)
+        self._host_side = CpuSum(n, pairs, precision, scale, radius)  # its layout and lift, never its sums
+        self.layout = self._host_side.layout
         self.one = self.layout.one
         self._dtype = np.float32 if self.layout.mixed else np.float64
-        self._host = np.zeros((7, self.n), dtype=self._dtype)  # lo rows stay zero in float64
+        self._c = self._host_side.c if radius is not None else pairs_constants_unused(self._dtype)
+        self._host = np.zeros((8, self.n), dtype=self._dtype)  # lo rows stay zero in float64
+        self._host[7] = 1.0
         self._device = self._cuda.to_device(self._host)
         self._out = self._cuda.device_array((self.n, 3), dtype=np.float64)
-        self._sum = _build(pairs == "wall", self.layout.mixed)
+        self._sum = _build(pairs == "wall", self.layout.mixed, radius is not None)
         self._blocks = (self.n + TILE - 1) // TILE
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
-        x, xl, y, yl, z, zl, zabs = self.layout(pos.reshape(self.n, 3))
+        p = pos.reshape(self.n, 3)
+        side = self._host_side
+        if side.w is not None:
+            p = side._lift(p)
+        x, xl, y, yl, z, zl, zabs = self.layout(p)
         h = self._host
         h[0], h[2], h[4], h[6] = x, y, z, zabs
         if xl is not None:
             h[1], h[3], h[5] = xl, yl, zl
+        if side.w is not None:
+            h[7] = side.w
         self._device.copy_to_device(h)
-        self._sum[self._blocks, TILE](self._device, self.one, self.scale, self._out)
+        self._sum[self._blocks, TILE](self._device, self.one, self._c, self.scale, self._out)
         self._out.copy_to_host(out.reshape(self.n, 3))
         return out
+
+
+def pairs_constants_unused(dtype) -> tuple:
+    """Point forces pass the RPY constants of a placeholder radius: one kernel signature, never read."""
+    return pairs.rpy_constants(0.1, dtype)
