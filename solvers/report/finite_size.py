@@ -1,18 +1,232 @@
-"""The finite-size study's report (solvers/finite_size.py): filled in as the cells complete."""
+"""The finite-size study's report (solvers/finite_size.py): spheres against point forces on the same seeds,
+and both against the experiments.
+
+Per phase (size rule, N) and h/D, for the spheres and for the point-force drops of the same seeds:
+- T (geometric mean, the tables' T), mean L in the V0 frame and in the laboratory frame, the fraction of
+  particles the body keeps at T, >= 3-fragment break-ups, the along-wall fraction (centre line within 30 deg
+  of the wall) with exact (Clopper-Pearson) intervals, the body's height at T (migration), failed drops
+  and wall crossings;
+- the shifts of L and T with 90 % intervals and the two one-sided tests against the margins every study
+  uses (equivalence.py), the log-rank test on the censored lifetimes, and the paired per-seed view
+  (ladder.paired);
+- the laboratory frame with each model's own V0: L_lab = L + V0 T, V0 = F / (6 pi eta a), so V0 / (2
+  upsilon) = 5 / (24 N a/D) (mobility.v0_in_d_per_tau), the point drops at the same V0 as the spheres they
+  are compared with; the experiments (Table II) at h = 2 mm (h/D = 1.77) and 100 mm (far, h/D = inf).
+
+The direction rule, declared here before any statistic of this study was computed: for each quantity the
+spheres' shift from point forces has a two-sided 95 % interval (DIRECTION_Z).  If it excludes zero, the
+shift is "toward the experiments" when it has the sign of (experiment - point forces), else "away from the
+experiments"; if it includes zero, "not detectably", with the interval.  For the fraction kept, where the
+experiments give no number, "toward" means more kept, the paper's hypothesis (its Sec. V: the experimental
+drops keep a larger fraction of their particles).
+"""
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .. import finite_size as study
+from ..mobility import radius_for, v0_in_d_per_tau
+from .cells import cell_row
+from .comparison import ALONG_WALL_DEG, EXPERIMENT, broken
+from .equivalence import equivalence_columns, margin_words
+from .markdown import h_key, markdown_table
+from .n_dependence import experiments
+from .statistics import lifetimes
+
+DIRECTION_Z = 1.959963984540054  # two-sided 95 %
+README_MARKERS = ("<!-- finite-size:begin (written by python -m solvers finite-size --report-only --readme "
+                  "README.md) -->", "<!-- finite-size:end -->")
+TOWARD, AWAY, NOT_DETECTABLY = "toward the experiments", "away from the experiments", "not detectably"
+
+
+def _frames(root: Path) -> dict:
+    """{phase: (spheres frame, point frame)} over the phase's distances and the seeds both hold."""
+    from ..ensemble.store import Store
+
+    out = {}
+    for ph in study.PHASES:
+        path = ph.store(root)
+        ref_path = study.POINT_STORES[ph.n_particles]
+        if not (path / "drops").is_dir() or not (ref_path / "drops").is_dir():
+            continue
+        cell = Store(path).frame()
+        if cell.empty:
+            continue
+        ref = Store(ref_path).frame()
+        for df in (cell, ref):
+            df["h_over_d"] = df["h_over_d"].astype(float)
+        ref = ref[ref["h_over_d"].isin(list(study.H_VALUES)) & (ref["seed"] < study.SEEDS[ph.n_particles])]
+        out[ph] = (cell, ref)
+    return out
+
+
+def _clopper_pearson(k: int, n: int) -> tuple[float, float]:
+    if n == 0:
+        return float("nan"), float("nan")
+    ci = stats.binomtest(k, n).proportion_ci(0.95, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def _mean_se(x) -> tuple[float, float]:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if len(x) < 2:
+        return (float(x.mean()) if len(x) else float("nan")), float("nan")
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
+    """One model's numbers at one h/D; v0 in D/tau for the laboratory frame."""
+    b = broken(df)
+    ok = df[df["status"] >= 0]
+    T = b["time"].to_numpy(float)
+    L = b["length"].to_numpy(float)
+    row = {"drops": len(df), "failed": int((df["status"] < 0).sum()),
+           "wall_crossings": int(((df["status"] < 0) & (df["reason"] == "wall_crossing")).sum()),
+           "broke": len(b), "censored": len(ok) - len(b)}
+    lnT, lnT_se = _mean_se(np.log(T))
+    row["T"], row["T_lo"], row["T_hi"] = math.exp(lnT), math.exp(lnT - 1.96 * lnT_se), math.exp(lnT + 1.96 * lnT_se)
+    row["L"], row["L_se"] = _mean_se(L)
+    row["L_lab"], row["L_lab_se"] = _mean_se(L + v0 * T)
+    row["kept"], row["kept_se"] = _mean_se(b["retained"].to_numpy(float) / n_particles)
+    frags = b["n_fragments"].to_numpy(int)
+    k3 = int((frags >= 3).sum())
+    row["three_or_more"], row["three_or_more_of"] = k3, len(frags)
+    row["three_or_more_lo"], row["three_or_more_hi"] = _clopper_pearson(k3, len(frags))
+    if math.isfinite(h):
+        ang = b["orientation_deg"].to_numpy(float)
+        kw = int((ang <= ALONG_WALL_DEG).sum())
+        row["along_wall"], row["along_wall_of"] = kw, len(ang)
+        row["along_wall_lo"], row["along_wall_hi"] = _clopper_pearson(kw, len(ang))
+        row["z_at_T"], row["z_at_T_se"] = _mean_se(b["z_at_time"].to_numpy(float))
+    return row
+
+
+def direction(shift: float, se: float, toward_sign: float) -> str:
+    """The declared rule: toward / away / not detectably at two-sided 95 %."""
+    if not (math.isfinite(shift) and math.isfinite(se)) or abs(shift) <= DIRECTION_Z * se or toward_sign == 0:
+        return NOT_DETECTABLY
+    return TOWARD if np.sign(shift) == np.sign(toward_sign) else AWAY
+
+
+def _shift(a: pd.Series, b: pd.Series) -> tuple[float, float]:
+    """Difference of means of two independent samples and its standard error."""
+    (ma, sa), (mb, sb) = _mean_se(a), _mean_se(b)
+    return ma - mb, math.hypot(sa, sb)
+
+
+def _paired_shift(cell: pd.DataFrame, ref: pd.DataFrame, column: str, scale: float = 1.0) -> tuple[float, float, int]:
+    a = broken(cell).set_index("seed")[column].astype(float) * scale
+    b = broken(ref).set_index("seed")[column].astype(float) * scale
+    common = a.index.intersection(b.index)
+    d = (a.loc[common] - b.loc[common]).to_numpy(float)
+    if len(d) < 8:
+        return float("nan"), float("nan"), len(d)
+    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d))), len(d)
+
+
+def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(summary table: one row per phase, h/D and model; shifts table: one row per phase, h/D and quantity)."""
+    exp = experiments().set_index("h_over_d")
+    rows, shifts = [], []
+    for ph, (cell_all, ref_all) in _frames(root).items():
+        n = ph.n_particles
+        v0 = v0_in_d_per_tau(radius_for(ph.size, n), n)
+        for h in study.H_VALUES:
+            cell, ref = cell_all[cell_all["h_over_d"] == h], ref_all[ref_all["h_over_d"] == h]
+            if cell.empty or ref.empty:
+                continue
+            ref = ref[ref["seed"].isin(cell["seed"])]  # the seeds both hold: the comparison stays paired
+            base = {"phase": ph.name, "size": ph.size, "n_particles": n, "h_over_d": h_key(h),
+                    "radius_over_D": radius_for(ph.size, n), "v0_over_2upsilon": v0, "seeds": len(cell)}
+            s_cell, s_ref = summary(cell, n, h, v0), summary(ref, n, h, v0)
+            rows.append(base | {"model": f"spheres {ph.size}"} | s_cell)
+            rows.append(base | {"model": "point forces"} | s_ref)
+            e = exp.loc[h_key(h)] if h_key(h) in exp.index else None
+            b, rb = broken(cell), broken(ref)
+            eqc = equivalence_columns(b["length"].to_numpy(float), rb["length"].to_numpy(float),
+                                      b["time"].to_numpy(float), rb["time"].to_numpy(float),
+                                      s_cell["failed"], len(cell), s_ref["failed"], len(ref))
+            lr = stats.logrank(lifetimes(cell), lifetimes(ref)).pvalue if len(b) and len(rb) else float("nan")
+            cr = cell_row(cell, ref)
+            lab_c, lab_r = b["length"] + v0 * b["time"], rb["length"] + v0 * rb["time"]
+            quantities = [
+                ("L_lab (lab frame, D)", *_shift(lab_c, lab_r), (e["L_over_D"] - s_ref["L_lab"]) if e is not None else 0.0,
+                 _paired_shift(cell.assign(lab=cell["length"] + v0 * cell["time"]),
+                               ref.assign(lab=ref["length"] + v0 * ref["time"]), "lab")),
+                ("ln T", *_shift(np.log(b["time"].astype(float)), np.log(rb["time"].astype(float))),
+                 (math.log(e["T_over_tau"]) - math.log(s_ref["T"])) if e is not None else 0.0,
+                 _paired_shift(cell.assign(lt=np.log(cell["time"].astype(float))),
+                               ref.assign(lt=np.log(ref["time"].astype(float))), "lt")),
+                ("fraction kept", *_shift(b["retained"] / n, rb["retained"] / n), 1.0,
+                 _paired_shift(cell, ref, "retained", 1.0 / n)),
+            ]
+            if math.isfinite(h):
+                along_c = (b["orientation_deg"].astype(float) <= ALONG_WALL_DEG).astype(float)
+                along_r = (rb["orientation_deg"].astype(float) <= ALONG_WALL_DEG).astype(float)
+                target = EXPERIMENT["along_wall"] / EXPERIMENT["drops"] if h == EXPERIMENT["h_over_d"] else None
+                quantities.append(("along-wall fraction", *_shift(along_c, along_r),
+                                   (target - along_r.mean()) if target is not None else 0.0,
+                                   (float("nan"), float("nan"), 0)))
+            for name, d, se, toward, (pd_, pse, pn) in quantities:
+                shifts.append(base | {"quantity": name, "shift": d, "shift_lo95": d - DIRECTION_Z * se,
+                                      "shift_hi95": d + DIRECTION_Z * se, "paired_shift": pd_,
+                                      "paired_lo95": pd_ - DIRECTION_Z * pse, "paired_hi95": pd_ + DIRECTION_Z * pse,
+                                      "paired_seeds": pn, "direction": direction(d, se, toward)})
+            rows[-2].update({"logrank_p_vs_point": float(lr), "L_shift_pct": 100 * eqc["L_shift"],
+                             "L_shift_lo90_pct": 100 * eqc["L_lo90"], "L_shift_hi90_pct": 100 * eqc["L_hi90"],
+                             "T_shift_pct": 100 * eqc["T_shift"], "T_shift_lo90_pct": 100 * eqc["T_lo90"],
+                             "T_shift_hi90_pct": 100 * eqc["T_hi90"], "L_equivalent": eqc["L_equivalent"],
+                             "T_equivalent": eqc["T_equivalent"], "nfev_median": cr["nfev_median"],
+                             "complete": len(cell) >= study.SEEDS[n]})
+            rows[-1].update({"nfev_median": float(pd.to_numeric(ref["nfev"], errors="coerce").median())})
+            if e is not None:
+                for r in rows[-2:]:
+                    r["L_lab_minus_experiment_sigma"] = (r["L_lab"] - e["L_over_D"]) / math.hypot(r["L_lab_se"], e["L_over_D_err"])
+                    t_se = (r["T_hi"] - r["T_lo"]) / (2 * 1.96)
+                    r["T_minus_experiment_sigma"] = (r["T"] - e["T_over_tau"]) / math.hypot(t_se, e["T_over_tau_err"])
+                    r["L_experiment"], r["T_experiment"] = e["L_over_D"], e["T_over_tau"]
+    return pd.DataFrame(rows), pd.DataFrame(shifts)
+
+
+def _fmt(v, digits=3):
+    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
+
+
+def markdown(table: pd.DataFrame, shifts: pd.DataFrame, command: str) -> str:
+    lines = ["# Finite size: RPY spheres against point forces, and both against the experiments", "",
+             f"Written by `{command}` (solvers/report/finite_size.py); stores under this directory, point "
+             "forces from results/ensemble_300 (N = 700) and results/large_n/N2800, on the same seeds.", "",
+             f"Margins for L and T: {margin_words()}. Direction rule (declared before the data): a shift "
+             "whose two-sided 95 % interval excludes zero moves toward or away from the experiments; "
+             "otherwise \"not detectably\".", ""]
+    if table.empty:
+        return "\n".join(lines + ["No finite-size drops stored yet."]) + "\n"
+    cols = ["phase", "h_over_d", "model", "seeds", "failed", "wall_crossings", "broke", "T", "L", "L_lab",
+            "L_lab_minus_experiment_sigma", "T_minus_experiment_sigma", "kept", "three_or_more", "along_wall",
+            "along_wall_of", "z_at_T", "nfev_median"]
+    t = table[[c for c in cols if c in table]].copy()
+    lines += ["## Each model", "", markdown_table(t), ""]
+    s = shifts[["phase", "h_over_d", "quantity", "shift", "shift_lo95", "shift_hi95", "paired_shift",
+                "paired_lo95", "paired_hi95", "paired_seeds", "direction"]]
+    lines += ["## Spheres minus point forces (same seeds)", "", markdown_table(s), ""]
+    sph = table[table["model"].str.startswith("spheres")]
+    e = sph[["phase", "h_over_d", "L_shift_pct", "L_shift_lo90_pct", "L_shift_hi90_pct", "L_equivalent",
+             "T_shift_pct", "T_shift_lo90_pct", "T_shift_hi90_pct", "T_equivalent", "logrank_p_vs_point",
+             "complete"]]
+    lines += ["## L and T against the margins (TOST, 90 % intervals)", "", markdown_table(e), ""]
+    return "\n".join(lines) + "\n"
 
 
 def report(root: Path, command: str, readme: Path | None = None) -> None:
-    """Counts per phase so far (the comparison with point forces follows once model I is complete)."""
-    from ..ensemble.store import Store
-    from .. import finite_size
-
-    lines = ["# Finite size: RPY spheres against point forces", "", f"Command: `{command}`", ""]
-    for ph in finite_size.PHASES:
-        path = ph.store(root)
-        n = len(Store(path).records()) if path.exists() else 0
-        lines.append(f"- {ph.name}: {n} drops stored")
-    Path(root).mkdir(parents=True, exist_ok=True)
-    (Path(root) / "README.md").write_text("\n".join(lines) + "\n")
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    table, shifts = compare(root)
+    table.to_csv(root / "models.csv", index=False)
+    shifts.to_csv(root / "shifts.csv", index=False)
+    (root / "README.md").write_text(markdown(table, shifts, command))
