@@ -112,7 +112,8 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           markdown_table(table), "",
           "## Power laws q = a N^b (weighted least squares on ln q; the exponent's error from the SEMs, inflated "
           "by sqrt(chi^2/dof) where the sizes scatter more; chi^2 needs three sizes)", "", markdown_table(laws), "",
-          "## Laboratory frame beside the experiments (paper Table II; V0 T/D taken as 1 % and 3 % of T/tau)", "",
+          "## Laboratory frame beside the experiments (paper Table II; V0 at each N from the paper's models I and II, "
+          "V0 T/D = 5/(12 N d/D) T/tau)", "",
           markdown_table(lab), "",
           "## Where the model meets the experiments (between which sizes run it passes each; the power law's "
           "crossing n_star, with n_star_lo/hi at one standard error, only where the sizes lie on a power law)",

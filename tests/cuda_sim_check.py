@@ -9,14 +9,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from strategies import conditioning_tolerance  # noqa: E402
+from strategies import conditioning_tolerance, sphere_tolerance  # noqa: E402
 
-from reference import tensors  # noqa: E402
+from reference import rpy, tensors  # noqa: E402
 from solvers import Scene, integrate, kernels  # noqa: E402
+from solvers.mobility import FREE_SPACE, WALL, FiniteSize, make_kernel  # noqa: E402
 
 RNG_SEED = 20261213
 EPS_RATIO = np.finfo(np.float32).eps / np.finfo(float).eps
-out = {"cases": 0, "worst_float64_vs_dense": 0.0, "worst_mixed_vs_float64": 0.0, "worst_float64_vs_cpu": 0.0}
+out = {"cases": 0, "worst_float64_vs_dense": 0.0, "worst_mixed_vs_float64": 0.0, "worst_float64_vs_cpu": 0.0,
+       "sphere_cases": 0, "worst_sphere_float64_vs_dense": 0.0, "worst_sphere_mixed_vs_dense": 0.0}
 rng = np.random.default_rng(RNG_SEED)
 for n in (1, 2, 7, 40, 130):  # 130 > TILE: more than one shared-memory tile
     for spread in (0.05, 0.5):
@@ -32,6 +34,22 @@ for n in (1, 2, 7, 40, 130):  # 130 > TILE: more than one shared-memory tile
             out["worst_mixed_vs_float64"] = max(out["worst_mixed_vs_float64"],
                                                 float(np.max(np.abs(g32 - dense) / (4 * EPS_RATIO * tol))))
             out["cases"] += 1
+# finite-size spheres (RPY, Swan & Brady), overlapping and within a of the wall, against the dense reference
+A = 0.05
+for n in (1, 2, 7, 40, 130):
+    p = rng.normal(scale=3 * A, size=(n, 3)) + [0.0, 0.0, 4 * A]
+    p[0, 2] = 0.5 * A
+    for wall in (False, True):
+        tol = sphere_tolerance(p, A, wall)[:, None]
+        dense = rpy.drop_velocities(p, A, wall)
+        geo = WALL if wall else FREE_SPACE
+        g64 = make_kernel(n, geo, FiniteSize(A), "float64", "cuda")(p, np.empty_like(p))
+        g32 = make_kernel(n, geo, FiniteSize(A), "mixed", "cuda")(p, np.empty_like(p))
+        out["worst_sphere_float64_vs_dense"] = max(out["worst_sphere_float64_vs_dense"],
+                                                   float(np.max(np.abs(g64 - dense) / tol)))
+        out["worst_sphere_mixed_vs_dense"] = max(out["worst_sphere_mixed_vs_dense"],
+                                                 float(np.max(np.abs(g32 - dense) / (4 * EPS_RATIO * tol))))
+        out["sphere_cases"] += 1
 # a drop end to end on the CUDA backend, with the same integrator: the same trajectory to rounding
 scene = Scene(16, 1.5, seed=2, t_max=4.0)
 a = integrate(scene.rhs("float64", "cuda"), scene.y0(), (0.0, 4.0), "ode113")

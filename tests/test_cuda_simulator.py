@@ -34,6 +34,13 @@ def test_cuda_kernels_equal_the_dense_reference_to_the_cpu_tolerance(simulated):
 
 
 @pytest.mark.slow
+def test_cuda_sphere_kernels_equal_the_dense_rpy_reference(simulated):
+    assert simulated["sphere_cases"] == 10
+    assert simulated["worst_sphere_float64_vs_dense"] <= 1.0
+    assert simulated["worst_sphere_mixed_vs_dense"] <= 1.0
+
+
+@pytest.mark.slow
 def test_cuda_mixed_precision_within_the_cpu_mixed_tolerance(simulated):
     assert simulated["worst_mixed_vs_float64"] <= 1.0
 

@@ -116,8 +116,13 @@ def test_experiments_and_the_laboratory_frame_come_from_table_two():
     rng = np.random.default_rng(SEED)
     t = nd.n_table({700: synthetic(700, rng)})
     lab = nd.lab_frame(t)
-    for f in nd.V0T_OVER_T:
-        assert np.allclose(lab[f"L_lab_{f:g}"], t["length"] + f * t["time"])
+    for size in nd.LAB_SIZES:
+        f = nd.v0_fraction(size, 700)
+        assert np.allclose(lab[f"L_lab_{size}"], t["length"] + f * t["time"])
+    # the paper's V0/upsilon = 5/(6 N d/D) at N = 700: 0.02 (model I) and 0.05 (model II); in D/tau half that,
+    # and under model I it falls as N^(-2/3)
+    assert round(2 * nd.v0_fraction("I", 700), 2) == 0.02 and round(2 * nd.v0_fraction("II", 700), 2) == 0.05
+    assert nd.v0_fraction("I", 7100) / nd.v0_fraction("I", 700) == pytest.approx((7100 / 700) ** (-2 / 3))
     assert lab["T_minus_experiment_sigma"].notna().all()
 
 
@@ -141,12 +146,12 @@ def test_the_model_meets_or_leaves_each_experiment():
     rng = np.random.default_rng(SEED)
     t = nd.n_table({700: synthetic(700, rng), 1400: synthetic(1400, rng, scale=1.3)})
     meet = nd.where_model_meets_experiments(t, nd.lab_frame(t)).set_index(["h_mm", "quantity"])
-    assert len(meet) == 2 * (1 + len(nd.V0T_OVER_T))
+    assert len(meet) == 2 * (1 + len(nd.LAB_SIZES))
     # T about 500 at N = 700 and 650 at 1400 brackets the 2 mm experiment's 553: met between the two sizes
     assert meet.loc[(2, "mean T/tau"), "reading"] == "the power law crosses it within the sizes run"
     assert 700 < meet.loc[(2, "mean T/tau"), "n_star"] < 1400
     # L about 205 already above the 2 mm experiment's 163 and growing: it moves away
-    assert meet.loc[(2, "lab-frame L/D, V0 T/D = 0.01 T/tau"), "reading"].startswith("moves away from it as N grows")
+    assert meet.loc[(2, "lab-frame L/D, V0 of model I"), "reading"].startswith("moves away from it as N grows")
     # T below the 100 mm experiment's 776 and growing: reached only beyond N = 1400
     assert meet.loc[(100, "mean T/tau"), "reading"].startswith("approaches it")
     assert meet.loc[(2, "mean T/tau"), "passes_between_sizes"] == "700–1400"

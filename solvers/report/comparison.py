@@ -104,13 +104,16 @@ def fragments(df: pd.DataFrame, min_fragment: float) -> pd.DataFrame:
 
     A third fragment just above the size threshold is likely tail or a small lump that reached the
     threshold, not a third lobe of the torus: third_over_threshold is its size over the threshold.
+    Only the paper's rows count (Table III's distances): a store's extra rows, such as h/D = 1.77, have no
+    paper counterpart to be compared with.
     """
+    t3 = paper.table("III")
     b = broken(df)
+    b = b[b["h_over_d"].astype(float).isin(t3["h_over_d"].astype(float).tolist())]
     n = len(b)
     if n == 0:
         return pd.DataFrame()
     three = b[b["n_fragments"] >= 3]
-    t3 = paper.table("III")
     p3, pn = int(t3["breakup_3"].sum()), int((t3["breakup_2"] + t3["breakup_3"]).sum())
     res = stats.fisher_exact([[len(three), n - len(three)], [p3, pn - p3]])
     n_part = b["n_particles"].astype(int)

@@ -19,6 +19,11 @@ shift is "toward the experiments" when it has the sign of (experiment - point fo
 experiments"; if it includes zero, "not detectably", with the interval.  For the fraction kept, where the
 experiments give no number, "toward" means more kept, the paper's hypothesis (its Sec. V: the experimental
 drops keep a larger fraction of their particles).
+
+The rule reads the sign only, so a shift that carries a model past the experiment still counts as
+"toward".  Beside it each model's distance from the experiment in combined standard errors (the "sigma"
+columns) says whether the spheres end nearer; these columns were added after the first ~130 drops of
+model I were seen (at h/D = 1.77 point forces already sit on the experiment's T), the rule was not changed.
 """
 from __future__ import annotations
 
@@ -223,10 +228,65 @@ def markdown(table: pd.DataFrame, shifts: pd.DataFrame, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _ci(lo, hi, digits=2, pct=False):
+    f = (lambda v: f"{100 * v:+.{digits - 1}f}") if pct else (lambda v: f"{v:+.{digits}g}")
+    return f"[{f(lo)}, {f(hi)}]"
+
+
+def block(table: pd.DataFrame, shifts: pd.DataFrame, root: Path) -> str:
+    """The README's generated block: per phase and distance, the spheres against point forces and the
+    experiments, each shift with its interval and the declared rule's word."""
+    if table.empty:
+        return f"No finite-size drops in `{root}` yet."
+    lines = [f"Generated from `{root}` (see its `README.md`, `models.csv`, `shifts.csv`): spheres of the paper's "
+             "radius rules against point forces on the same seeds, the paper's protocol otherwise. Laboratory "
+             "frame with each model's own V0 (V0/(2 upsilon) = 5/(24 N a/D)); experiments: Table II at 2 mm "
+             "(h/D = 1.77) and 100 mm (h/D = inf), 23 of 25 along the wall at 1.77. Shifts: spheres minus point "
+             "forces, 95 % intervals; the words follow the rule declared in solvers/report/finite_size.py before "
+             "the data.", "",
+             "| phase | h/D | seeds | failed (wall) sph / pt | T sph / pt (exp; sph / pt from it) | L_lab sph / pt (exp; sph / pt from it) | "
+             "kept sph / pt | >= 3 frag sph / pt | along wall sph / pt (exp) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for (ph, h), g in table.groupby(["phase", "h_over_d"], sort=False):
+        sp, pt = g.iloc[0], g.iloc[1]
+        exp_T = exp_L = ""
+        if pd.notna(sp.get("T_experiment")):
+            exp_T = (f" ({sp['T_experiment']:.0f}; {sp['T_minus_experiment_sigma']:+.1f} / "
+                     f"{pt['T_minus_experiment_sigma']:+.1f} sigma)")
+            exp_L = (f" ({sp['L_experiment']:.0f}; {sp['L_lab_minus_experiment_sigma']:+.1f} / "
+                     f"{pt['L_lab_minus_experiment_sigma']:+.1f} sigma)")
+        along = ""
+        if pd.notna(sp.get("along_wall_of")):
+            along = (f"{int(sp['along_wall'])}/{int(sp['along_wall_of'])} / {int(pt['along_wall'])}/"
+                     f"{int(pt['along_wall_of'])}" + (" (23/25)" if h == "1.77" else ""))
+        lines.append(f"| {ph} | {h} | {int(sp['seeds'])} | {int(sp['failed'])} ({int(sp['wall_crossings'])}) / "
+                     f"{int(pt['failed'])} ({int(pt['wall_crossings'])}) | {sp['T']:.0f} / {pt['T']:.0f}{exp_T} | "
+                     f"{sp['L_lab']:.0f} / {pt['L_lab']:.0f}{exp_L} | {sp['kept']:.3f} / {pt['kept']:.3f} | "
+                     f"{int(sp['three_or_more'])}/{int(sp['three_or_more_of'])} / {int(pt['three_or_more'])}/"
+                     f"{int(pt['three_or_more_of'])} | {along} |")
+    lines += ["", "| phase | h/D | quantity | shift | 95 % | paired (seeds) | direction |", "|---|---|---|---|---|---|---|"]
+    for _, r in shifts.iterrows():
+        paired = (f"{r['paired_shift']:+.3g} {_ci(r['paired_lo95'], r['paired_hi95'], 3)} ({int(r['paired_seeds'])})"
+                  if r["paired_seeds"] else "")
+        lines.append(f"| {r['phase']} | {r['h_over_d']} | {r['quantity']} | {r['shift']:+.3g} | "
+                     f"{_ci(r['shift_lo95'], r['shift_hi95'], 3)} | {paired} | {r['direction']} |")
+    incomplete = table[table["model"].str.startswith("spheres") & ~table["complete"].astype(bool)]
+    if len(incomplete):
+        lines += ["", "Still filling: " + ", ".join(f"{r['phase']} h/D {r['h_over_d']} ({int(r['seeds'])} of "
+                                                   f"{study.SEEDS[int(r['n_particles'])]} seeds)"
+                                                   for _, r in incomplete.iterrows()) + "."]
+    return "\n".join(lines)
+
+
 def report(root: Path, command: str, readme: Path | None = None) -> None:
+    from ..provenance import markdown_footer
+    from .markdown import update_readme
+
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     table, shifts = compare(root)
     table.to_csv(root / "models.csv", index=False)
     shifts.to_csv(root / "shifts.csv", index=False)
-    (root / "README.md").write_text(markdown(table, shifts, command))
+    (root / "README.md").write_text(markdown(table, shifts, command) + markdown_footer(command))
+    if readme is not None:
+        update_readme(readme, block(table, shifts, root), *README_MARKERS)

@@ -172,7 +172,7 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
     frag = extra.get("fragments")
     if frag is not None and not frag.empty:
         r = frag[frag["detector"] == "main"].iloc[0] if "detector" in frag else frag.iloc[0]
-        lines.append(f"- Three or more fragments: {int(r['three_or_more'])} of {int(r['broke'])} break-ups "
+        lines.append(f"- Three or more fragments (the paper's rows only): {int(r['three_or_more'])} of {int(r['broke'])} break-ups "
                      f"(paper {int(r['paper_three_or_more'])} of {int(r['paper_broke'])}; Fisher p = "
                      f"{r['fisher_p']:.2g}); third fragment below 1.5x the size threshold in "
                      f"{int(r['third_below_1.5x_threshold'])} of {int(r['third_sizes_known'])}.")
@@ -181,7 +181,7 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
             moments = [(n, t) for n, t in (("confirm_10", "10 tau"), ("main", "20 tau"), ("confirm_40", "40 tau"))
                        if n in by.index]
             if len(moments) > 1:
-                lines.append("- Three or more fragments by when they are counted after the split: " + ", ".join(
+                lines.append("- Three or more fragments by when they are counted after the split (the paper's rows only): " + ", ".join(
                     f"{t}: {int(by.loc[n, 'three_or_more'])}/{int(by.loc[n, 'broke'])} (Fisher p = "
                     f"{by.loc[n, 'fisher_p']:.2g})" for n, t in moments) + ".")
     orient = extra.get("orientation")

@@ -19,9 +19,12 @@ at which N it reaches the experiment.
 
 The experiments (paper, Table II) are in the laboratory frame: L/D = L_mm/D_mm
 and T/tau = T_s (1/tau).  The model's length is relative to the frame moving
-with V0, so its laboratory length is (L - V0 T)/D + V0 T/D, and the paper
-estimates V0 T/D at 1-3 % of T/tau for its particle sizes (models I and II):
-`lab_frame` gives the model's L/D at both ends of that range.
+with V0, so its laboratory length is (L - V0 T)/D + V0 T/D.  V0 = F / (6 pi eta a) depends on the particle
+radius, and so on N: by the paper's own formula V0 / upsilon = 5 / (6 N d/D), so in D/tau (tau = D / (2
+upsilon)) V0 T/D = [5 / (12 N d/D)] T/tau (mobility.v0_in_d_per_tau), with d from model I (N (d/D)^3 =
+0.1: the fraction falls as N^(-2/3)) or model II (d = 25 um in D = 1.13 mm: as 1/N).  `lab_frame` gives
+the model's L/D under both at each N.  (An earlier version took V0 T/D as 1-3 % of T/tau at every N,
+the paper's N = 700 figures, which overstated the laboratory length at larger N.)
 """
 from __future__ import annotations
 
@@ -36,8 +39,14 @@ from .comparison import ALONG_WALL_DEG, broken
 from .figures import save_figure
 from .markdown import h_key
 from .statistics import km_times, lifetimes
+from ..mobility import radius_for, v0_in_d_per_tau
 
-V0T_OVER_T = (0.01, 0.03)  # V0 T / D as a fraction of T / tau (paper, models I and II)
+LAB_SIZES = ("I", "II")  # the paper's radius rules, each giving V0 at N
+
+
+def v0_fraction(size: str, n: int) -> float:
+    """V0 T/D over T/tau, i.e. V0 in D/tau, at N under the paper's radius rule `size`."""
+    return v0_in_d_per_tau(radius_for(size, n), n)
 EXPERIMENT_MM = {1.77: 2, math.inf: 100}  # h/D of the model row -> the experiment's h in mm (100 mm: far)
 
 
@@ -169,20 +178,23 @@ def experiments() -> pd.DataFrame:
 
 
 def lab_frame(table: pd.DataFrame) -> pd.DataFrame:
-    """The model's laboratory-frame L/D, (L - V0 T)/D + f T/tau, at both ends of the paper's f range,
-    beside the experiment at the matching distance, each difference in combined errors."""
+    """The model's laboratory-frame L/D, (L - V0 T)/D + f T/tau with f = V0 in D/tau at that N under each
+    of the paper's radius rules, beside the experiment at the matching distance, each difference in
+    combined errors."""
     exp = experiments().set_index("h_over_d")
     rows = []
     for _, r in table.iterrows():
         row = {"n_particles": r["n_particles"], "h_over_d": r["h_over_d"], "length": r["length"],
                "time": r["time"]}
         e = exp.loc[r["h_over_d"]] if r["h_over_d"] in exp.index else None
-        for f in V0T_OVER_T:
+        for size in LAB_SIZES:
+            f = v0_fraction(size, int(r["n_particles"]))
             lab = r["length"] + f * r["time"]
             lab_err = math.hypot(r["length_err"], f * r["time_err"])
-            row[f"L_lab_{f:g}"], row[f"L_lab_{f:g}_err"] = lab, lab_err
+            row[f"v0_{size}"] = f
+            row[f"L_lab_{size}"], row[f"L_lab_{size}_err"] = lab, lab_err
             if e is not None:
-                row[f"L_lab_{f:g}_minus_experiment_sigma"] = (lab - e["L_over_D"]) / math.hypot(lab_err, e["L_over_D_err"])
+                row[f"L_lab_{size}_minus_experiment_sigma"] = (lab - e["L_over_D"]) / math.hypot(lab_err, e["L_over_D_err"])
         if e is not None:
             row["L_experiment"], row["T_experiment"] = e["L_over_D"], e["T_over_tau"]
             row["T_minus_experiment_sigma"] = (r["time"] - e["T_over_tau"]) / math.hypot(r["time_err"], e["T_over_tau_err"])
@@ -216,8 +228,8 @@ def where_model_meets_experiments(table: pd.DataFrame, lab: pd.DataFrame) -> pd.
         if g.empty:
             continue
         series = [("mean T/tau", g["time"], g["time_err"], e["T_over_tau"])]
-        series += [(f"lab-frame L/D, V0 T/D = {f:g} T/tau", gl[f"L_lab_{f:g}"], gl[f"L_lab_{f:g}_err"], e["L_over_D"])
-                   for f in V0T_OVER_T]
+        series += [(f"lab-frame L/D, V0 of model {size}", gl[f"L_lab_{size}"], gl[f"L_lab_{size}_err"], e["L_over_D"])
+                   for size in LAB_SIZES]
         n = g["n_particles"].to_numpy(float)
         for what, q, q_err, target in series:
             law = power_law(n, q, q_err)
@@ -345,11 +357,12 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
             continue
         lines.append(f"- The experiment at h = {e['h_mm']:g} mm (model h/D = {h}): L/D = {e['L_over_D']:.0f} ± "
                      f"{e['L_over_D_err']:.0f}, T/τ = {e['T_over_tau']:.0f} ± {e['T_over_tau_err']:.0f}. The model's "
-                     "laboratory-frame L/D (V0 T/D = 1 % … 3 % of T/τ), then its mean T/τ, each minus the experiment "
-                     "in combined errors: "
-                     + "; ".join(f"N = {int(r['n_particles'])}: {r['L_lab_0.01']:.0f} … {r['L_lab_0.03']:.0f} "
-                                 f"({r['L_lab_0.01_minus_experiment_sigma']:+.1f} … "
-                                 f"{r['L_lab_0.03_minus_experiment_sigma']:+.1f} σ), T {r['time']:.0f} "
+                     "laboratory-frame L/D with V0 at each N from model I … model II (V0 T/D = 5/(12 N d/D) T/τ), then "
+                     "its mean T/τ, each minus the experiment in combined errors: "
+                     + "; ".join(f"N = {int(r['n_particles'])} (V0 T/D = {100 * r['v0_I']:.2g} … "
+                                 f"{100 * r['v0_II']:.2g} % of T/τ): {r['L_lab_I']:.0f} … {r['L_lab_II']:.0f} "
+                                 f"({r['L_lab_I_minus_experiment_sigma']:+.1f} … "
+                                 f"{r['L_lab_II_minus_experiment_sigma']:+.1f} σ), T {r['time']:.0f} "
                                  f"({r['T_minus_experiment_sigma']:+.1f} σ)" for _, r in at.iterrows()) + ".")
     for _, r in meet.iterrows():
         where = ("" if not np.isfinite(r["n_star"]) else

@@ -59,10 +59,20 @@ def table4(df: pd.DataFrame) -> pd.DataFrame:
             "ln_time": float(lnt.mean()) if n else float("nan"), "ln_time_err": sem(lnt),
             # where the body is when it breaks: near-wall drops migrate away first
             "h_at_T": float(z.mean()) if len(z) else float("nan"), "h_at_T_err": sem(z),
+            # broke, then failed before the run ended: a failed drop is never averaged, so these are left out
+            "broken_then_failed": int(((g["status"] < 0) & g["broke"].astype(bool)).sum()),
         })
     out = beside_paper(pd.DataFrame(rows), "IV", "h_over_d", ("length", "time"))
     out["in_paper"] = out["length_paper"].notna()  # e.g. h/D = 1.77, the experiments' h, is not
     return out
+
+
+def broken_then_failed(df: pd.DataFrame) -> list[str]:
+    """The drops Table IV leaves out although the detector saw them break: they failed afterwards (a particle
+    through the wall, ...), and a failed drop is never averaged.  One line each, for the table's notes."""
+    x = df[(df["status"] < 0) & df["broke"].astype(bool)]
+    return [f"`{r['key']}` (h/D {_h_key(r['h_over_d'])}, seed {int(r['seed'])}): broke at T = {float(r['time']):g} tau, "
+            f"then {r['reason']} at t = {float(r['failure_time']):.4g} tau" for _, r in x.iterrows()]
 
 
 def _linear_fit(x, y, sigma=None):

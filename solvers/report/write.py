@@ -16,6 +16,16 @@ from .markdown import readme_markers, seed_coverage, summary_markdown, update_re
 from .tables import comparison_tables, fits, sensitivity, table3, table4
 
 
+def _left_out_note(df: pd.DataFrame) -> list[str]:
+    from .tables import broken_then_failed
+
+    lines = broken_then_failed(df)
+    if not lines:
+        return []
+    return [f"Left out of Table IV although the detector saw them break ({len(lines)}; counted as failed in "
+            "Table III, column broken_then_failed here):", "", *[f"- {x}" for x in lines], ""]
+
+
 def write_report(store, out_dir: Path, command: str, readme: Path | None = None) -> dict:
     """Write table3/table4/fits as CSV and Markdown, and the figures, into out_dir."""
     from ..provenance import markdown_footer, write_json
@@ -61,6 +71,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                         "time_diff_sigma", "h_at_T", "h_at_T_err", "in_paper"]]), "",
           "h_at_T: the body centroid's mean distance from the wall at T, in D (h_over_d is where it started); "
           "rows with in_paper False are not in the paper's Table IV.", "",
+          *_left_out_note(df),
           "## Fits", "", _markdown(ft) if not ft.empty else "(too few broken drops)\n"]
     for name, title, note in EXTRA_SECTIONS:
         if name in extra and not extra[name].empty:
