@@ -81,6 +81,19 @@ def _h_list(text: str) -> list[float]:
     return out
 
 
+def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
+    """The options every study command shares (studies.Study): where its stores go, the workers, report-only,
+    the README block, the progress bar."""
+    sp.add_argument("--root", type=_dir_arg, default=root,
+                    help=f"where the {what} stores and the report go (default: {root})")
+    sp.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    if scheduler:
+        sp.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
+    sp.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    sp.add_argument("--readme", type=Path, help="also rewrite the README's generated block on this study")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .ensemble import SNAPSHOT_SEEDS
     from .integrators import METHODS
@@ -153,15 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "then cells.md, verdicts.csv and the chart in --root.")
     st.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per cell and h/D (default: 300)")
     st.add_argument("--cells", help="comma list of cell names (default: all; see solvers/study.py)")
-    st.add_argument("--root", type=_dir_arg, default=Path("results") / "statistics",
-                    help="where the cells' stores and the report go (default: results/statistics)")
-    st.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    st.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
-    st.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
+    _study_options(st, Path("results") / "statistics", "cells'", scheduler=True)
     st.add_argument("--n-particles", type=int, default=PAPER_N, help="particles per drop (default: %d)" % PAPER_N)
     st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
-    st.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the study")
-    st.add_argument("--no-progress", action="store_true", help="no progress bar")
     lad = sub.add_parser("ladder", help="run or extend the model-ladder study (cheaper wall models at h/D = 30, 10, 5), "
                                         "then its report",
                          description="Each wall rung below full images (solvers/ladder_study.py) at h/D = 30, 10 "
@@ -170,12 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     lad.add_argument("--seeds", type=int, help="seeds 0..S-1 per rung and h/D (default: the study's %d)"
                                                % LADDER_SEEDS)
     lad.add_argument("--rungs", help="comma list of rungs (default: none,drift)")
-    lad.add_argument("--root", type=_dir_arg, default=Path("results") / "model_ladder",
-                     help="where the rungs' stores and the report go (default: results/model_ladder)")
-    lad.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    lad.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
-    lad.add_argument("--no-progress", action="store_true", help="no progress bar")
-    lad.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the model ladder")
+    _study_options(lad, Path("results") / "model_ladder", "rungs'")
     fs = sub.add_parser("finite-size", help="run or extend the finite-size study (RPY spheres, the paper's models I "
                                             "and II, at h/D = inf and 1.77), then its report",
                         description="Spheres of the paper's radius rules (solvers/finite_size.py) at N = 700 and "
@@ -183,31 +185,20 @@ def build_parser() -> argparse.ArgumentParser:
                                     "they pair with; model I at N = 700 first.")
     fs.add_argument("--phases", help="comma list of phases (default: I_N700,II_N700,I_N2800,II_N2800)")
     fs.add_argument("--seeds", type=int, help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
-    fs.add_argument("--root", type=_dir_arg, default=Path("results") / "finite_size",
-                    help="where the phases' stores and the report go (default: results/finite_size)")
-    fs.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    fs.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
-    fs.add_argument("--readme", type=Path, help="also rewrite the README's generated block on finite size")
-    fs.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _study_options(fs, Path("results") / "finite_size", "phases'")
     ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
                         description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
                                     "its own store under --root; N = 700 comes from --base. Then n_dependence.md, "
                                     "power laws, the laboratory-frame comparison and the figure in --root.")
     ln.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/large_n.py)")
     ln.add_argument("--seeds", type=int, help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
-    ln.add_argument("--root", type=_dir_arg, default=Path("results") / "large_n",
-                    help="where the sizes' stores and the report go (default: results/large_n)")
+    _study_options(ln, Path("results") / "large_n", "sizes'", scheduler=True)
     ln.add_argument("--base", default=str(Path("results") / "ensemble_300"),
                     help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
-    ln.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    ln.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
     ln.add_argument("--backend", choices=["cpu", "cuda"], default="cpu", help="where the velocity sums run")
     ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     ln.add_argument("--rtol", type=float, help="ode113's rtol, atol = 1e-3 rtol (default: the paper's 1e-3 / 1e-6); "
                                                "give such a run its own --root")
-    ln.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
-    ln.add_argument("--readme", type=Path, help="also rewrite the README's generated block on the N dependence")
-    ln.add_argument("--no-progress", action="store_true", help="no progress bar")
     mov = sub.add_parser("movie", help="draw a drop breaking up (GIF or MP4) from its stored trajectory",
                          description="One drop of a store that kept its trajectory (tables --trajectory-seeds), "
                                      "drawn frame by frame from the stored positions: the wall, the body's "
@@ -349,13 +340,9 @@ def main(argv=None) -> int:
                 raise UsageError("--cells: give at least one cell name (leave the option out for every cell)")
             if args.scheduler and args.workers is not None:
                 raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
-            names = list(dict.fromkeys(args.cells.split(","))) if args.cells else [c.name for c in study.CELLS]
-            unknown = [n for n in names if n not in study.BY_NAME]
-            if unknown:
-                raise UsageError(f"--cells: unknown {', '.join(unknown)}; known: {', '.join(study.BY_NAME)}")
+            cells = study.STUDY.named(args.cells.split(",") if args.cells else None)
             if args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
-            cells = [study.BY_NAME[n] for n in names]
             _writable_dir(args.root, "--root")
             _readme_file(args.readme)
             if not args.report_only:
@@ -363,8 +350,8 @@ def main(argv=None) -> int:
 
                 executor = (DaskExecutor(args.scheduler) if args.scheduler
                             else LocalExecutor(args.workers, target=study.TARGET))
-                counts = study.run(cells, args.seeds, executor, args.root, progress=not args.no_progress,
-                                   n_particles=args.n_particles, t_max=args.t_max)
+                counts = study.STUDY.run(executor, cells, args.seeds, args.root, progress=not args.no_progress,
+                                         n_particles=args.n_particles, t_max=args.t_max)
                 for name, c in counts.items():
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
             study.report(args.seeds, args.root, command, cells, readme=args.readme)
@@ -375,10 +362,7 @@ def main(argv=None) -> int:
 
             if args.rungs is not None and not args.rungs.strip(","):
                 raise UsageError("--rungs: give at least one rung (leave the option out for every rung)")
-            rungs = list(dict.fromkeys(args.rungs.split(","))) if args.rungs else list(ladder_study.RUNGS)
-            unknown = [r for r in rungs if r not in ladder_study.RUNGS]
-            if unknown:
-                raise UsageError(f"--rungs: unknown {', '.join(unknown)}; known: {', '.join(ladder_study.RUNGS)}")
+            rungs = ladder_study.STUDY.named(args.rungs.split(",") if args.rungs else None)
             args.seeds = ladder_study.LADDER_SEEDS if args.seeds is None else args.seeds
             if args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
@@ -387,8 +371,8 @@ def main(argv=None) -> int:
             if not args.report_only:
                 from .ensemble import LocalExecutor, counts_line
 
-                counts = ladder_study.run(rungs, args.seeds, LocalExecutor(args.workers, target=ladder_study.TARGET),
-                                          args.root, progress=not args.no_progress)
+                counts = ladder_study.STUDY.run(LocalExecutor(args.workers, target=ladder_study.TARGET), rungs,
+                                                args.seeds, args.root, progress=not args.no_progress)
                 for name, c in counts.items():
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
             from .report import ladder as ladder_report
@@ -399,8 +383,7 @@ def main(argv=None) -> int:
         if args.command == "finite-size":
             from . import finite_size
 
-            names = [v for v in (args.phases or "").split(",") if v] or [ph.name for ph in finite_size.PHASES]
-            phases = [finite_size.phase_named(v) for v in dict.fromkeys(names)]
+            phases = finite_size.STUDY.named([v for v in (args.phases or "").split(",") if v])
             if args.seeds is not None and args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
             _writable_dir(args.root, "--root")
@@ -409,8 +392,8 @@ def main(argv=None) -> int:
             if not args.report_only:
                 from .ensemble import LocalExecutor, counts_line
 
-                counts = finite_size.run(phases, LocalExecutor(args.workers, target=finite_size.TARGET), args.seeds,
-                                         args.root, progress=not args.no_progress)
+                counts = finite_size.STUDY.run(LocalExecutor(args.workers, target=finite_size.TARGET), phases,
+                                               args.seeds, args.root, progress=not args.no_progress)
                 for name, c in counts.items():
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
             from .report import finite_size as finite_size_report
@@ -450,11 +433,12 @@ def main(argv=None) -> int:
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
-                executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
-                counts = large_n.run(sizes, executor, args.root, args.seeds, progress=not args.no_progress,
-                                     t_max=args.t_max, backend=args.backend, rtol=args.rtol)
-                for n, c in counts.items():
-                    print(f"N = {n}: {counts_line(c)}", file=sys.stderr)
+                executor = (DaskExecutor(args.scheduler) if args.scheduler
+                            else LocalExecutor(args.workers, target=large_n.STUDY.target))
+                counts = large_n.STUDY.run(executor, sizes, args.seeds, args.root, progress=not args.no_progress,
+                                           t_max=args.t_max, backend=args.backend, rtol=args.rtol)
+                for name, c in counts.items():
+                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
             # the report covers every planned size the root holds, not only the ones this call ran
             reported = list(large_n.SIZES) + [s for s in sizes if s.n_particles not in large_n.BY_N]
             large_n.report(reported, args.root, command, base, readme=args.readme)

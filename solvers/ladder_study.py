@@ -14,6 +14,7 @@ images beyond equivalence.MARGIN_FAILED (a model without images lets a tail part
 its drop: the wall is still there).  The L and T margins were committed with this module (f9acca7) before
 its cells ran; the failure criterion was written after the first 40 drops showed such crossings under
 "none" (8 of 40), before any statistic of L or T was computed, and its size is not fitted to these cells.
+The run order (rounds of ROUND seeds over every rung and h/D) is studies.Study's.
 """
 from __future__ import annotations
 
@@ -22,8 +23,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ._jit import STORE_TARGET
-from .integrators.control import Tolerance
 from .protocol import PAPER_N, PAPER_T_MAX
+from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
+from .studies import ROUND as STUDY_ROUND
 
 TARGET = STORE_TARGET  # as the work-precision study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "model_ladder"
@@ -31,9 +33,9 @@ REFERENCE_STORE = Path("results") / "ensemble_300"  # full images, the same seed
 RUNGS = ("none", "drift")
 LADDER_H = (30.0, 10.0, 5.0)
 LADDER_SEEDS = 300
-ROUND = 25  # seeds per interleaved round
-PRECISION = "mixed"
-CONTROL = Tolerance()  # the paper's rtol 1e-3 / atol 1e-6
+ROUND = STUDY_ROUND
+PRECISION = PROTOCOL_PRECISION
+CONTROL = PROTOCOL_CONTROL
 
 
 @dataclass(frozen=True)
@@ -49,29 +51,25 @@ class LadderCell:
 CELLS = tuple(LadderCell(r, h) for r in RUNGS for h in LADDER_H)
 
 
+@dataclass(frozen=True)
+class Rung:
+    """One rung's store: its drops at every h/D of the ladder (the study's cell; studies.Study)."""
+
+    name: str
+
+    def path(self, root: Path = ROOT) -> Path:
+        return Path(root) / self.name
+
+    def specs(self, seeds: int | None = None, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX,
+              h_values=LADDER_H) -> list:
+        from .ensemble import make_specs
+
+        return make_specs(n_particles, list(h_values), LADDER_SEEDS if seeds is None else seeds, PROTOCOL_METHOD, CONTROL,
+                          t_max, precision=PRECISION, snapshot_seeds=0, model=self.name)
+
+
+STUDY = Study("ladder", ROOT, tuple(Rung(r) for r in RUNGS), ROUND, TARGET)
+
+
 def store_path(rung: str, root: Path = ROOT) -> Path:
-    return Path(root) / rung
-
-
-def specs(rung: str, seeds: int, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX, h_values=LADDER_H):
-    from .ensemble import make_specs
-
-    return make_specs(n_particles, list(h_values), seeds, "ode113", CONTROL, t_max, precision=PRECISION,
-                      snapshot_seeds=0, model=rung)
-
-
-def plan(rungs, seeds: int, root: Path = ROOT, **spec_kw) -> list:
-    """(store, spec) pairs, every rung's round of seeds at every h/D before the next round."""
-    per = [(store_path(r, root), specs(r, seeds, **spec_kw)) for r in rungs]
-    return [(path, s) for lo in range(0, seeds, ROUND) for path, rung_specs in per
-            for s in rung_specs if lo <= s.scene.seed < lo + ROUND]
-
-
-def run(rungs, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
-    """Run or extend each rung's store; resumable (finished drops are kept); returns {rung: counts}."""
-    from .ensemble import run_plan
-
-    counts = run_plan(plan(rungs, seeds, root, **spec_kw), executor, progress)
-    return {r: counts[str(store_path(r, root))] for r in rungs}
-
-
+    return Rung(rung).path(root)

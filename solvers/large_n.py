@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .protocol import PAPER_N, PAPER_T_MAX
+from .studies import Study
 
 LARGE_N_H = (math.inf, 1.77)  # no wall, and the experiments' h = 2 mm
 ROOT = Path("results") / "large_n"
@@ -29,34 +30,32 @@ class Size:
     n_particles: int
     seeds: int  # seeds 0..seeds-1 per h/D on this CPU (issue 14's minimum)
 
+    @property
+    def name(self) -> str:
+        return f"N{self.n_particles}"
+
     def path(self, root: Path = ROOT) -> Path:
-        return Path(root) / f"N{self.n_particles}"
+        return Path(root) / self.name
+
+    def specs(self, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu",
+              rtol: float | None = None) -> list:
+        """The size's drops at the paper's protocol; rtol (issue 31's tolerance check at large N) moves the
+        tolerance with atol = 1e-3 rtol, as the work-precision study's cells do."""
+        from .ensemble import make_specs
+        from .integrators import Tolerance
+
+        control = Tolerance() if rtol is None else Tolerance(rtol, 1e-3 * rtol)
+        return make_specs(self.n_particles, list(LARGE_N_H), self.seeds if seeds is None else seeds, "ode113",
+                          control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend)
 
 
 SIZES = (Size(1400, 100), Size(2800, 50), Size(7100, 10))
 BY_N = {s.n_particles: s for s in SIZES}
 
 
-def specs(size: Size, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu",
-          rtol: float | None = None):
-    """The size's drops at the paper's protocol; rtol (issue 31's tolerance check at large N) moves the
-    tolerance with atol = 1e-3 rtol, as the work-precision study's cells do."""
-    from .ensemble import make_specs
-    from .integrators import Tolerance
-
-    control = Tolerance() if rtol is None else Tolerance(rtol, 1e-3 * rtol)
-    return make_specs(size.n_particles, list(LARGE_N_H), size.seeds if seeds is None else seeds, "ode113",
-                      control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend)
-
-
-def run(sizes, executor, root: Path = ROOT, seeds: int | None = None, progress: bool = True, **spec_kw) -> dict:
-    """Run or extend each size's store (resumable), the sizes in turn as one stream of drops; returns
-    {N: counts}."""
-    from .ensemble import run_plan
-
-    counts = run_plan([(size.path(root), s) for size in sizes for s in specs(size, seeds, **spec_kw)],
-                      executor, progress)
-    return {size.n_particles: counts[str(size.path(root))] for size in sizes}
+# the sizes in turn, each whole (one size's store complete before the next starts), as one stream of drops;
+# computed in the arithmetic the command runs in (no store target: these stores predate it)
+STUDY = Study("large-n", ROOT, SIZES, round=None, target=None)
 
 
 def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:

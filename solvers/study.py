@@ -26,6 +26,7 @@ from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_T
 from .report.equivalence import margin_words
 from ._jit import STORE_TARGET
 from .integrators.control import Control, FixedStep, Tolerance
+from .studies import Study
 from .protocol import PAPER_N, PAPER_T_MAX
 
 # every drop of the study in one arithmetic, whatever host a session is lent, so that any stored drop can
@@ -70,6 +71,22 @@ class Cell:
     def path(self, root: Path = ROOT) -> Path:
         return Path(self.store) if self.store else Path(root) / self.name
 
+    @property
+    def stage(self) -> int:
+        """The fixed-step cells fill after the adaptive ones (their own interleaved rounds, once the adaptive
+        cells hold every seed): a drop that does not break runs to T_k at its full step count, so they cost
+        the most per drop, and the adaptive cells answer the questions users ask first (rtol 1e-2,
+        VODE-Adams, mixed precision).  Every cell still gets every seed; only the order changes."""
+        return 1 if self.fixed_step else 0
+
+    def specs(self, seeds: int | None = None, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX,
+              h_values=STUDY_H) -> list:
+        from .ensemble import make_specs
+
+        return make_specs(n_particles, list(h_values), STUDY_SEEDS if seeds is None else seeds, self.method,
+                          self.control, t_max, sensitivity=self.sensitivity, precision=self.precision,
+                          snapshot_seeds=0)
+
 
 CELLS = (
     Cell("ode113_rtol1e-5_float64", "ode113", "float64", Tolerance(1e-5, 1e-8)),  # the reference
@@ -86,39 +103,10 @@ REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}
 
 
-def specs(cell: Cell, seeds: int, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX, h_values=STUDY_H):
-    from .ensemble import make_specs
-
-    return make_specs(n_particles, list(h_values), seeds, cell.method, cell.control, t_max,
-                      sensitivity=cell.sensitivity, precision=cell.precision, snapshot_seeds=0)
-
-
-def plan(cells, seeds: int, root: Path = ROOT, **spec_kw) -> list:
-    """(store, spec) pairs of every cell, interleaved by rounds of STUDY_ROUND seeds: every cell has the
-    round's seeds at both h/D before any cell starts the next round.  The study takes many sessions; a
-    run cut short (or drained) then leaves every cell at about the same power, not the first cells full
-    and the last empty.  Within a round the cells go in registry order, the reference first.
-
-    The fixed-step cells fill after the adaptive ones (their own interleaved rounds, once the adaptive
-    cells hold every seed): a drop that does not break runs to T_k at its full step count, so they cost
-    the most per drop, and the adaptive cells answer the questions users ask first (rtol 1e-2,
-    VODE-Adams, mixed precision).  Every cell still gets every seed; only the order changes."""
-    stages = ([c for c in cells if not c.fixed_step], [c for c in cells if c.fixed_step])
-    out = []
-    for stage in stages:
-        per_cell = [(cell.path(root), specs(cell, seeds, **spec_kw)) for cell in stage]
-        out += [(path, s) for lo in range(0, seeds, STUDY_ROUND) for path, cell_specs in per_cell
-                for s in cell_specs if lo <= s.scene.seed < lo + STUDY_ROUND]
-    return out
-
-
-def run(cells, seeds: int, executor, root: Path = ROOT, progress: bool = True, **spec_kw) -> dict:
-    """Run or extend each cell's store as one stream of drops (see plan); returns {cell: counts}.
-    Resumable: finished drops are kept."""
-    from .ensemble import run_plan
-
-    counts = run_plan(plan(cells, seeds, root, **spec_kw), executor, progress)
-    return {cell.name: counts[str(cell.path(root))] for cell in cells}
+# Every cell has the round's seeds at both h/D before any cell starts the next round: the study takes many
+# sessions, and a run cut short (or drained) then leaves every cell at about the same power, not the first
+# cells full and the last empty.  Within a round the cells go in registry order, the reference first.
+STUDY = Study("study", ROOT, CELLS, STUDY_ROUND, TARGET)
 
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:

@@ -191,3 +191,20 @@ def test_size_is_in_the_key_only_for_spheres_and_rebuilds_from_the_record():
     assert rec.status == 0 and rec.setting("size") == "I"
     assert DropSpec.from_record(rec).key == sphere.key
     assert DropSpec.from_record(rec).mobility_model == FiniteSize(radius_for("I", 30))
+
+
+@pytest.mark.parametrize("h", [math.inf, 1.77])
+@pytest.mark.parametrize("scene", ["ball", "tail-1000D"])
+def test_mixed_precision_on_sphere_drop_scenes_within_1e5(h, scene):
+    """The bound asked of mixed precision for point forces holds for spheres of model I at N = 700: within
+    1e-5 of the largest float64 velocity, on the initial ball and with a tail strung 200-1000 D behind."""
+    from solvers import Scene
+
+    a = radius_for("I", 700)
+    for seed in range(2):
+        p = Scene(700, h, seed).y0().reshape(-1, 3).copy()
+        if scene == "tail-1000D":
+            p[:100, 0] += np.random.default_rng(seed).uniform(200.0, 1000.0, 100)
+        v64 = kernel_velocities(p, a, math.isfinite(h))
+        v32 = kernel_velocities(p, a, math.isfinite(h), "mixed")
+        assert np.abs(v32 - v64).max() <= 1e-5 * np.abs(v64).max()

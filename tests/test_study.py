@@ -93,8 +93,8 @@ def test_only_complete_cells_get_a_verdict():
 def test_the_plan_interleaves_the_cells_by_rounds_of_seeds_and_fills_the_fixed_step_cells_last(tmp_path):
     cells = [study.BY_NAME[n] for n in CELLS.split(",")]
     seeds = study.STUDY_ROUND + 3  # a full round and a short one
-    plan = [(str(r), s) for r, s in study.plan(cells, seeds, tmp_path, n_particles=40, t_max=60.0)]
-    per_cell = {str(c.path(tmp_path)): study.specs(c, seeds, n_particles=40, t_max=60.0) for c in cells}
+    plan = [(str(r), s) for r, s in study.STUDY.plan(cells, seeds, tmp_path, n_particles=40, t_max=60.0)]
+    per_cell = {str(c.path(tmp_path)): c.specs(seeds, n_particles=40, t_max=60.0) for c in cells}
     assert sorted((r, s.key) for r, s in plan) == sorted((r, s.key) for r, ss in per_cell.items() for s in ss)
     fixed = [c.fixed_step for c in cells]
     assert fixed == [False, False, True, False]  # abm4 sits between adaptive cells in the list given

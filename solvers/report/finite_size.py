@@ -55,7 +55,7 @@ def _frames(root: Path) -> dict:
 
     out = {}
     for ph in study.PHASES:
-        path = ph.store(root)
+        path = ph.path(root)
         ref_path = study.POINT_STORES[ph.n_particles]
         if not (path / "drops").is_dir() or not (ref_path / "drops").is_dir():
             continue

@@ -1,0 +1,58 @@
+"""The finite-size study's plan and report (solvers/finite_size.py, solvers/report/finite_size.py)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from solvers import finite_size as study
+from solvers.__main__ import main
+from solvers.report import finite_size as report
+from solvers.studies import Study
+
+
+def test_model_i_fills_before_model_ii_and_n_700_before_2800():
+    plan = study.STUDY.plan()
+    names = [p.name for p, _ in plan]
+    order = list(dict.fromkeys(names))
+    assert order == ["I_N700", "II_N700", "I_N2800", "II_N2800"]
+    assert names == sorted(names, key=order.index)  # each phase whole before the next
+    first = [s for _, s in plan[: 2 * study.ROUND]]
+    assert {s.scene.seed for s in first} == set(range(study.ROUND))  # a round covers both distances
+    assert {s.scene.h_over_d for s in first} == set(study.H_VALUES)
+    assert all(s.size == "I" and s.precision == "mixed" and s.method == "ode113" for s in first)
+    assert sum(1 for n in names if n == "I_N700") == 2 * study.SEEDS[700]
+    assert sum(1 for n in names if n == "I_N2800") == 2 * study.SEEDS[2800]
+
+
+def test_the_pairing_stores_hold_the_seeds_the_phases_ask():
+    assert study.POINT_STORES[700].name == "ensemble_300" and study.SEEDS[700] == 300
+    assert study.SEEDS[2800] == 50
+
+
+def test_an_unknown_phase_is_one_line(capsys, tmp_path):
+    assert main(["finite-size", "--phases", "III_N700", "--root", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown III_N700" in err[0]
+
+
+def test_an_empty_root_reports_that_it_holds_nothing(tmp_path):
+    report.report(tmp_path, "test")
+    assert "No finite-size drops" in (tmp_path / "README.md").read_text()
+
+
+def test_the_direction_rule():
+    assert report.direction(1.0, 0.2, +1.0) == report.TOWARD
+    assert report.direction(-1.0, 0.2, +1.0) == report.AWAY
+    assert report.direction(0.3, 0.2, +1.0) == report.NOT_DETECTABLY  # 0.3 < 1.96 * 0.2
+    assert report.direction(math.nan, 0.2, +1.0) == report.NOT_DETECTABLY
+
+
+def test_a_study_without_rounds_runs_each_cell_whole():
+    from solvers.large_n import SIZES
+
+    plan = Study("x", study.ROOT, SIZES, round=None).plan(seeds=2)
+    names = [p.name for p, _ in plan]
+    assert names == ["N1400"] * 4 + ["N2800"] * 4 + ["N7100"] * 4
+    with pytest.raises(ValueError, match="unknown N5"):
+        Study("x", study.ROOT, SIZES).named(["N5"])
