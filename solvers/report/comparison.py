@@ -8,6 +8,7 @@ paper's values enter only as the thing compared against.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -181,6 +182,40 @@ def migration(df: pd.DataFrame) -> pd.DataFrame:
         rows.append({"h_over_d": _h_key(h), "drops": len(z), "h_at_T": float(z.mean()),
                      "h_at_T_err": float(z.std(ddof=1) / math.sqrt(len(z))) if len(z) > 1 else float("nan"),
                      "h_at_T_median": float(np.median(z)), "drift": float(z.mean() - float(h))})
+    return pd.DataFrame(rows)
+
+
+def migration_all_particles(df: pd.DataFrame, drops_dir: Path) -> pd.DataFrame:
+    """Per finite h/D, over the broken drops that stored their positions at T (the `onset` snapshot): the
+    body centroid's height at T beside the centroid of all particles, and the share of the body's drift
+    from the wall that comes from which particles count as body (the wall side sheds its tail, so the
+    body's centroid moves off the wall by that alone): (z_body - z_all) / (z_body - h)."""
+    b = broken(df)
+    if "snapshots_file" not in b:
+        return pd.DataFrame()
+    rows = []
+    for h, g in sorted(b.groupby("h_over_d"), key=lambda kv: -kv[0]):
+        if not math.isfinite(float(h)):
+            continue
+        body, every = [], []
+        for _, r in g.iterrows():
+            name = r.get("snapshots_file")
+            if not isinstance(name, str) or not (Path(drops_dir) / name).exists():
+                continue
+            with np.load(Path(drops_dir) / name) as z:
+                if "onset" not in z.files:
+                    continue
+                every.append(float(z["onset"][:, 2].mean()))
+            body.append(float(r["z_at_time"]))
+        if len(body) < 2:
+            continue
+        zb, za = np.array(body), np.array(every)
+        drift = zb.mean() - float(h)
+        rows.append({"h_over_d": _h_key(h), "drops": len(zb), "body_h_at_T": float(zb.mean()),
+                     "all_h_at_T": float(za.mean()), "all_h_at_T_err": float(za.std(ddof=1) / math.sqrt(len(za))),
+                     "body_minus_all": float((zb - za).mean()),
+                     "body_minus_all_err": float((zb - za).std(ddof=1) / math.sqrt(len(za))),
+                     "share_of_body_drift_from_selection": float((zb - za).mean() / drift) if drift else float("nan")})
     return pd.DataFrame(rows)
 
 

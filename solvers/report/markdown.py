@@ -199,6 +199,10 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      lambda r: f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})")
     lines += _listed(extra.get("migration"), "Body centroid's distance from the wall at T (mean, in D; start in "
                      "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
+    lines += _listed(extra.get("migration_all"), "All particles' centroid at T beside the body's, for the drops that "
+                     "stored positions (`migration_all.csv`; share of the body's drift due to which particles count "
+                     "as body): ", lambda r: f"{r['h_over_d']}: {r['all_h_at_T']:.2f} vs {r['body_h_at_T']:.2f} "
+                     f"({100 * r['share_of_body_drift_from_selection']:.0f} %, {int(r['drops'])} drops)")
     lines += _listed(extra.get("block_spread"), "Blocks of 30 drops (the paper's size), SD of the block means "
                      "against their median SEM, L | ln T, per h/D (permutation p of the SD, `block_spread.csv`): ",
                      lambda r: f"{r['h_over_d']} {r['length_block_sd']:.1f}/{r['length_block_sem_median']:.1f}"

@@ -46,6 +46,9 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     ft = fits(df, t4)
     sens = sensitivity(df)
     extra = comparison_tables(df, t4, t3)
+    from .comparison import migration_all_particles
+
+    extra["migration_all"] = migration_all_particles(df, store.drops)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
     settings["precision"] = precision if isinstance(precision, str) else "float64"
@@ -141,6 +144,11 @@ EXTRA_SECTIONS = (
      "How many of our 30-seed blocks lie below the paper's row.  Were the paper's drops one more block of the same "
      "ensemble, the count would be uniform on 0..blocks at each row; the last row is the z of the total over the "
      "rows against that (negative: the paper's rows sit low among our blocks)."),
+    ("migration_all", "Migration: the body's centroid beside the centroid of every particle, at T",
+     "Drops that stored their positions at T (seeds below the store's snapshot count). body_minus_all: how much "
+     "farther from the wall the body's centroid is than all particles'; share_of_body_drift_from_selection: that "
+     "difference over the body's drift from its start, the part of the migration due to which particles count "
+     "as body."),
     ("agreement", "Agreement with the paper in two error conventions",
      "'as printed': the paper's errors as they stand.  'consistent with our spread': the paper's error on L "
      "replaced by SD_ours(L)/sqrt(n_paper), the SEM its row would have with our spread (the printed L errors "
