@@ -296,3 +296,15 @@ def test_all_particle_centroid_beside_the_body_from_stored_positions(tmp_path):
     assert out["drops"] == 3  # the drop without positions is not counted
     assert out["body_minus_all"] == pytest.approx(0.5)
     assert out["share_of_body_drift_from_selection"] == pytest.approx(0.5 / (out["body_h_at_T"] - 2.0))
+
+
+def test_one_multiplicity_rule_over_the_claims_table():
+    import numpy as np
+    import pandas as pd
+
+    from solvers.report.claims import family_wise, holm
+
+    np.testing.assert_allclose(holm([0.01, 0.04, 0.03, np.nan, 0.005]), [0.03, 0.06, 0.06, np.nan, 0.02])
+    t = family_wise(pd.DataFrame({"claim": ["a", "b", "c"], "verdict": ["fails", "holds", "cannot tell"],
+                                  "p": [0.001, 0.03, 0.5]}))
+    assert t["verdict"].tolist() == ["fails", "holds (not after Holm over the table)", "cannot tell"]

@@ -4,7 +4,9 @@ Each function takes the flat frame of a store (Store.frame(), h_over_d as
 float) and returns a small DataFrame.  A claim's verdict is decided by a
 stated test at the 5 % level: "holds" where the data support it, "fails"
 where they contradict it, "cannot tell" where the test has no power; the
-numbers stand beside the word so a reader can judge.
+numbers stand beside the word so a reader can judge.  One multiplicity rule over
+the whole claims table (MULTIPLICITY): Holm's step-down at a family-wise 5 %, each
+claim's deciding p beside its adjusted one (family_wise).
 """
 from __future__ import annotations
 
@@ -301,7 +303,7 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
         out.append({"claim": f"{r['quantity']} linear in D/h for h >= D", "test": "chi2 of the weighted line",
                     "value": f"chi2/dof {r['chi2_dof_linear']:.2f} (p {r['p_linear']:.2g}); quadratic "
                              f"{r['quadratic']:.3g} +- {r['quadratic_err']:.2g} (p {r['p_quadratic']:.2g})",
-                    "verdict": r["verdict"]})
+                    "verdict": r["verdict"], "p": float(r["p_linear"])})
     lt = lntime_vs_length(df)
     for key, name in (("equal_slopes_far", f"ln T vs L: one slope for h/D >= {FAR_FROM_WALL:g}"),
                       ("equal_slopes", "ln T vs L: one slope at every h/D")):
@@ -311,7 +313,7 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
                         "value": f"chi2 {eq['chi2']:.1f} / {eq['dof']} (p {eq['p']:.2g}); mean slope "
                                  f"{eq['mean_slope']:.4f}",
                         "verdict": ("cannot tell" if not math.isfinite(eq["p"])
-                                    else "holds" if eq["p"] >= ALPHA else "fails")})
+                                    else "holds" if eq["p"] >= ALPHA else "fails"), "p": float(eq["p"])})
     sp = spread(df)
     if len(sp) >= 4:
         for col, name in (("sd_length", "SD of L"), ("cv_length", "CV of L (SD / mean)"), ("sd_time", "SD of T"),
@@ -319,7 +321,8 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
             r = stats.spearmanr(sp["inv_h"], sp[col])
             verdict = ("holds" if r.statistic < 0 else "fails") if r.pvalue < ALPHA else "cannot tell"
             out.append({"claim": f"{name} wider farther from the wall", "test": "Spearman rho of SD with D/h",
-                        "value": f"rho {r.statistic:+.2f} (p {r.pvalue:.2g})", "verdict": verdict})
+                        "value": f"rho {r.statistic:+.2f} (p {r.pvalue:.2g})", "verdict": verdict,
+                        "p": float(r.pvalue)})
     sk = skewness(df)
     if len(sk):
         more = int(np.sum(np.abs(sk["skew_lnT"]) < np.abs(sk["skew_T"])))
@@ -328,7 +331,7 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
                     "value": f"{more} of {len(sk)} rows (p {p:.2g}); T normal rejected in "
                              f"{int(np.sum(sk['normal_p_T'] < ALPHA))}, ln T in {int(np.sum(sk['normal_p_lnT'] < ALPHA))}",
                     "verdict": "holds" if more > len(sk) / 2 and p < ALPHA else ("fails" if more < len(sk) / 2 and p < ALPHA
-                                                                                 else "cannot tell")})
+                                                                                 else "cannot tell"), "p": p})
     sf = survival_frame(df)
     tr = logrank_trend(sf)
     if math.isfinite(tr["z"]):
@@ -347,7 +350,7 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
                     "value": f"trend z {tr['z']:+.2f} (p {tr['p']:.2g}); omnibus chi2 {omni['chi2']:.1f} / "
                              f"{omni['dof']} (p {omni['p']:.2g}); trend for h/D > 1 z {tr_far['z']:+.2f} "
                              f"(p {tr_far['p']:.2g})",
-                    "verdict": verdict})
+                    "verdict": verdict, "p": float(max(every))})  # it holds only where all three reject
     ret = retained(df)
     fit = ret[ret["h_over_d"].astype(str).str.startswith("fit")] if not ret.empty else ret
     if len(fit):
@@ -355,13 +358,46 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
         z = r["retained_fraction"] / r["retained_fraction_err"]
         out.append({"claim": "more particles lost near the wall, at fixed ln T", "test": "OLS coefficient of D/h",
                     "value": f"{r['retained_fraction']:+.3f} +- {r['retained_fraction_err']:.3f} per unit D/h",
-                    "verdict": ("holds" if z < 0 else "fails") if abs(z) > 1.96 else "cannot tell"})
+                    "verdict": ("holds" if z < 0 else "fails") if abs(z) > 1.96 else "cannot tell",
+                    "p": float(2 * stats.norm.sf(abs(z)))})
     raw = _retained_raw(df)
     if raw is not None:
         out.append(raw)
     out += _orientation_claims(orient, trends)
     out += _migration_claims(mig)
-    return pd.DataFrame(out)
+    return family_wise(pd.DataFrame(out))
+
+
+MULTIPLICITY = "Holm"  # the one rule over the claims table: Holm's step-down, family-wise ALPHA over every claim
+
+
+def holm(p) -> np.ndarray:
+    """Holm-adjusted p-values (Holm 1979): the k-th smallest of m times (m - k + 1), made monotone, capped
+    at 1; NaN stays NaN and does not count toward m."""
+    p = np.asarray(p, float)
+    out = np.full(len(p), np.nan)
+    ok = np.flatnonzero(np.isfinite(p))
+    m = len(ok)
+    order = ok[np.argsort(p[ok])]
+    running = 0.0
+    for k, i in enumerate(order):
+        running = max(running, (m - k) * p[i])
+        out[i] = min(running, 1.0)
+    return out
+
+
+def family_wise(table: pd.DataFrame) -> pd.DataFrame:
+    """Each claim's deciding p beside its Holm-adjusted p over the whole table; a verdict that rested on a
+    rejection at ALPHA that the family-wise rule does not keep says so."""
+    if table.empty or "p" not in table:
+        return table
+    table = table.copy()
+    table["p_holm"] = holm(table["p"])
+    lost = (table["p"] < ALPHA) & ~(table["p_holm"] < ALPHA)
+    # a verdict carried by a p below ALPHA: a rejection ("fails", "rejected", "holds" of a trend test); the
+    # one-slope claims "hold" by not rejecting, so only their "fails" can be lost
+    table.loc[lost, "verdict"] = table.loc[lost, "verdict"] + f" (not after {MULTIPLICITY} over the table)"
+    return table
 
 
 def _retained_raw(df: pd.DataFrame) -> dict | None:
@@ -372,7 +408,8 @@ def _retained_raw(df: pd.DataFrame) -> dict | None:
     r = stats.spearmanr(b["h_over_d"].map(_inv_h), b["retained"].astype(float) / b["n_particles"].astype(float))
     return {"claim": "more particles lost near the wall, raw", "test": "Spearman rho of retained/N with D/h, per drop",
             "value": f"rho {r.statistic:+.3f} (p {r.pvalue:.2g}, {len(b)} drops)",
-            "verdict": ("holds" if r.statistic < 0 else "fails") if r.pvalue < ALPHA else "cannot tell"}
+            "verdict": ("holds" if r.statistic < 0 else "fails") if r.pvalue < ALPHA else "cannot tell",
+            "p": float(r.pvalue)}
 
 
 def _orientation_claims(orient: pd.DataFrame, trends: pd.DataFrame) -> list[dict]:
@@ -385,7 +422,7 @@ def _orientation_claims(orient: pd.DataFrame, trends: pd.DataFrame) -> list[dict
                     "test": "Spearman rho of the angle to the wall with D/h at the start, wall drops",
                     "value": f"rho {r['spearman_rho']:+.3f} (p {r['p']:.2g}, {int(r['drops'])} drops; negative: "
                              "closer to the wall, more along it)",
-                    "verdict": "holds" if r["p"] < ALPHA else "cannot tell"})
+                    "verdict": "holds" if r["p"] < ALPHA else "cannot tell", "p": float(r["p"])})
     if orient.empty:
         return out
     exp = orient[orient["source"] == "experiment"]
@@ -400,7 +437,7 @@ def _orientation_claims(orient: pd.DataFrame, trends: pd.DataFrame) -> list[dict
                     "test": "Fisher exact, model against experiment; model against a random line (1/3), binomial",
                     "value": f"model {int(m['along_wall'])}/{int(m['drops'])} ({m['fraction']:.2f}) against "
                              f"{e['fraction']:.2f} (p {p:.2g}); model against 1/3: p {m['binomial_p_vs_one_third']:.2g}",
-                    "verdict": "fails: the model does not reproduce it" if p < ALPHA else "cannot tell"})
+                    "verdict": "fails: the model does not reproduce it" if p < ALPHA else "cannot tell", "p": p})
     return out
 
 
@@ -413,4 +450,5 @@ def _migration_claims(mig: pd.DataFrame) -> list[dict]:
     return [{"claim": "drops migrate away from the wall before break-up, more the closer they start",
              "test": "drift of the centroid's distance (z-test per h/D); Spearman rho of drift with D/h over rows",
              "value": f"drift > 0 at {int(np.sum(z > 1.96))} of {len(mig)} rows; rho {r.statistic:+.2f} (p {r.pvalue:.2g})",
-             "verdict": ("holds" if r.statistic > 0 else "fails") if r.pvalue < ALPHA else "cannot tell"}]
+             "verdict": ("holds" if r.statistic > 0 else "fails") if r.pvalue < ALPHA else "cannot tell",
+             "p": float(r.pvalue)}]

@@ -224,8 +224,11 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      f"{len(ind)} pairs of rows, {int((ind['p'] < 0.05).sum())} with p < 0.05.")
     claims = extra.get("claims")
     if claims is not None and not claims.empty:
+        cols = [c for c in ("claim", "verdict", "value", "p_holm", "test") if c in claims]
         lines += ["", "The paper's claims, one by one (`claims.csv`; each test at the 5 % level, 'cannot tell' where "
-                  "it has no power):", "", markdown_table(claims[["claim", "verdict", "value", "test"]]).rstrip("\n")]
+                  "it has no power; p_holm: its deciding p adjusted by Holm's rule over the whole table, and a "
+                  "rejection the family-wise rule does not keep is marked in its verdict):", "",
+                  markdown_table(claims[cols]).rstrip("\n")]
     shown = t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
                 "time", "time_err", "time_paper", "time_diff_sigma", "h_at_T"]]
     if caveat:
