@@ -18,6 +18,7 @@ from pathlib import Path
 
 from .ensemble.spec import AUTO_MODEL
 from .ladder_study import LADDER_SEEDS
+from .study import FAST_CELL
 from .limits import MAX_DROPS
 from .mobility import DEFAULT_WALL_MODEL, POINT_SIZE, SIZES, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
@@ -30,6 +31,10 @@ PROG = "suspension-drops" if os.path.basename(sys.argv[0] or "") == "suspension-
 PRESETS = {
     "paper": {"n_particles": PAPER_N, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30, "method": "ode113",
               "t_max": PAPER_T_MAX, "sensitivity": True},
+    # the paper's scenes at the cheapest setting the statistical study shows equivalent (study.FAST_CELL),
+    # without the detector variants, the wall model by the ladder's rule
+    "fast": {"n_particles": PAPER_N, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30, "cell": FAST_CELL,
+             "t_max": PAPER_T_MAX, "sensitivity": False, "model": AUTO_MODEL},
     # the README's main job: the same code path, small enough for a few minutes on 2 cores
     "smoke": {"n_particles": PAPER_N, "h_over_d": "inf,5,1", "seeds": 4, "method": "ode113", "t_max": 1500.0,
               "sensitivity": False},
@@ -105,10 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run every drop not yet in the store (resumable), then write Tables III-IV, "
                                    "fits and figures. Options left out take the preset's value.")
     t.add_argument("--preset", choices=sorted(PRESETS), default="smoke",
-                   help="settings to start from: smoke (N = %d, h/D = %s, %d seeds, T_k = %g; a few minutes) or "
+                   help="settings to start from: smoke (N = %d, h/D = %s, %d seeds, T_k = %g; a few minutes), "
                         "paper (the paper's protocol: N = 700, 11 h/D plus 1.77, 30 seeds, T_k = 3920, detector "
-                        "variants on) (default: smoke)" % (smoke["n_particles"], smoke["h_over_d"], smoke["seeds"],
-                                                          smoke["t_max"]))
+                        "variants on) or fast (the paper's scenes at the cheapest setting the statistical study shows "
+                        "equivalent, %s, no detector variants, --model auto) (default: smoke)"
+                        % (smoke["n_particles"], smoke["h_over_d"], smoke["seeds"], smoke["t_max"], FAST_CELL))
     t.add_argument("--n-particles", type=int, metavar="N", help="particles per drop (default: %d)" % smoke["n_particles"])
     t.add_argument("--h-over-d", metavar="LIST",
                    help="comma list of distances from the wall in D, inf for no wall (paper: %s)" % PAPER_H)
@@ -127,9 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-nfev", type=int, default=None, metavar="N",
                    help="evaluation budget per drop for adaptive methods: a drop that needs more fails with "
                         "reason max_nfev (default: none)")
-    t.add_argument("--precision", choices=["float64", "mixed"], default="float64",
+    t.add_argument("--precision", choices=["float64", "mixed"], default=None,
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
-                        "(default: float64)")
+                        "(default: float64; the fast preset's cell's)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
     t.add_argument("--backend", choices=["cpu", "cuda"], default="cpu",
                    help="where the velocity sums run: cpu (Numba, this machine's cores) or cuda (an NVIDIA GPU, "
@@ -137,11 +143,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
-    t.add_argument("--model", choices=[*WALL_MODELS, AUTO_MODEL], default=DEFAULT_WALL_MODEL,
+    t.add_argument("--model", choices=[*WALL_MODELS, AUTO_MODEL], default=None,
                    help="the wall model (the model ladder, README 'Which model a scene needs'): blake (full images, "
                         "the paper's), drift (the images' field linearised at the body centre), none (no images), "
                         "or auto (the cheapest the ladder's verdict allows at each h/D, solvers/ladder.py; recorded "
-                        "per drop) (default: %(default)s)")
+                        "per drop) (default: %s; the fast preset: auto)" % DEFAULT_WALL_MODEL)
     t.add_argument("--size", choices=SIZES, default=POINT_SIZE,
                    help="point forces (the paper's model) or finite-size spheres (RPY, beside the wall Swan & Brady) "
                         "of the paper's radius rules: I (N (d/D)^3 = 0.1) or II (d = 25 um in D = 1.13 mm); "
@@ -278,7 +284,15 @@ def _flag(option: str) -> str:
 
 def _settings(args) -> dict:
     s = dict(PRESETS[args.preset])
-    for name in ("n_particles", "h_over_d", "seeds", "method", "t_max", "sensitivity"):
+    s.setdefault("precision", "float64")
+    s.setdefault("model", DEFAULT_WALL_MODEL)
+    cell = None
+    if "cell" in s:  # a preset that names a study cell takes its method, tolerance and precision
+        from .study import BY_NAME
+
+        cell = BY_NAME[s.pop("cell")]
+        s["method"], s["precision"] = cell.method, cell.precision
+    for name in ("n_particles", "h_over_d", "seeds", "method", "t_max", "sensitivity", "precision", "model"):
         v = getattr(args, name)
         if v is not None:
             s[name] = v
@@ -289,6 +303,9 @@ def _settings(args) -> dict:
     # the one rule (Method.control_from), spelt as flags; its InputError is the user's to fix (exit 2)
     s["control"] = METHODS[s["method"]].control_from(_flag, rtol=args.rtol, atol=args.atol, dt=args.dt,
                                                      max_nfev=args.max_nfev)
+    if cell is not None and s["method"] == cell.method and not any(
+            v is not None for v in (args.rtol, args.atol, args.dt, args.max_nfev)):
+        s["control"] = cell.control
     v = s["t_max"]
     if not (math.isfinite(v) and v > 0):
         raise UsageError(f"--t-max must be a positive finite number, got {v!r}")
@@ -495,9 +512,9 @@ def main(argv=None) -> int:
         out = args.out or Path("runs") / args.preset
         _writable_dir(out, "--out")
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
-                           sensitivity=s["sensitivity"], precision=args.precision, backend=args.backend,
+                           sensitivity=s["sensitivity"], precision=s["precision"], backend=args.backend,
                            check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
-                           model=args.model, size=args.size,
+                           model=s["model"], size=args.size,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -101,6 +101,21 @@ CELLS = (
 )
 REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}
+# The `fast` preset's setting: the cheapest cell (median evaluations per drop) that the study shows equivalent to the
+# reference within the declared margins.  Written from that verdict, never before it: a test holds it to the
+# committed verdicts.csv and cells.csv (fastest_equivalent).
+FAST_CELL = "ode113_rtol1e-3_mixed"
+
+
+def fastest_equivalent(verdicts: pd.DataFrame, cells_table: pd.DataFrame) -> str | None:
+    """Among each method's cheapest equivalent cell, the one with the fewest median evaluations per drop (the
+    cost every cell has: one store's CPU times were not recorded, and the candidates share the kernel and
+    its precision, so evaluations rank them as CPU time would)."""
+    names = [c for c in verdicts["cheapest_equivalent"] if isinstance(c, str) and c in BY_NAME]
+    if not names:
+        return None
+    nfev = cells_table.groupby("cell")["nfev_median"].mean()
+    return min(names, key=lambda c: nfev.get(c, float("inf")))
 
 
 # Every cell has the round's seeds at both h/D before any cell starts the next round: the study takes many

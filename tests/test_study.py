@@ -133,3 +133,24 @@ def test_what_is_left_is_costed_from_the_records_and_an_uncosted_row_is_not_gues
     assert left == {"drops": 200 + 260, "worker_hours": 200 * 36.0 / 3600, "drops_uncosted": 260}
     assert "460 drops, about 2.0 worker-hours" in study._left_sentence(left)
     assert study._left_sentence(study.still_to_run(table.assign(drops=300), seeds=300)) == ""
+
+
+def test_the_fast_preset_runs_the_cheapest_equivalent_cell_of_the_committed_verdict():
+    """study.FAST_CELL is written from the study's verdict, never before it: it must be what verdicts.csv and
+    cells.csv say, and the fast preset must run exactly that cell's setting."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from solvers.__main__ import _settings, build_parser
+
+    root = Path(__file__).resolve().parent.parent / study.ROOT
+    if (root / "verdicts.csv").exists():
+        assert study.fastest_equivalent(pd.read_csv(root / "verdicts.csv"), pd.read_csv(root / "cells.csv")) == study.FAST_CELL
+    s = _settings(build_parser().parse_args(["tables", "--preset", "fast"]))
+    cell = study.BY_NAME[study.FAST_CELL]
+    assert (s["method"], s["control"], s["precision"]) == (cell.method, cell.control, cell.precision)
+    assert s["model"] == "auto" and s["sensitivity"] is False and s["t_max"] == 3920.0
+    paper = _settings(build_parser().parse_args(["tables", "--preset", "paper"]))
+    assert paper["precision"] == "float64" and paper["model"] == "blake" and paper["sensitivity"] is True
+    assert paper["h_values"] == s["h_values"] and paper["seeds"] == s["seeds"]
