@@ -37,6 +37,7 @@ from scipy import stats
 from .. import finite_size as study
 from ..mobility import radius_for, v0_in_d_per_tau
 from .cells import cell_row
+from .ladder import paired
 from .comparison import ALONG_WALL_DEG, EXPERIMENT, broken
 from .equivalence import equivalence_columns, margin_words
 from .markdown import h_key, markdown_table
@@ -159,6 +160,7 @@ def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
                                       s_cell["failed"], len(cell), s_ref["failed"], len(ref))
             lr = stats.logrank(lifetimes(cell), lifetimes(ref)).pvalue if len(b) and len(rb) else float("nan")
             cr = cell_row(cell, ref)
+            pairing = paired(cell, ref)  # does the shared seed still pair the drops by break-up?
             lab_c, lab_r = b["length"] + v0 * b["time"], rb["length"] + v0 * rb["time"]
             quantities = [
                 ("L_lab (lab frame, D)", *_shift(lab_c, lab_r), (e["L_over_D"] - s_ref["L_lab"]) if e is not None else 0.0,
@@ -188,6 +190,7 @@ def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
                              "T_shift_pct": 100 * eqc["T_shift"], "T_shift_lo90_pct": 100 * eqc["T_lo90"],
                              "T_shift_hi90_pct": 100 * eqc["T_hi90"], "L_equivalent": eqc["L_equivalent"],
                              "T_equivalent": eqc["T_equivalent"], "nfev_median": cr["nfev_median"],
+                             "rho_L": pairing["rho_L"], "rho_lnT": pairing["rho_lnT"],
                              "complete": len(cell) >= study.SEEDS[n]})
             rows[-1].update({"nfev_median": float(pd.to_numeric(ref["nfev"], errors="coerce").median())})
             if e is not None:
@@ -223,7 +226,7 @@ def markdown(table: pd.DataFrame, shifts: pd.DataFrame, command: str) -> str:
     sph = table[table["model"].str.startswith("spheres")]
     e = sph[["phase", "h_over_d", "L_shift_pct", "L_shift_lo90_pct", "L_shift_hi90_pct", "L_equivalent",
              "T_shift_pct", "T_shift_lo90_pct", "T_shift_hi90_pct", "T_equivalent", "logrank_p_vs_point",
-             "complete"]]
+             "rho_L", "rho_lnT", "complete"]]
     lines += ["## L and T against the margins (TOST, 90 % intervals)", "", markdown_table(e), ""]
     return "\n".join(lines) + "\n"
 
@@ -278,6 +281,58 @@ def block(table: pd.DataFrame, shifts: pd.DataFrame, root: Path) -> str:
     return "\n".join(lines)
 
 
+def figure(root: Path, command: str) -> None:
+    """Per distance: the break-up time's survival (Kaplan-Meier) and the fraction kept, point forces against
+    each size rule at N = 700 and 2800, on the same seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .figures import save_figure
+    from .statistics import kaplan_meier
+
+    frames = _frames(root)
+    if not frames:
+        return
+    fig, axes = plt.subplots(2, len(study.H_VALUES), figsize=(12, 8))
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    for j, h in enumerate(study.H_VALUES):
+        curves, point = [], {}
+        for ph, (cell, ref) in frames.items():
+            c, r = cell[cell["h_over_d"] == h], ref[ref["h_over_d"] == h]
+            r = r[r["seed"].isin(c["seed"])]
+            style = "-" if ph.n_particles == 700 else "--"
+            curves.append((f"spheres {ph.size}, N = {ph.n_particles} ({len(c)} drops)", c, f"C{1 + study.SIZES.index(ph.size)}",
+                           style))
+            if len(r) > len(point.get(ph.n_particles, ())):  # point forces once per N, on the most seeds shared
+                point[ph.n_particles] = r
+        curves += [(f"point forces, N = {n} ({len(r)} drops)", r, "C0", "-" if n == 700 else "--")
+                   for n, r in point.items()]
+        for label, g, color, style in curves:
+            if g.empty:
+                continue
+            ok = g[g["status"] >= 0]
+            ev = ok["broke"].astype(bool).to_numpy()
+            t = np.where(ev, ok["time"].to_numpy(float), ok["t_final"].to_numpy(float))
+            x, y = kaplan_meier(t, ev)
+            axes[0, j].step(x, y, where="post", ls=style, color=color, label=label)
+            kept = broken(g)["retained"].to_numpy(float) / g["n_particles"].astype(float).iloc[0]
+            axes[1, j].hist(kept, bins=np.linspace(0, 1, 41), histtype="step", ls=style, color=color, density=True,
+                            label=label)
+        axes[0, j].set(xscale="log", xlabel="T / tau", ylabel="fraction not yet broken (Kaplan-Meier)",
+                       title=f"h/D = {h_key(h)}")
+        axes[0, j].set_xticks([200, 300, 500, 1000, 2000, 4000])
+        axes[0, j].xaxis.set_major_formatter(ScalarFormatter())
+        axes[0, j].xaxis.set_minor_formatter(NullFormatter())
+        axes[1, j].set(xlabel="fraction of particles kept at T (broken drops)", ylabel="density")
+        for ax in axes[:, j]:
+            ax.legend(fontsize=7)
+    fig.suptitle("Finite-size spheres (RPY, Swan & Brady) against point forces on the same seeds", fontsize=10)
+    save_figure(plt, fig, root, "finite_size.png", command)
+
+
 def report(root: Path, command: str, readme: Path | None = None) -> None:
     from ..provenance import markdown_footer
     from .markdown import update_readme
@@ -287,6 +342,8 @@ def report(root: Path, command: str, readme: Path | None = None) -> None:
     table, shifts = compare(root)
     table.to_csv(root / "models.csv", index=False)
     shifts.to_csv(root / "shifts.csv", index=False)
-    (root / "README.md").write_text(markdown(table, shifts, command) + markdown_footer(command))
+    (root / "README.md").write_text(markdown(table, shifts, command) + "\n![finite size](finite_size.png)\n"
+                                    + markdown_footer(command))
+    figure(root, command)
     if readme is not None:
         update_readme(readme, block(table, shifts, root), *README_MARKERS)
