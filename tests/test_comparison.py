@@ -308,3 +308,18 @@ def test_one_multiplicity_rule_over_the_claims_table():
     t = family_wise(pd.DataFrame({"claim": ["a", "b", "c"], "verdict": ["fails", "holds", "cannot tell"],
                                   "p": [0.001, 0.03, 0.5]}))
     assert t["verdict"].tolist() == ["fails", "holds (not after Holm over the table)", "cannot tell"]
+
+
+def test_censoring_aware_summaries_of_t():
+    import numpy as np
+
+    from solvers.report.statistics import cumulative_incidence, restricted_mean
+
+    t = np.array([1.0, 2.0, 3.0, 4.0])
+    assert restricted_mean(t, np.ones(4, bool), 10.0)[0] == pytest.approx(t.mean())  # nothing censored
+    # censored at 2: S = 1 to 1, 3/4 to 3, then (3/4)(1/2) to 4, 0 after: area 1 + 1.5 + 0.375 = ... by hand
+    area, _ = restricted_mean(np.array([1.0, 2.0, 3.0, 4.0]), np.array([True, False, True, True]), 10.0)
+    assert area == pytest.approx(1.0 + 0.75 * 2.0 + 0.375 * 1.0)
+    # a competing failure removes a drop that could otherwise have broken
+    assert cumulative_incidence(t, np.array([1, 2, 1, 0]), 1, 10.0) == pytest.approx(0.5)
+    assert cumulative_incidence(t, np.array([1, 2, 1, 0]), 2, 10.0) == pytest.approx(0.25)

@@ -199,6 +199,11 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      lambda r: f"with {r['against']}: rho {r['spearman_rho']:+.2f} (p = {r['p']:.2g})")
     lines += _listed(extra.get("migration"), "Body centroid's distance from the wall at T (mean, in D; start in "
                      "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
+    lines += _listed(extra.get("censoring"), "T beside the censoring (`censoring.csv`; Kaplan-Meier median [95 %], "
+                     "restricted mean up to T_k, broken by T_k with failure competing): ",
+                     lambda r: f"{r['h_over_d']}: {r['km_median_T']:.0f} [{r['km_median_T_lo']:.0f}, "
+                     f"{r['km_median_T_hi']:.0f}], {r['rmst_T_k']:.0f} ± {r['rmst_T_k_err']:.0f}, "
+                     f"{100 * r['broke_by_T_k_aalen_johansen']:.0f} %", sep="; ")
     lines += _listed(extra.get("migration_all"), "All particles' centroid at T beside the body's, for the drops that "
                      "stored positions (`migration_all.csv`; share of the body's drift due to which particles count "
                      "as body): ", lambda r: f"{r['h_over_d']}: {r['all_h_at_T']:.2f} vs {r['body_h_at_T']:.2f} "

@@ -203,3 +203,46 @@ def against_pool(out: pd.DataFrame, frames: dict) -> tuple[pd.DataFrame, pd.Data
             v["logrank_p"] = logrank_p(frames[o["settings"]], pooled, hv)
             versus.append(v)
     return pd.DataFrame(spread), pd.DataFrame(versus)
+
+
+def restricted_mean(times, events, horizon: float) -> tuple[float, float]:
+    """Restricted mean lifetime up to `horizon` (the area under the Kaplan-Meier curve) and its standard error
+    (the usual Greenwood-type variance, Klein & Moeschberger eq. 4.5.2): a censoring-aware summary of T that
+    a mean over broken drops is not."""
+    t = np.minimum(np.asarray(times, float), horizon)
+    e = np.asarray(events, bool) & (np.asarray(times, float) <= horizon)
+    order = np.argsort(t, kind="stable")
+    t, e = t[order], e[order]
+    uniq = np.unique(t[e])
+    n_at, d_at, surv, s = [], [], [], 1.0
+    for u in uniq:
+        n = int(np.sum(t >= u))
+        d = int(np.sum((t == u) & e))
+        s *= 1.0 - d / n
+        n_at.append(n)
+        d_at.append(d)
+        surv.append(s)
+    edges = np.r_[0.0, uniq, horizon]
+    levels = np.r_[1.0, surv]
+    area = float(np.sum(levels * np.diff(edges)))
+    var = 0.0
+    for i, (n, d) in enumerate(zip(n_at, d_at)):
+        tail = float(np.sum(levels[i + 1:] * np.diff(edges[i + 1:])))  # area beyond this event time
+        if n > d:
+            var += tail * tail * d / (n * (n - d))
+    return area, math.sqrt(var)
+
+
+def cumulative_incidence(times, causes, cause, at: float) -> float:
+    """Aalen-Johansen cumulative incidence of `cause` by time `at`, the other causes competing (a drop that
+    fails cannot break afterwards) and cause 0 censored: sum over event times of S(t-) d_cause / n."""
+    t = np.asarray(times, float)
+    c = np.asarray(causes)
+    s, cif = 1.0, 0.0
+    for u in np.unique(t[(c != 0) & (t <= at)]):
+        n = int(np.sum(t >= u))
+        d_all = int(np.sum((t == u) & (c != 0)))
+        d_k = int(np.sum((t == u) & (c == cause)))
+        cif += s * d_k / n
+        s *= 1.0 - d_all / n
+    return cif

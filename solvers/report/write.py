@@ -144,6 +144,13 @@ EXTRA_SECTIONS = (
      "How many of our 30-seed blocks lie below the paper's row.  Were the paper's drops one more block of the same "
      "ensemble, the count would be uniform on 0..blocks at each row; the last row is the z of the total over the "
      "rows against that (negative: the paper's rows sit low among our blocks)."),
+    ("censoring", "T with the censoring and the failures taken into account",
+     "The means of Table IV are over broken drops only: a drop unbroken by T_k (censored there) or failed first "
+     "does not count. km_median_T: the Kaplan-Meier median with its 95 % interval; rmst_T_k: the restricted "
+     "mean lifetime up to T_k (the area under the survival curve), both with failed drops censored where "
+     "they stopped; *_aalen_johansen: the probability of breaking (or failing) by T_k with the other end "
+     "competing; the last two columns: the geometric mean T of Table IV, and with the drops that broke and "
+     "then failed counted (the failures' effect on the row)."),
     ("migration_all", "Migration: the body's centroid beside the centroid of every particle, at T",
      "Drops that stored their positions at T (seeds below the store's snapshot count). body_minus_all: how much "
      "farther from the wall the body's centroid is than all particles'; share_of_body_drift_from_selection: that "
