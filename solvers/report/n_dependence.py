@@ -98,6 +98,9 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             for name, k, of in (("three_or_more", int((frags >= 3).sum()), len(frags)),
                                 ("along_wall", int((ang <= ALONG_WALL_DEG).sum()), len(ang))):
                 row[name], row[f"{name}_err"] = _fraction(k, of)
+                # the exact (Clopper-Pearson) 95 % interval: at 0 of 10 the normal error says nothing
+                ci = stats.binomtest(k, of).proportion_ci(0.95, method="exact") if of else None
+                row[f"{name}_lo"], row[f"{name}_hi"] = (ci.low, ci.high) if ci else (float("nan"), float("nan"))
                 row[f"{name}_count"], row[f"{name}_of"] = k, of
             # the integrator's effort: evaluations per tau (do the steps shrink as N grows?)
             per_tau = pd.to_numeric(ok["nfev"], errors="coerce") / ok["t_final"].astype(float)
@@ -272,8 +275,11 @@ def figure(table: pd.DataFrame, out_dir, command: str) -> None:
     for ax, (q, label, loglog) in zip(axes.ravel(), panels):
         for k, (h, g) in enumerate(table.groupby("h_over_d", sort=False)):
             if g[q].notna().any():
-                ax.errorbar(g["n_particles"], g[q], g[f"{q}_err"], fmt="o-", capsize=3, color=f"C{k}",
-                            label=f"model, h/D = {h}" + (" (mean of broken)" if q == "time" else ""))
+                exact = f"{q}_lo" in g  # a rate: its exact binomial interval, not a normal error
+                err = ([g[q] - g[f"{q}_lo"], g[f"{q}_hi"] - g[q]] if exact else g[f"{q}_err"])
+                ax.errorbar(g["n_particles"], g[q], err, fmt="o-", capsize=3, color=f"C{k}",
+                            label=f"model, h/D = {h}" + (" (mean of broken)" if q == "time" else "")
+                            + (" (exact 95 %)" if exact else ""))
             if q == "time" and g["km_median_time"].notna().any():  # censoring-free, beside the biased mean
                 lo, hi = g["km_median_time_lo"], g["km_median_time_hi"]
                 ax.errorbar(g["n_particles"] * 1.03, g["km_median_time"],
@@ -318,7 +324,8 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
     def rate(r, name):
         if not r[f"{name}_of"]:
             return ""
-        return f"{pm(r[name], r[f'{name}_err'], '.2f')} ({int(r[f'{name}_count'])} of {int(r[f'{name}_of'])})"
+        return (f"{r[name]:.2f} [{r[f'{name}_lo']:.2f}, {r[f'{name}_hi']:.2f}] ({int(r[f'{name}_count'])} of "
+                f"{int(r[f'{name}_of'])})")
 
     rows = pd.DataFrame({
         "N": table["n_particles"], "h/D": table["h_over_d"], "drops": table["drops"],
