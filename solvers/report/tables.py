@@ -78,6 +78,8 @@ def censoring(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for h, g in df.groupby("h_over_d", sort=False):
         t_max = float(g["t_max"].iloc[0]) if "t_max" in g else float(g["t_final"].max())
+        if "t_final" not in g:  # a frame without run fields (tests): an unbroken drop ran to T_k
+            g = g.assign(t_final=t_max)
         ok = (g["status"] >= 0) & g["broke"].astype(bool)
         times = np.where(ok, g["time"].to_numpy(float), g["t_final"].to_numpy(float))
         failed = (g["status"] < 0).to_numpy()
