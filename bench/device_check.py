@@ -97,7 +97,7 @@ def main(argv=None) -> int:
                 from solvers.mobility.cuda import TILE
 
                 def launch():
-                    k._sum[k._blocks, TILE](k._device, k.one, k.scale, k._out)
+                    k._sum[k._blocks, TILE](k._device, k.one, k._c, k.scale, k._out)
                     cuda.synchronize()
 
                 kernel_only = best_of(launch)
