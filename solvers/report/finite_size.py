@@ -113,6 +113,22 @@ def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
     return row
 
 
+def initial_overlap(n_particles: int, radius: float, seeds) -> float:
+    """The fraction of spheres that overlap another (r < 2a) in the initial clouds of these seeds: the
+    paper's protocol places the points uniformly at random, with no excluded volume (about 1 - exp(-8 phi)
+    at volume fraction phi)."""
+    from scipy.spatial import cKDTree
+
+    from ..scene import ball_points
+
+    hit = []
+    for seed in seeds:
+        p = ball_points(n_particles, int(seed))
+        pairs = cKDTree(p).query_pairs(2.0 * radius, output_type="ndarray")
+        hit.append(len(np.unique(pairs)) / n_particles)
+    return float(np.mean(hit)) if hit else float("nan")
+
+
 def direction(shift: float, se: float, toward_sign: float) -> str:
     """The declared rule: toward / away / not detectably at two-sided 95 %."""
     if not (math.isfinite(shift) and math.isfinite(se)) or abs(shift) <= DIRECTION_Z * se or toward_sign == 0:
@@ -149,7 +165,8 @@ def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
                 continue
             ref = ref[ref["seed"].isin(cell["seed"])]  # the seeds both hold: the comparison stays paired
             base = {"phase": ph.name, "size": ph.size, "n_particles": n, "h_over_d": h_key(h),
-                    "radius_over_D": radius_for(ph.size, n), "v0_over_2upsilon": v0, "seeds": len(cell)}
+                    "radius_over_D": radius_for(ph.size, n), "v0_over_2upsilon": v0, "seeds": len(cell),
+                    "overlapping_at_start": initial_overlap(n, radius_for(ph.size, n), sorted(cell["seed"].unique()))}
             s_cell, s_ref = summary(cell, n, h, v0), summary(ref, n, h, v0)
             rows.append(base | {"model": f"spheres {ph.size}"} | s_cell)
             rows.append(base | {"model": "point forces"} | s_ref)
@@ -247,9 +264,9 @@ def block(table: pd.DataFrame, shifts: pd.DataFrame, root: Path) -> str:
              "(h/D = 1.77) and 100 mm (h/D = inf), 23 of 25 along the wall at 1.77. Shifts: spheres minus point "
              "forces, 95 % intervals; the words follow the rule declared in solvers/report/finite_size.py before "
              "the data.", "",
-             "| phase | h/D | seeds | failed (wall) sph / pt | T sph / pt (exp; sph / pt from it) | L_lab sph / pt (exp; sph / pt from it) | "
-             "kept sph / pt | >= 3 frag sph / pt | along wall sph / pt (exp) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| phase | h/D | a/D | seeds | spheres overlapping at t = 0 | failed (wall) sph / pt | T sph / pt (exp; sph / pt from it) | "
+             "L_lab sph / pt (exp; sph / pt from it) | kept sph / pt | >= 3 frag sph / pt | along wall sph / pt (exp) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for (ph, h), g in table.groupby(["phase", "h_over_d"], sort=False):
         sp, pt = g.iloc[0], g.iloc[1]
         exp_T = exp_L = ""
@@ -262,7 +279,8 @@ def block(table: pd.DataFrame, shifts: pd.DataFrame, root: Path) -> str:
         if pd.notna(sp.get("along_wall_of")):
             along = (f"{int(sp['along_wall'])}/{int(sp['along_wall_of'])} / {int(pt['along_wall'])}/"
                      f"{int(pt['along_wall_of'])}" + (" (23/25)" if h == "1.77" else ""))
-        lines.append(f"| {ph} | {h} | {int(sp['seeds'])} | {int(sp['failed'])} ({int(sp['wall_crossings'])}) / "
+        lines.append(f"| {ph} | {h} | {sp['radius_over_D']:.4f} | {int(sp['seeds'])} | {100 * sp['overlapping_at_start']:.0f} % | "
+                     f"{int(sp['failed'])} ({int(sp['wall_crossings'])}) / "
                      f"{int(pt['failed'])} ({int(pt['wall_crossings'])}) | {sp['T']:.0f} / {pt['T']:.0f}{exp_T} | "
                      f"{sp['L_lab']:.0f} / {pt['L_lab']:.0f}{exp_L} | {sp['kept']:.3f} / {pt['kept']:.3f} | "
                      f"{int(sp['three_or_more'])}/{int(sp['three_or_more_of'])} / {int(pt['three_or_more'])}/"
