@@ -16,7 +16,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from .ensemble.spec import AUTO_MODEL
+from .ensemble.spec import AUTO_MODEL, STARTS, UNIFORM_START
 from .ladder_study import LADDER_SEEDS
 from .study import FAST_CELL
 from .limits import MAX_DROPS
@@ -152,6 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="point forces (the paper's model) or finite-size spheres (RPY, beside the wall Swan & Brady) "
                         "of the paper's radius rules: I (N (d/D)^3 = 0.1) or II (d = 25 um in D = 1.13 mm); "
                         "README 'Finite size' (default: %(default)s)")
+    t.add_argument("--start", choices=STARTS, default=UNIFORM_START,
+                   help="the initial cloud: uniform (the paper's points, spheres overlapping where they fall) or hard "
+                        "(spheres only: no two centres closer than 2a, random sequential addition) "
+                        "(default: %(default)s)")
     t.add_argument("--trajectory-seeds", metavar="LIST",
                    help="comma list of seeds whose drops also keep their positions every 4 tau, for "
                         "`movie` (about 1 MB a drop at N = 700) (default: none)")
@@ -514,7 +518,7 @@ def main(argv=None) -> int:
         specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                            sensitivity=s["sensitivity"], precision=s["precision"], backend=args.backend,
                            check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
-                           model=s["model"], size=args.size,
+                           model=s["model"], size=args.size, start=args.start,
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)

@@ -41,10 +41,11 @@ class Phase:
     size: str
     n_particles: int
     stage: int = 0
+    start: str = "uniform"  # the paper's uniform points, or "hard": no two spheres closer than 2a
 
     @property
     def name(self) -> str:
-        return f"{self.size}_N{self.n_particles}"
+        return f"{self.size}_N{self.n_particles}" + ("" if self.start == "uniform" else f"_{self.start}")
 
     def path(self, root: Path = ROOT) -> Path:
         return Path(root) / self.name
@@ -54,10 +55,13 @@ class Phase:
 
         seeds = SEEDS[self.n_particles] if seeds is None else seeds
         return make_specs(self.n_particles, list(H_VALUES), seeds, PROTOCOL_METHOD, CONTROL, t_max, precision=PRECISION,
-                          snapshot_seeds=0, size=self.size)
+                          snapshot_seeds=0, size=self.size, start=self.start)
 
 
 # the order the issue asks: model I at N = 700, model II at N = 700, then N = 2800, each phase complete
-# before the next
-PHASES = tuple(Phase(size, n, k) for k, (size, n) in enumerate((("I", 700), ("II", 700), ("I", 2800), ("II", 2800))))
+# before the next; then model I from non-overlapping clouds (random sequential addition at 2a), because
+# the paper's uniform points leave half of model I's spheres overlapping a neighbour (README "Finite size")
+PHASES = tuple(Phase(size, n, k, start) for k, (size, n, start) in enumerate(
+    (("I", 700, "uniform"), ("II", 700, "uniform"), ("I", 2800, "uniform"), ("II", 2800, "uniform"),
+     ("I", 700, "hard"))))
 STUDY = Study("finite-size", ROOT, PHASES, ROUND, TARGET)

@@ -15,7 +15,7 @@ def test_model_i_fills_before_model_ii_and_n_700_before_2800():
     plan = study.STUDY.plan()
     names = [p.name for p, _ in plan]
     order = list(dict.fromkeys(names))
-    assert order == ["I_N700", "II_N700", "I_N2800", "II_N2800"]
+    assert order == ["I_N700", "II_N700", "I_N2800", "II_N2800", "I_N700_hard"]
     assert names == sorted(names, key=order.index)  # each phase whole before the next
     first = [s for _, s in plan[: 2 * study.ROUND]]
     assert {s.scene.seed for s in first} == set(range(study.ROUND))  # a round covers both distances
@@ -56,3 +56,29 @@ def test_a_study_without_rounds_runs_each_cell_whole():
     assert names == ["N1400"] * 4 + ["N2800"] * 4 + ["N7100"] * 4
     with pytest.raises(ValueError, match="unknown N5"):
         Study("x", study.ROOT, SIZES).named(["N5"])
+
+
+def test_a_hard_start_keeps_every_pair_at_least_2a_apart_and_is_in_the_key():
+    import numpy as np
+    from scipy.spatial.distance import pdist
+
+    from solvers import Scene
+    from solvers.ensemble import DropSpec, make_specs
+    from solvers.mobility import radius_for
+    from solvers.scene import ball_points
+    from solvers.validation import InputError
+
+    a = radius_for("I", 700)
+    p = ball_points(700, 3, exclusion=2 * a)
+    assert pdist(p).min() >= 2 * a and np.linalg.norm(p, axis=1).max() <= 0.5
+    assert np.array_equal(p, ball_points(700, 3, exclusion=2 * a))  # seeded: the same cloud again
+    assert pdist(ball_points(700, 3)).min() < 2 * a  # the paper's uniform points overlap
+    hard = make_specs(700, [1.77], 1, size="I", start="hard")[0]
+    soft = make_specs(700, [1.77], 1, size="I")[0]
+    assert hard.settings()["exclusion"] == 2 * a and "exclusion" not in soft.settings() and hard.key != soft.key
+    assert DropSpec(Scene(700, 1.77, 0, exclusion=2 * a), size="I").key == hard.key
+    with pytest.raises(InputError, match="needs spheres"):
+        make_specs(700, [1.77], 1, start="hard")
+    with pytest.raises(InputError, match="random sequential"):
+        ball_points(100, 0, exclusion=0.3)
+    assert study.PHASES[-1].name == "I_N700_hard" and study.PHASES[-1].stage == max(p.stage for p in study.PHASES)

@@ -24,6 +24,11 @@ if TYPE_CHECKING:
     from .record import DropRecord
 
 
+UNIFORM_START = "uniform"  # the paper's: points uniform in the ball, overlapping where they fall
+HARD_START = "hard"  # spheres: no two closer than 2a (random sequential addition)
+STARTS = (UNIFORM_START, HARD_START)
+
+
 @dataclass(frozen=True)
 class DropSpec:
     scene: Scene
@@ -81,12 +86,14 @@ class DropSpec:
             d["model"] = self.model
         if self.size != POINT_SIZE:  # and for point forces
             d["size"] = self.size
+        if self.scene.exclusion > 0.0:  # and for the paper's uniform initial points
+            d["exclusion"] = self.scene.exclusion
         return d
 
     @classmethod
     def from_record(cls, rec: "DropRecord") -> "DropSpec":
         """The spec a stored drop was made from (the inverse of settings())."""
-        scene = Scene(rec.n_particles, rec.h_over_d, rec.seed, rec.setting("t_max"))
+        scene = Scene(rec.n_particles, rec.h_over_d, rec.seed, rec.setting("t_max"), rec.setting("exclusion", 0.0))
         method = rec.setting("method")
         control = get_method(method).control_from(rtol=rec.setting("rtol"), atol=rec.setting("atol"),
                                                   dt=rec.setting("dt"), max_nfev=rec.setting("max_nfev"))
@@ -113,6 +120,7 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
                t_max=PAPER_T_MAX, *, snapshot_dt=SNAPSHOT_DT, detector=None, first_seed=0, sensitivity=False,
                precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu",
                model=DEFAULT_WALL_MODEL, check_device: bool = True, trajectory_seeds=(), size=POINT_SIZE,
+               start: str = UNIFORM_START,
                trajectory_every: int = TRAJECTORY_EVERY) -> list[DropSpec]:
     """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
     tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
@@ -129,11 +137,12 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
     # False: a Dask cluster's workers hold the GPUs, the machine that drives the run need not)
     check_backend(backend, check_device)
     check_size(size)
+    exclusion = start_exclusion(start, size, n_particles)
     models = [resolve_model(model, h) for h in h_values]  # "auto": the cheapest rung enough at each h/D
     snapshot_seeds = nonnegative_int(snapshot_seeds, "snapshot_seeds")
     trajectory_seeds = {nonnegative_int(k, "trajectory_seeds") for k in trajectory_seeds}
     trajectory_every = positive_int(trajectory_every, "trajectory_every")
-    return [DropSpec(Scene(n_particles, h, seed, t_max), method, control, snapshot_dt, detector, bool(sensitivity),
+    return [DropSpec(Scene(n_particles, h, seed, t_max, exclusion), method, control, snapshot_dt, detector, bool(sensitivity),
                      precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung, size=size,
                      trajectory_every=trajectory_every if seed in trajectory_seeds else 0)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
@@ -151,3 +160,17 @@ def resolve_model(model: str, h_over_d: float) -> str:
 
 
 AUTO_MODEL = "auto"
+
+
+def start_exclusion(start: str, size: str, n_particles: int) -> float:
+    """The initial cloud's minimum centre distance: 0 for the paper's uniform points, 2a for hard spheres."""
+    from ..mobility import radius_for
+
+    if start not in STARTS:
+        raise InputError(f"start must be one of {', '.join(STARTS)}; got {start!r}")
+    if start == UNIFORM_START:
+        return 0.0
+    radius = radius_for(size, n_particles)
+    if radius is None:
+        raise InputError("a hard start needs spheres (a size rule): point forces have no radius to exclude")
+    return 2.0 * radius

@@ -349,7 +349,7 @@ def _jsonable(v):
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
-                   "precision", "max_nfev", "backend", "size")
+                   "precision", "max_nfev", "backend", "size", "exclusion")
 # the wall model is a setting per h/D, not per store: free space has none, and `auto` picks one per distance;
 # what a store must not do is hold two models at one h/D
 PER_H_SETTING = "model"

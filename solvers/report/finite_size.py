@@ -113,7 +113,7 @@ def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
     return row
 
 
-def initial_overlap(n_particles: int, radius: float, seeds) -> float:
+def initial_overlap(n_particles: int, radius: float, seeds, exclusion: float = 0.0) -> float:
     """The fraction of spheres that overlap another (r < 2a) in the initial clouds of these seeds: the
     paper's protocol places the points uniformly at random, with no excluded volume (about 1 - exp(-8 phi)
     at volume fraction phi)."""
@@ -123,8 +123,8 @@ def initial_overlap(n_particles: int, radius: float, seeds) -> float:
 
     hit = []
     for seed in seeds:
-        p = ball_points(n_particles, int(seed))
-        pairs = cKDTree(p).query_pairs(2.0 * radius, output_type="ndarray")
+        p = ball_points(n_particles, int(seed), exclusion=exclusion)
+        pairs = cKDTree(p).query_pairs(2.0 * radius * (1.0 - 1e-12), output_type="ndarray")
         hit.append(len(np.unique(pairs)) / n_particles)
     return float(np.mean(hit)) if hit else float("nan")
 
@@ -166,7 +166,10 @@ def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
             ref = ref[ref["seed"].isin(cell["seed"])]  # the seeds both hold: the comparison stays paired
             base = {"phase": ph.name, "size": ph.size, "n_particles": n, "h_over_d": h_key(h),
                     "radius_over_D": radius_for(ph.size, n), "v0_over_2upsilon": v0, "seeds": len(cell),
-                    "overlapping_at_start": initial_overlap(n, radius_for(ph.size, n), sorted(cell["seed"].unique()))}
+                    "start": ph.start,
+                    "overlapping_at_start": initial_overlap(n, radius_for(ph.size, n), sorted(cell["seed"].unique()),
+                                                            float(cell["exclusion"].iloc[0]) if "exclusion" in cell
+                                                            and pd.notna(cell["exclusion"].iloc[0]) else 0.0)}
             s_cell, s_ref = summary(cell, n, h, v0), summary(ref, n, h, v0)
             rows.append(base | {"model": f"spheres {ph.size}"} | s_cell)
             rows.append(base | {"model": "point forces"} | s_ref)
