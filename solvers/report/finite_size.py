@@ -180,7 +180,7 @@ def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
                                       s_cell["failed"], len(cell), s_ref["failed"], len(ref))
             lr = stats.logrank(lifetimes(cell), lifetimes(ref)).pvalue if len(b) and len(rb) else float("nan")
             cr = cell_row(cell, ref)
-            pairing = paired(cell, ref)  # does the shared seed still pair the drops by break-up?
+            pairing = paired(cell, ref) if ph.start == "uniform" else {"rho_L": float("nan"), "rho_lnT": float("nan")}
             lab_c, lab_r = b["length"] + v0 * b["time"], rb["length"] + v0 * rb["time"]
             quantities = [
                 ("L_lab (lab frame, D)", *_shift(lab_c, lab_r), (e["L_over_D"] - s_ref["L_lab"]) if e is not None else 0.0,
@@ -201,6 +201,8 @@ def compare(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
                                    (target - along_r.mean()) if target is not None else 0.0,
                                    (float("nan"), float("nan"), 0)))
             for name, d, se, toward, (pd_, pse, pn) in quantities:
+                if ph.start != "uniform":  # other initial clouds: a seed no longer pairs a sphere drop with a point drop
+                    pd_, pse, pn = float("nan"), float("nan"), 0
                 shifts.append(base | {"quantity": name, "shift": d, "shift_lo95": d - DIRECTION_Z * se,
                                       "shift_hi95": d + DIRECTION_Z * se, "paired_shift": pd_,
                                       "paired_lo95": pd_ - DIRECTION_Z * pse, "paired_hi95": pd_ + DIRECTION_Z * pse,
