@@ -45,6 +45,7 @@ from .n_dependence import experiments
 from .statistics import lifetimes
 
 DIRECTION_Z = 1.959963984540054  # two-sided 95 %
+FIGURE_MIN_DROPS = 20  # a cell is drawn once it holds this many drops at a distance
 README_MARKERS = ("<!-- finite-size:begin (written by python -m solvers finite-size --report-only --readme "
                   "README.md) -->", "<!-- finite-size:end -->")
 TOWARD, AWAY, NOT_DETECTABLY = "toward the experiments", "away from the experiments", "not detectably"
@@ -326,15 +327,16 @@ def figure(root: Path, command: str) -> None:
         for ph, (cell, ref) in frames.items():
             c, r = cell[cell["h_over_d"] == h], ref[ref["h_over_d"] == h]
             r = r[r["seed"].isin(c["seed"])]
-            style = "-" if ph.n_particles == 700 else "--"
-            curves.append((f"spheres {ph.size}, N = {ph.n_particles} ({len(c)} drops)", c, f"C{1 + study.SIZES.index(ph.size)}",
-                           style))
+            style = ":" if ph.start != "uniform" else "-" if ph.n_particles == 700 else "--"
+            start = "" if ph.start == "uniform" else f", {ph.start} start"
+            curves.append((f"spheres {ph.size}, N = {ph.n_particles}{start} ({len(c)} drops)", c,
+                           f"C{1 + study.SIZES.index(ph.size)}", style))
             if len(r) > len(point.get(ph.n_particles, ())):  # point forces once per N, on the most seeds shared
                 point[ph.n_particles] = r
         curves += [(f"point forces, N = {n} ({len(r)} drops)", r, "C0", "-" if n == 700 else "--")
                    for n, r in point.items()]
         for label, g, color, style in curves:
-            if g.empty:
+            if len(g) < FIGURE_MIN_DROPS:  # a cell just started: its few drops would only squash the axes
                 continue
             ok = g[g["status"] >= 0]
             ev = ok["broke"].astype(bool).to_numpy()
