@@ -134,14 +134,35 @@ def wall_sum(x, xl, y, yl, z, zl, zabs, one, c, w, scale, out):
         out[a, 2] = scale * uz
 
 
+class WallLift:
+    """Spheres nearer the wall than a: summed at height a, their rows and columns damped by h/a (Swan &
+    Brady's formulas hold for h >= a only; the blob-wall overlap rule of Usabiaga et al. 2016, J. Comput.
+    Phys. 325, 180, Sec. 3.1, as in RigidMultiblobsWall).  The mobility stays symmetric positive definite and
+    a sphere's velocity vanishes as its centre reaches the wall.  Buffers owned here: no allocation per call.
+    Shared by the CPU and CUDA sums (the host's part of the rule)."""
+
+    def __init__(self, n: int, radius: float, dtype):
+        self.radius = float(radius)
+        self.w = np.empty(n, dtype=dtype)  # the damping, in the pair arithmetic's type
+        self.lifted = np.empty((n, 3))
+        self._ratio = np.empty(n)
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        """The positions with heights below a lifted to a; the damping into self.w."""
+        a, q, r = self.radius, self.lifted, self._ratio
+        np.copyto(q, p)
+        np.maximum(p[:, 2], a, out=q[:, 2])
+        np.divide(p[:, 2], a, out=r)
+        np.minimum(r, 1.0, out=r)
+        np.copyto(self.w, r, casting="same_kind")
+        return q
+
+
 class CpuSum:
     """One pair sum ("free" or "wall") on the CPU: positions (N, 3) or flat -> velocities, into `out`.
 
-    radius None: point forces; else spheres of that radius (D), RPY pairs.  Beside the wall a sphere whose
-    centre is nearer than a is summed at height a and its row and column damped by h/a (Swan & Brady's
-    formulas hold for h >= a only; the blob-wall overlap rule of Usabiaga et al. 2016, J. Comput. Phys.
-    325, 180, Sec. 3.1, as in RigidMultiblobsWall): the mobility stays symmetric positive definite and a
-    sphere's velocity vanishes as its centre reaches the wall.
+    radius None: point forces; else spheres of that radius (D), RPY pairs, beside the wall with the
+    WallLift rule for spheres within a of it.
     """
 
     backend = "cpu"
@@ -151,32 +172,18 @@ class CpuSum:
         self.layout = Layout(self.n, precision)
         self.one = self.layout.one
         self.part = np.empty((CHUNKS, 3, self.n)) if pairs == "free" else None
-        self.radius = None if radius is None else float(radius)
         self.c = None if radius is None else rpy_constants(radius, type(self.one))
-        sphere_wall = radius is not None and pairs == "wall"
-        self.w = np.empty(self.n, dtype=type(self.one)) if sphere_wall else None
-        self.lifted = np.empty((self.n, 3)) if sphere_wall else None
-        self._ratio = np.empty(self.n) if sphere_wall else None
-
-    def _lift(self, p: np.ndarray) -> np.ndarray:
-        """Spheres nearer the wall than a: their heights lifted to a, their damping h/a into self.w."""
-        a, q = self.radius, self.lifted
-        np.copyto(q, p)
-        np.maximum(p[:, 2], a, out=q[:, 2])
-        r = self._ratio
-        np.divide(p[:, 2], a, out=r)
-        np.minimum(r, 1.0, out=r)
-        np.copyto(self.w, r, casting="same_kind")
-        return q
+        self.lift = WallLift(self.n, radius, type(self.one)) if radius is not None and pairs == "wall" else None
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
         o = out.reshape(self.n, 3)
         p = pos.reshape(self.n, 3)
-        if self.w is not None:
-            p = self._lift(p)
+        w = None
+        if self.lift is not None:
+            p, w = self.lift(p), self.lift.w
         x, xl, y, yl, z, zl, zabs = self.layout(p)
         if self.part is None:
-            wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.c, self.w, self.scale, o)
+            wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.c, w, self.scale, o)
         else:
             free_space_sum(x, xl, y, yl, z, zl, self.one, self.c, self.scale, self.part, o)
         return out

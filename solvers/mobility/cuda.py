@@ -36,6 +36,7 @@ import numpy as np
 
 from ..validation import InputError
 from . import pairs
+from .pairs import rpy_constants
 from .precision import Layout
 
 TILE = 128  # threads per block = sources per shared-memory tile
@@ -177,23 +178,24 @@ def _build(wall: bool, mixed: bool, spheres: bool = False):
 
 class CudaSum:
     """One pair sum ("free" or "wall") on the GPU: the host centres and splits the coordinates (the CPU's
-    Layout, with CpuSum's lift of spheres within a of the wall), the device sums.  A sibling of
-    cpu.CpuSum with the same call."""
+    Layout, and for spheres beside the wall the CPU's WallLift), the device sums.  A sibling of cpu.CpuSum
+    with the same call."""
 
     backend = "cuda"
 
     def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None):
-        from .cpu import CpuSum
+        from .cpu import WallLift
 
         self._cuda = cuda_module()
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
-        self._host_side = CpuSum(n, pairs, precision, scale, radius)  # its layout and lift, never its sums
-        self.layout = self._host_side.layout
+        self.layout = Layout(self.n, precision)
         self.one = self.layout.one
         self._dtype = np.float32 if self.layout.mixed else np.float64
-        self._c = self._host_side.c if radius is not None else pairs_constants_unused(self._dtype)
+        # point forces pass a placeholder radius's constants: one kernel signature, never read there
+        self._c = rpy_constants(0.1 if radius is None else radius, self._dtype)
+        self.lift = WallLift(self.n, radius, self._dtype) if radius is not None and pairs == "wall" else None
         self._host = np.zeros((8, self.n), dtype=self._dtype)  # lo rows stay zero in float64
-        self._host[7] = 1.0
+        self._host[7] = 1.0  # the damping row: 1 unless a sphere is within a of the wall
         self._device = self._cuda.to_device(self._host)
         self._out = self._cuda.device_array((self.n, 3), dtype=np.float64)
         self._sum = _build(pairs == "wall", self.layout.mixed, radius is not None)
@@ -201,22 +203,16 @@ class CudaSum:
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
         p = pos.reshape(self.n, 3)
-        side = self._host_side
-        if side.w is not None:
-            p = side._lift(p)
+        if self.lift is not None:
+            p = self.lift(p)
         x, xl, y, yl, z, zl, zabs = self.layout(p)
         h = self._host
         h[0], h[2], h[4], h[6] = x, y, z, zabs
         if xl is not None:
             h[1], h[3], h[5] = xl, yl, zl
-        if side.w is not None:
-            h[7] = side.w
+        if self.lift is not None:
+            h[7] = self.lift.w
         self._device.copy_to_device(h)
         self._sum[self._blocks, TILE](self._device, self.one, self._c, self.scale, self._out)
         self._out.copy_to_host(out.reshape(self.n, 3))
         return out
-
-
-def pairs_constants_unused(dtype) -> tuple:
-    """Point forces pass the RPY constants of a placeholder radius: one kernel signature, never read."""
-    return pairs.rpy_constants(0.1, dtype)
