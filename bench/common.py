@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 
 from solvers import METHODS, FixedStep, Scene, Tolerance, integrate
 
@@ -68,3 +69,15 @@ def publish(results_dir, stem: str, payload: dict, lines: list[str], command: st
 
     write_json(results_dir / f"{stem}.json", payload, command)
     (results_dir / f"{stem}.md").write_text("\n".join(lines) + "\n" + markdown_footer(command))
+
+
+def best_of(fn, budget_s: float = 1.0, rounds_max: int = 300) -> float:
+    """The best of repeated calls of fn: one call first (compilation, caches), then calls until budget_s has
+    passed and at least 5 were timed (at most rounds_max).  The one timing rule of the bench scripts."""
+    fn()
+    times, start = [], time.perf_counter()
+    while len(times) < rounds_max and (time.perf_counter() - start < budget_s or len(times) < 5):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(min(times))

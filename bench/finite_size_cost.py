@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import solvers  # noqa: F401  (first: fixes the JIT target)
 import numpy as np
 
 from solvers.mobility import FREE_SPACE, WALL, FiniteSize, PointForces, make_kernel, radius_for
+from common import best_of
 from solvers.provenance import markdown_footer, write_json
 from solvers.scene import ball_points
 
@@ -23,14 +23,6 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "finite_size"
 
 
-def best_of(fn, budget_s: float = 1.0, rounds_max: int = 300) -> float:
-    fn()  # compile or load the cache before timing
-    times, start = [], time.perf_counter()
-    while len(times) < rounds_max and (time.perf_counter() - start < budget_s or len(times) < 5):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main(argv=None) -> int:

@@ -29,13 +29,13 @@ import glob
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 import solvers  # noqa: F401  (first: fixes the JIT target)
 import numpy as np
 
 from solvers.mobility import WALL, PointForces, make_kernel
+from common import best_of
 from solvers.provenance import markdown_footer, write_json
 from solvers.scene import ball_points
 
@@ -72,14 +72,6 @@ def errors(p: np.ndarray, kernels: dict) -> dict:
     return {"errors": out, "speed": speed, "extent": extent, "zmin": float(p[:, 2].min())}
 
 
-def best_of(fn, budget_s: float = 1.5, rounds_max: int = 200) -> float:
-    fn()
-    times, start = [], time.perf_counter()
-    while len(times) < rounds_max and (time.perf_counter() - start < budget_s or len(times) < 5):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(min(times))
 
 
 def main(argv=None) -> int:
@@ -115,7 +107,7 @@ def main(argv=None) -> int:
         for rung in ("blake", *RUNGS):
             k = make_kernel(n, WALL, PointForces(rung), precision)
             out = np.empty_like(p)
-            cost[f"{rung}_{precision}"] = best_of(lambda: k(p, out))
+            cost[f"{rung}_{precision}"] = best_of(lambda: k(p, out), 1.5, 200)
     payload = {"rows": rows, "cost_seconds": cost, "n_timing": n, "none_bound": NONE_BOUND,
                "drift_bound": DRIFT_BOUND}
     write_json(OUT / "velocity_error.json", payload, command)

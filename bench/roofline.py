@@ -27,6 +27,7 @@ import numpy as np
 
 from solvers import _jit
 from solvers.mobility import FREE_SPACE, WALL, FiniteSize, PointForces, cpu, make_kernel, radius_for
+from common import best_of
 from solvers.provenance import cpu_model, markdown_footer, write_json
 from solvers.scene import ball_points
 
@@ -159,14 +160,6 @@ def machine_peaks() -> dict:
         numba.set_num_threads(threads)
 
 
-def best_of(fn, budget_s: float = 1.0) -> float:
-    fn()
-    times, start = [], time.perf_counter()
-    while time.perf_counter() - start < budget_s or len(times) < 5:
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main(argv=None) -> int:

@@ -41,7 +41,7 @@ from .ladder import paired
 from .comparison import ALONG_WALL_DEG, EXPERIMENT, broken
 from .equivalence import equivalence_columns, margin_words
 from .markdown import h_key, markdown_table
-from .n_dependence import experiments
+from .n_dependence import _mean_sem, experiments
 from .statistics import lifetimes
 
 DIRECTION_Z = 1.959963984540054  # two-sided 95 %
@@ -79,12 +79,6 @@ def _clopper_pearson(k: int, n: int) -> tuple[float, float]:
     return float(ci.low), float(ci.high)
 
 
-def _mean_se(x) -> tuple[float, float]:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if len(x) < 2:
-        return (float(x.mean()) if len(x) else float("nan")), float("nan")
-    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))
 
 
 def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
@@ -96,11 +90,11 @@ def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
     row = {"drops": len(df), "failed": int((df["status"] < 0).sum()),
            "wall_crossings": int(((df["status"] < 0) & (df["reason"] == "wall_crossing")).sum()),
            "broke": len(b), "censored": len(ok) - len(b)}
-    lnT, lnT_se = _mean_se(np.log(T))
+    lnT, lnT_se = _mean_sem(np.log(T))
     row["T"], row["T_lo"], row["T_hi"] = math.exp(lnT), math.exp(lnT - 1.96 * lnT_se), math.exp(lnT + 1.96 * lnT_se)
-    row["L"], row["L_se"] = _mean_se(L)
-    row["L_lab"], row["L_lab_se"] = _mean_se(L + v0 * T)
-    row["kept"], row["kept_se"] = _mean_se(b["retained"].to_numpy(float) / n_particles)
+    row["L"], row["L_se"] = _mean_sem(L)
+    row["L_lab"], row["L_lab_se"] = _mean_sem(L + v0 * T)
+    row["kept"], row["kept_se"] = _mean_sem(b["retained"].to_numpy(float) / n_particles)
     frags = b["n_fragments"].to_numpy(int)
     k3 = int((frags >= 3).sum())
     row["three_or_more"], row["three_or_more_of"] = k3, len(frags)
@@ -110,7 +104,7 @@ def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
         kw = int((ang <= ALONG_WALL_DEG).sum())
         row["along_wall"], row["along_wall_of"] = kw, len(ang)
         row["along_wall_lo"], row["along_wall_hi"] = _clopper_pearson(kw, len(ang))
-        row["z_at_T"], row["z_at_T_se"] = _mean_se(b["z_at_time"].to_numpy(float))
+        row["z_at_T"], row["z_at_T_se"] = _mean_sem(b["z_at_time"].to_numpy(float))
     return row
 
 
@@ -139,7 +133,7 @@ def direction(shift: float, se: float, toward_sign: float) -> str:
 
 def _shift(a: pd.Series, b: pd.Series) -> tuple[float, float]:
     """Difference of means of two independent samples and its standard error."""
-    (ma, sa), (mb, sb) = _mean_se(a), _mean_se(b)
+    (ma, sa), (mb, sb) = _mean_sem(a), _mean_sem(b)
     return ma - mb, math.hypot(sa, sb)
 
 
