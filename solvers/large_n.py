@@ -95,9 +95,11 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     laws = nd.power_laws(table)
     lab = nd.lab_frame(table)
     meet = nd.where_model_meets_experiments(table, lab)
+    dip = nd.dip_table(data)
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
-    for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet)):
+    for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet),
+                    ("t_quantiles_by_n", dip)):
         t.to_csv(root / f"{name}.csv", index=False)
     planned = ", ".join(f"N = {s.n_particles}: {s.seeds} seeds" for s in sizes)
     t_max = ", ".join(sorted({f"{float(v):g}" for df in data.values() for v in df["t_max"]}))
@@ -117,6 +119,13 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           "## Where the model meets the experiments (between which sizes run it passes each; the power law's "
           "crossing n_star, with n_star_lo/hi at one standard error, only where the sizes lie on a power law)",
           "", markdown_table(meet), "",
+          "## Where in the distribution T moves with N (`t_quantiles_by_n.csv`)", "",
+          "Kaplan-Meier time by which 10, 25, 50 and 75 % of the drops have broken (t10 ... t75, 95 % intervals), "
+          "on two clocks: T, the bending onset, and the split, which the bending criterion does not set. "
+          "rho_T_retained: Spearman correlation over broken drops of T with the particles the body keeps at T.", "",
+          markdown_table(dip), "",
+          "From the smallest size to the next: " + nd.dip_sentence(dip, *sorted(data)[:2]) + "."
+          if len(data) > 1 else "", "",
           markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     nd.figure(table, root, command)
@@ -127,5 +136,5 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
         planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
         held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
                             + " drops" for n, df in sorted(data.items()))
-        update_readme(readme, nd.readme_block(table, laws, lab, meet, held_vs), *nd.README_MARKERS)
-    return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet}
+        update_readme(readme, nd.readme_block(table, laws, lab, meet, held_vs, dip), *nd.README_MARKERS)
+    return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet, "t_quantiles": dip}

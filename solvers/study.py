@@ -401,6 +401,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
              markdown_footer(command)]
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
+    _detail_chart(table, root / "statistical_work_precision_detail.png", command)
     if readme is not None:
         from .report.markdown import update_readme
 
@@ -419,6 +420,67 @@ def _trajectory_rows(path: Path = TRAJECTORY_WORK_PRECISION) -> pd.DataFrame:
 
 
 def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
+    """The figure for a talk: per distance, the shifts of T and L against cost with their 90 % intervals and
+    the declared margins (the TOST the verdicts use), a filled marker where the cell is equivalent at that
+    distance; the failures only where some drop failed.  The detectability bands, every failure panel and
+    the one-trajectory contrast are in the detail figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .report.equivalence import MARGIN_LENGTH, MARGIN_TIME
+
+    hs = list(dict.fromkeys(table["h_over_d"]))
+    lossy = [h for h in hs if int(table.loc[(table["h_over_d"] == h) & (table["cell"] != REFERENCE), "failed"].sum())]
+    columns = len(hs) + (1 if lossy else 0)
+    fig, axes = plt.subplots(2, columns, figsize=(5.2 * columns, 8.2), squeeze=False)
+    methods = sorted({BY_NAME[c].method for c in table["cell"] if c in BY_NAME})
+    for j, h in enumerate(hs):
+        t = table[(table["h_over_d"] == h) & (table["cell"] != REFERENCE)]
+        for i, (q, margin, label) in enumerate((("T", MARGIN_TIME, "shift of T (exp mean ln T) [%]"),
+                                                ("L", MARGIN_LENGTH, "shift of mean (L - V0 T)/D [%]"))):
+            ax = axes[i, j]
+            for k, m, prec, style, g in _method_lines(t, methods):
+                y, lo, hi = (100 * g[f"{q}_{c}"] for c in ("shift", "lo90", "hi90"))
+                ax.errorbar(g["nfev_median"], y, [y - lo, hi - y], fmt=style, color=f"C{k}", capsize=3,
+                            mfc="white", label=f"{m} ({prec}); hollow: not equivalent")
+                eq = g["equivalent"].astype(bool).to_numpy()
+                ax.plot(g["nfev_median"][eq], y[eq], style[0], color=f"C{k}", zorder=3)  # filled: equivalent here
+                _label_cells(ax, g, y, k, below=prec == "float64")
+            ref = table[(table["h_over_d"] == h) & (table["cell"] == REFERENCE)]
+            if not ref.empty:
+                ax.plot(ref["nfev_median"], [0.0], "k*", ms=10, label=f"reference ({BY_NAME[REFERENCE].method} "
+                        f"{BY_NAME[REFERENCE].label}, {BY_NAME[REFERENCE].precision})")
+            for sign in (-1, 1):
+                ax.axhline(sign * 100 * margin, color="k", ls="--", lw=1,
+                           label="declared margin (equivalence.py)" if sign > 0 else None)
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set_xscale("log")
+            ax.set_xlabel("cost per drop: median velocity evaluations")
+            ax.set_ylabel(label)
+            ax.set_title(f"h/D = {h}: 90 % intervals, margin +-{100 * margin:g} %; filled = equivalent (TOST)",
+                         fontsize=9)
+    clean = [str(h) for h in hs if h not in lossy]
+    for i, h in enumerate(lossy[:2]):  # the extra column holds two; the study has two distances
+        _failure_panel(axes[i, -1], table[table["h_over_d"] == h], methods, h)
+        axes[i, -1].set_title(f"h/D = {h}: drops lost to numerical failures"
+                              + (f" (none at h/D = {', '.join(clean)})" if clean else ""), fontsize=9)
+    if len(lossy) == 1:  # the free corner takes the legend
+        handles, labels = axes[1, 0].get_legend_handles_labels()
+        axes[1, -1].axis("off")
+        axes[1, -1].legend(handles, labels, loc="center", fontsize=8)
+    else:
+        axes[1, 0].legend(fontsize=7)
+    fig.text(0.01, 0.005, command + "  (detail: statistical_work_precision_detail.png)", fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _detail_chart(table: pd.DataFrame, path: Path, command: str) -> None:
+    """Every panel: the shifts with their 95 % intervals and the detectability bands, the failures at each
+    distance, and one trajectory's error against cost for contrast."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -477,11 +539,12 @@ def _method_lines(rows: pd.DataFrame, methods: list[str]):
                 yield k, m, prec, style, g.sort_values("nfev_median")
 
 
-def _label_cells(ax, g: pd.DataFrame, y, k: int) -> None:
-    """Each point labelled with its cell's rtol or dt."""
+def _label_cells(ax, g: pd.DataFrame, y, k: int, below: bool = False) -> None:
+    """Each point labelled with its cell's rtol or dt (below it, for the second precision of a method, so
+    that two cells at nearly one cost do not print over each other)."""
     for x, yy, c in zip(g["nfev_median"], y, g["cell"]):
-        ax.annotate(BY_NAME[c].label, (x, yy), xytext=(4, 3), textcoords="offset points", fontsize=6,
-                    color=f"C{k}")
+        ax.annotate(BY_NAME[c].label, (x, yy), xytext=(4, -9 if below else 3), textcoords="offset points",
+                    fontsize=6, color=f"C{k}")
 
 
 def _failure_panel(ax, rows: pd.DataFrame, methods: list[str], h) -> None:

@@ -96,6 +96,17 @@ def test_kaplan_meier_and_logrank_trend():
     assert r["p"] < 1e-6 and r["z"] > 0
 
 
+def test_the_kaplan_meier_band_is_greenwoods_about_the_same_curve():
+    times, events = [1, 2, 2, 3, 4], [True, True, False, True, False]
+    t, s, lo, hi = statistics.kaplan_meier_band(times, events)
+    t0, s0 = statistics.kaplan_meier(times, events)
+    assert np.array_equal(t, t0) and np.array_equal(s, s0)  # the curve the step plots draw
+    se = 0.8 * math.sqrt(1 / (5 * 4))  # Greenwood at t = 1: one of five at risk broke
+    assert math.isclose(lo[1], 0.8 - 1.959963984540054 * se, rel_tol=1e-9) and hi[1] == 1.0  # clipped to [0, 1]
+    assert np.all(lo <= s) and np.all(s <= hi)
+    assert statistics.kaplan_meier_band([1, 2], [False, False])[2].tolist() == [1.0]  # nothing broke: no band
+
+
 def test_blocks_split_the_seeds_into_complete_blocks_of_thirty():
     df = frame_like_paper(np.random.default_rng(RNG_SEED), n=75)
     b = claims.blocks(df)

@@ -166,3 +166,35 @@ def test_sizes_off_a_power_law_are_not_extrapolated():
     row = meet.loc[(2, "mean T/tau")]
     assert row["power_law_p"] < nd.POWER_LAW_P and row["reading"].startswith("not a power law")
     assert math.isnan(row["n_star"]) and row["passes_between_sizes"] == "1400–2800"
+
+
+def test_the_dip_table_finds_a_slow_tail_that_the_larger_size_lacks():
+    rng = np.random.default_rng(SEED)
+    small = synthetic(700, rng, drops=200)
+    slow = small["seed"] % 2 == 1  # half the small drops are slow and have shed more of themselves
+    small.loc[slow & small["broke"], "time"] *= 3.0
+    small.loc[slow & small["broke"], "retained"] = int(0.35 * 700)
+    small["split_time"] = small["time"] + 24.0
+    large = synthetic(1400, rng, drops=200, scale=1.2)  # every drop a little later than the small fast half
+    dip = nd.dip_table({700: small, 1400: large})
+    assert set(dip["clock"]) == {"T", "split"} and len(dip) == 8
+    t = dip[dip["clock"] == "T"].set_index(["n_particles", "h_over_d"])
+    for h in ("inf", "1.77"):
+        assert t.loc[(1400, h), "t10_lo"] > t.loc[(700, h), "t10_hi"]  # the early breakers come later ...
+        assert t.loc[(1400, h), "t75_hi"] < t.loc[(700, h), "t75_lo"]  # ... the slow tail is gone
+        assert t.loc[(700, h), "rho_T_retained"] < -0.5
+        assert t.loc[(700, h), "t10_lo"] <= t.loc[(700, h), "t10"] <= t.loc[(700, h), "t10_hi"]
+    words = nd.dip_sentence(dip, 700, 1400)
+    assert "h/D = inf, T: 10 % by" in words and "(later)" in words and "(earlier)" in words
+    assert words.count("h/D = ") == 4  # both distances, both clocks
+
+
+def test_a_kaplan_meier_quantile_by_hand():
+    from scipy import stats
+
+    from solvers.report.statistics import km_quantile
+
+    data = stats.CensoredData(uncensored=[1.0, 2.0, 3.0, 4.0], right=[10.0])
+    assert km_quantile(data, 0.2)["time"] == 1.0  # S = 0.8 after t = 1
+    assert km_quantile(data, 0.5)["time"] == 3.0  # S = 0.6, then 0.4 at t = 3
+    assert math.isnan(km_quantile(data, 0.9)["time"])  # S stops at 0.2, held up by the censored drop

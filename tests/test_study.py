@@ -18,7 +18,8 @@ def test_the_study_runs_resumes_and_reports(tmp_path, capsys):
     assert err.count("ran 6 drops") == 4  # 3 seeds x 2 h/D per cell
     assert main(argv) == 0
     assert capsys.readouterr().err.count("ran 0 drops (6 already") == 4  # resumed, nothing recomputed
-    for name in ("cells.csv", "cells.md", "verdicts.csv", "cell_verdicts.csv", "statistical_work_precision.png"):
+    for name in ("cells.csv", "cells.md", "verdicts.csv", "cell_verdicts.csv", "statistical_work_precision.png",
+                 "statistical_work_precision_detail.png"):
         assert (tmp_path / name).exists(), name
     assert main(argv[:5] + ["--seeds", "3", "--report-only"]) == 0
 

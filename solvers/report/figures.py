@@ -105,21 +105,49 @@ def survival_axes(ax) -> None:
 
 
 def survival_figure(df, out_dir, command):
-    """Kaplan-Meier: fraction of drops not yet destabilized against t, per h/D (censored at T_k)."""
+    """Kaplan-Meier per h/D as small multiples, each with its 95 % pointwise band, the farthest distance drawn
+    thin in every other panel for reference (censored at T_k); one curve per panel, so no shade has to be told
+    from another."""
     from .markdown import h_key
-    from .statistics import survival_frame
+    from .statistics import KM_CONFIDENCE, kaplan_meier_band, survival_frame
 
     sf = survival_frame(df)
     hs = sorted(set(sf["h_over_d"]), reverse=True)
     if not hs:
         return
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for k, h in enumerate(hs):
+    cols = min(4, len(hs))
+    rows = math.ceil(len(hs) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.6 * rows + 0.6), sharex=True, sharey=True,
+                             squeeze=False)
+    curves = {h: kaplan_meier_band(sf.loc[sf["h_over_d"] == h, "t"], sf.loc[sf["h_over_d"] == h, "event"])
+              for h in hs}
+    t_end = float(sf["t"].max())
+    far = hs[0]
+    for ax, h in zip(axes.flat, hs):
         g = sf[sf["h_over_d"] == h]
-        survival_curve(ax, g, plt.cm.viridis(k / max(1, len(hs) - 1)), f"h/D = {h_key(h)} ({len(g)})")
-    survival_axes(ax)
-    ax.legend(fontsize=7, ncol=2)
+        if h != far:
+            t, s, _, _ = curves[far]
+            ax.step(np.append(t, t_end), np.append(s, s[-1]), where="post", color="0.6", lw=0.9,
+                    label=f"h/D = {h_key(far)}")
+        t, s, lo, hi = curves[h]
+        ax.fill_between(np.append(t, t_end), np.append(lo, lo[-1]), np.append(hi, hi[-1]), step="post",
+                        color="C0", alpha=0.25, lw=0)
+        ax.step(np.append(t, t_end), np.append(s, s[-1]), where="post", color="C0", label=f"h/D = {h_key(h)}")
+        ax.set_title(f"h/D = {h_key(h)}: {len(g)} drops, {int((~g['event']).sum())} censored", fontsize=8)
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())  # decades only: minor labels collide in a small panel
+        ax.set_ylim(0, 1.02)
+        if h != far and ax is axes.flat[1]:
+            ax.legend(fontsize=7, loc="lower left")
+    for ax in axes.flat[len(hs):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("t / tau")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("not yet destabilized")
+    fig.suptitle(f"Kaplan-Meier per h/D with its {100 * KM_CONFIDENCE:g} % pointwise band (Greenwood); grey: "
+                 f"h/D = {h_key(far)}, for comparison", fontsize=9)
     save_figure(plt, fig, out_dir, "survival.png", command)
 
 
@@ -231,7 +259,8 @@ def blocks_figure(block_rows, t4, out_dir, command):
     whole = t4.set_index("h_over_d").loc[hs]
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.3))
     xs = np.arange(len(hs))
-    for ax, q, label in ((axes[0], "length", "(L - V0 T)/D"), (axes[1], "time", "T/tau")):
+    for ax, q, label in ((axes[0], "length", "mean (L - V0 T)/D"),
+                         (axes[1], "time", "T/tau, geometric mean exp(mean ln T), as Table IV")):
         for i, h in enumerate(hs):
             g = block_rows[block_rows["h_over_d"] == h]
             ax.plot(np.full(len(g), i) + np.linspace(-0.2, 0.2, len(g)), g[q], "o", color="0.55", ms=4,

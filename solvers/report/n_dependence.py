@@ -38,7 +38,7 @@ from . import paper
 from .comparison import ALONG_WALL_DEG, broken
 from .figures import save_figure
 from .markdown import h_key
-from .statistics import km_times, lifetimes
+from .statistics import km_quantile, km_times, lifetimes
 from ..mobility import radius_for, v0_in_d_per_tau
 
 LAB_SIZES = ("I", "II")  # the paper's radius rules, each giving V0 at N
@@ -107,6 +107,68 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             row["nfev_per_tau_median"] = float(per_tau.median()) if len(per_tau) else float("nan")
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+DIP_FRACTIONS = (0.1, 0.25, 0.5, 0.75)  # the fractions broken whose times the dip table compares across N
+DIP_CLOCKS = {"T": "time", "split": "split_time"}  # the bending onset, and the split, which no bending rule sets
+
+
+def _clock_lifetimes(g: pd.DataFrame, column: str):
+    ok = (g["status"] >= 0) & g["broke"].astype(bool) & g[column].notna()
+    return stats.CensoredData(uncensored=g.loc[ok, column].to_numpy(float),
+                              right=g.loc[~ok, "t_final"].to_numpy(float))
+
+
+def dip_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
+    """Where in the distribution of T the change with N sits: per N, h/D and clock (T, and the split, which
+    the bending criterion does not touch), the Kaplan-Meier time by which 10, 25, 50 and 75 % of the drops
+    have broken, with 95 % intervals.  Censoring at T_k does not bias these (a quantile below the censored
+    fraction's level is read from drops that all broke before T_k).  Beside them, over broken drops, the
+    Spearman correlation of T with the fraction of particles the body keeps at T: a slow drop that has shed
+    more of itself would show it negative."""
+    rows = []
+    for n_particles, df in sorted(frames.items()):
+        for h, g in sorted(df.groupby("h_over_d"), key=lambda kv: -kv[0]):
+            b = broken(g)
+            rho = (stats.spearmanr(b["time"].astype(float), b["retained"].astype(float))
+                   if len(b) > 2 and b["retained"].nunique() > 1 and b["time"].nunique() > 1 else None)
+            for clock, column in DIP_CLOCKS.items():
+                if column not in g:
+                    continue
+                life = _clock_lifetimes(g, column)
+                row = {"n_particles": int(n_particles), "h_over_d": h_key(h), "clock": clock, "drops": len(g),
+                       "censored": int(life.num_censored())}
+                for f in DIP_FRACTIONS:
+                    q = km_quantile(life, f)
+                    tag = f"t{int(round(100 * f))}"
+                    row[tag], row[f"{tag}_lo"], row[f"{tag}_hi"] = q["time"], q["lo"], q["hi"]
+                row["rho_T_retained"] = float(rho.statistic) if rho is not None else float("nan")
+                row["rho_T_retained_p"] = float(rho.pvalue) if rho is not None else float("nan")
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def dip_sentence(dip: pd.DataFrame, small: int, large: int) -> str:
+    """What the dip table says about the step from N = small to N = large, in its own numbers: for each h/D
+    and clock, the times by which 10 ... 75 % have broken at both sizes, and whether each interval pair
+    separates (up, down, or overlapping)."""
+    parts = []
+    for (h, clock), g in dip.groupby(["h_over_d", "clock"], sort=False):
+        a, b = g[g["n_particles"] == small], g[g["n_particles"] == large]
+        if a.empty or b.empty:
+            continue
+        a, b = a.iloc[0], b.iloc[0]
+        steps = []
+        for f in DIP_FRACTIONS:
+            tag = f"t{int(round(100 * f))}"
+            if not (np.isfinite(a[tag]) and np.isfinite(b[tag])):
+                continue
+            up = np.isfinite(a[f"{tag}_hi"]) and b[f"{tag}_lo"] > a[f"{tag}_hi"]
+            down = np.isfinite(b[f"{tag}_hi"]) and b[f"{tag}_hi"] < a[f"{tag}_lo"]
+            word = "later" if up else "earlier" if down else "intervals overlap"
+            steps.append(f"{100 * f:g} % by {a[tag]:.0f} → {b[tag]:.0f} ({word})")
+        parts.append(f"h/D = {h}, {clock}: " + ", ".join(steps))
+    return "; ".join(parts)
 
 
 def power_law(n, q, q_err) -> dict:
@@ -309,7 +371,8 @@ README_MARKERS = ("<!-- large-n:begin (written by python -m solvers large-n --re
                   "<!-- large-n:end -->")
 
 
-def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, meet: pd.DataFrame, held: str) -> str:
+def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, meet: pd.DataFrame, held: str,
+                 dip: pd.DataFrame | None = None) -> str:
     """The README's generated block on the N dependence: what is held, one row per N and h/D, the exponents, and
     the laboratory frame beside the experiments.  Every number comes from the tables written beside it."""
     def pm(v, e, fmt=".3g"):
@@ -381,6 +444,16 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
                      f"({r['experiment']:.0f}): {passes} (model minus experiment in model SEMs, by N: "
                      f"{r['model_minus_experiment_in_model_sem']}); power-law exponent {r['exponent']:.3f} ± "
                      f"{r['exponent_err']:.2g}: {r['reading']}{where}.")
+    sizes = sorted(set(table["n_particles"]))
+    if dip is not None and len(dip) and len(sizes) > 1:
+        rho = dip[dip["clock"] == "T"].set_index(["n_particles", "h_over_d"])["rho_T_retained"]
+        lines.append(f"- Where T moves from N = {sizes[0]} to {sizes[1]}, by the Kaplan–Meier times by which 10, 25, "
+                     f"50 and 75 % have broken (`results/large_n/t_quantiles_by_n.csv`, 95 % intervals; 'later' and "
+                     f"'earlier' where the intervals separate): {dip_sentence(dip, sizes[0], sizes[1])}. Spearman ρ "
+                     "of T with the fraction kept at T, over broken drops: "
+                     + "; ".join(f"N = {n}: " + ", ".join(f"{rho[(n, h)]:+.2f} (h/D {h})" for h in
+                                                         dip.loc[dip["n_particles"] == n, "h_over_d"].unique())
+                                 for n in sizes) + ".")
     return "\n".join(lines)
 
 

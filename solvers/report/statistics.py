@@ -39,19 +39,52 @@ def kaplan_meier(times, events):
     return np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities]
 
 
+KM_CONFIDENCE = 0.95  # every Kaplan-Meier interval the reports print or draw
+
+
+def _km_band(sf, confidence: float = KM_CONFIDENCE):
+    """The pointwise band of one Kaplan-Meier estimate (scipy's Greenwood form, clipped to [0, 1])."""
+    with warnings.catch_warnings():  # undefined where S is 0 or 1; harmless there
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return sf.confidence_interval(confidence)
+
+
+def kaplan_meier_band(times, events, confidence: float = KM_CONFIDENCE):
+    """(t, S, low, high) from 0 and just after each distinct event time, for step plots with their band;
+    the same estimate and band as km_times."""
+    e = np.asarray(events, bool)
+    t = np.asarray(times, float)
+    if not e.any():
+        return np.array([0.0]), np.array([1.0]), np.array([1.0]), np.array([1.0])
+    sf = stats.ecdf(stats.CensoredData(uncensored=t[e], right=t[~e])).sf
+    band = _km_band(sf, confidence)
+    lo = np.nan_to_num(band.low.probabilities, nan=0.0)
+    hi = np.nan_to_num(band.high.probabilities, nan=1.0)
+    return np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities], np.r_[1.0, lo], np.r_[1.0, hi]
+
+
 def _first_below(curve, level: float) -> float:
     below = np.flatnonzero(curve.probabilities <= level)
     return float(curve.quantiles[below[0]]) if len(below) else float("nan")
 
 
-def km_times(data: "stats.CensoredData", confidence: float = 0.95) -> dict:
+def km_quantile(data: "stats.CensoredData", fraction_broken: float, confidence: float = KM_CONFIDENCE) -> dict:
+    """The time by which `fraction_broken` of the drops have broken (S falls to 1 - fraction_broken), with
+    the interval where the pointwise band crosses that level (Brookmeyer and Crowley's construction, as
+    km_times does for the median); nan where censoring stops S above the level."""
+    sf = stats.ecdf(data).sf
+    band = _km_band(sf, confidence)
+    level = 1.0 - fraction_broken
+    return {"time": _first_below(sf, level), "lo": _first_below(band.low, level),
+            "hi": _first_below(band.high, level)}
+
+
+def km_times(data: "stats.CensoredData", confidence: float = KM_CONFIDENCE) -> dict:
     """From one Kaplan-Meier estimate: the median lifetime with its interval (where the pointwise band of
     S crosses 1/2, as Brookmeyer and Crowley do) and the quartiles (S falls to 3/4 and to 1/4).  Each is
     nan where censoring stops S above its level (the median: more than half censored)."""
     sf = stats.ecdf(data).sf
-    with warnings.catch_warnings():  # the band is undefined where S is 0 or 1 (log-log form); not where it crosses 1/2
-        warnings.simplefilter("ignore", RuntimeWarning)
-        band = sf.confidence_interval(confidence)
+    band = _km_band(sf, confidence)  # undefined where S is 0 or 1, not where it crosses 1/2
     return {"median": _first_below(sf, 0.5), "median_lo": _first_below(band.low, 0.5),  # the lower band crosses first
             "median_hi": _first_below(band.high, 0.5), "q25": _first_below(sf, 0.75), "q75": _first_below(sf, 0.25)}
 
