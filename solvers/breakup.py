@@ -174,8 +174,14 @@ def nearest_sq(xs, ys, zs, out):
 
 
 @kernel(fastmath=False)
-def close_pairs(xs, ys, zs, order, r2, pairs):
-    """Original indices of the pairs closer than sqrt(r2) (d^2 <= r2) into pairs; their count, -1 if it is full."""
+def close_pairs(xs, ys, zs, order, r2, pairs, d2):
+    """Original indices of the pairs closer than sqrt(r2) (d^2 <= r2) into pairs, in scan order, and each
+    pair's d^2 into d2; their count, -1 if it is full.
+
+    The pairs within a shorter link are exactly those of this list whose d2 is within its r2, in the same
+    order (the scan stops a row only where dx^2 alone exceeds r2): SnapshotGeometry filters one scan at the
+    widest link instead of scanning again for each.
+    """
     n = xs.shape[0]
     m = 0
     for k in range(n):
@@ -185,11 +191,13 @@ def close_pairs(xs, ys, zs, order, r2, pairs):
                 break
             dy = ys[j] - ys[k]
             dz = zs[j] - zs[k]
-            if dx * dx + dy * dy + dz * dz <= r2:
+            dd = dx * dx + dy * dy + dz * dz
+            if dd <= r2:
                 if m == pairs.shape[0]:
                     return -1
                 pairs[m, 0] = order[k]
                 pairs[m, 1] = order[j]
+                d2[m] = dd
                 m += 1
     return m
 
@@ -208,10 +216,15 @@ class SnapshotGeometry:
     Neighbours come from a sweep along the gravity axis (the drop and its tail
     are long in x), not a kd-tree: on the snapshots of six drops it gave labels
     and link lengths bit-identical to SciPy's cKDTree in 2-5x less time.
+    widest_link: the longest link any detector will ask for; the pairs are then
+    found once, at that link, and every shorter link's are a filter of them (the
+    same pairs in the same order, so the same labels).
     """
 
-    def __init__(self, pos: np.ndarray):
+    def __init__(self, pos: np.ndarray, widest_link: float | None = None):
         self.pos = pos
+        self.widest_link = widest_link
+        self._pairs = None  # (pairs, d2) at widest_link
         self.order = np.argsort(pos[:, 0], kind="stable")
         s = pos[self.order]
         self.xs, self.ys, self.zs = (np.ascontiguousarray(s[:, k]) for k in range(3))
@@ -229,19 +242,31 @@ class SnapshotGeometry:
             self._d_nn = float(np.median(np.sqrt(d2)))
         return self._d_nn
 
+    def _close_pairs(self, r2: float) -> tuple[np.ndarray, np.ndarray]:
+        capacity = 8 * len(self.pos)
+        while True:
+            pairs = np.empty((capacity, 2), dtype=np.int64)
+            d2 = np.empty(capacity)
+            m = close_pairs(self.xs, self.ys, self.zs, self.order, r2, pairs, d2)
+            if m >= 0:
+                return pairs[:m], d2[:m]
+            capacity *= 4  # a dense cluster: more than 8 links per particle
+
     def labels(self, link: float) -> tuple[np.ndarray, float]:
         """Single-linkage labels at link x median nearest-neighbour distance, and that length."""
         if link not in self._labels:
             length = link * self.median_nn
-            capacity = 8 * len(self.pos)
-            while True:
-                pairs = np.empty((capacity, 2), dtype=np.int64)
-                m = close_pairs(self.xs, self.ys, self.zs, self.order, length * length, pairs)
-                if m >= 0:
-                    break
-                capacity *= 4  # a dense cluster: more than 8 links per particle
+            r2 = length * length
+            if self.widest_link is not None and link <= self.widest_link:
+                if self._pairs is None:
+                    wide = self.widest_link * self.median_nn
+                    self._pairs = self._close_pairs(wide * wide)
+                pairs, d2 = self._pairs
+                pairs = pairs if link == self.widest_link else pairs[d2 <= r2]
+            else:
+                pairs, _ = self._close_pairs(r2)
             labels = np.empty(len(self.pos), dtype=np.int32)
-            component_labels(pairs[:m], labels)
+            component_labels(pairs, labels)
             self._labels[link] = (labels, length)
         return self._labels[link]
 
@@ -496,6 +521,7 @@ class DetectorBank:
         self.main = BreakupDetector(n_particles, x0, params, keep_snapshots=keep_snapshots)
         self.variants = {name: BreakupDetector(n_particles, x0, replace(self.main.params, **change))
                          for name, change in (variants or VARIANTS).items()}
+        self.widest_link = max(d.params.link for d in (self.main, *self.variants.values()))
 
     @property
     def outcome(self):
@@ -513,7 +539,7 @@ class DetectorBank:
         return self.main.history
 
     def __call__(self, t: float, y: np.ndarray) -> bool:
-        geometry = SnapshotGeometry(y.reshape(self.main.n, 3))
+        geometry = SnapshotGeometry(y.reshape(self.main.n, 3), self.widest_link)
         main_done = self.main(t, y, geometry)
         all_done = all([d(t, y, geometry) for d in self.variants.values()])
         if not main_done:

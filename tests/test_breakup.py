@@ -357,3 +357,34 @@ def test_a_bend_from_the_first_snapshot_is_noise_and_never_puts_t_at_zero():
     det = BreakupDetector(700, x0=0.0)
     run(det, frames)
     assert det.outcome.broke and det.outcome.time == pytest.approx(20.0) == det.outcome.split_time
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), links=st.lists(st.floats(1.0, 4.0), min_size=1, max_size=4))
+def test_one_scan_at_the_widest_link_gives_every_shorter_links_labels_bit_for_bit(seed, links):
+    from solvers.breakup import SnapshotGeometry
+
+    rng = np.random.default_rng(seed)
+    pos = np.vstack([torus(rng, 300, bend=rng.uniform(0, 2)), blob(rng, 150, np.array([0.5, 1.5, 5.0])),
+                     tail(rng, 40)])
+    shared = SnapshotGeometry(pos, widest_link=max(links))
+    for link in links:
+        alone = SnapshotGeometry(pos).labels(link)
+        labels, length = shared.labels(link)
+        assert length == alone[1] and np.array_equal(labels, alone[0])
+
+
+def test_the_bank_decides_as_each_detector_would_alone():
+    rng = np.random.default_rng(RNG_SEED + 1)
+    frames = []
+    for k in range(90):
+        sep = -0.15 if k < 15 else 0.08 * (k - 15)  # one drop, then two pulling apart, a tail throughout
+        frames.append(np.vstack([blob(rng, 330, np.array([0.0, -0.35 - sep, 5.0])),
+                                 blob(rng, 330, np.array([0.0, 0.35 + sep, 5.0])), tail(rng, 40)]))
+    bank = DetectorBank(700, x0=0.0)
+    stop = run(bank, frames)
+    seen = frames[:int(round(stop / 2.0)) + 1]  # what the bank saw, up to its stop
+    alone = {name: BreakupDetector(700, 0.0, d.params) for name, d in bank.variants.items()}
+    for name, det in alone.items():
+        run(det, seen)
+        assert det.outcome.as_dict() == bank.variant_outcomes()[name].as_dict(), name
