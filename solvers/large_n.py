@@ -128,7 +128,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           if len(data) > 1 else "", "",
           markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
-    nd.figure(table, root, command)
+    nd.figure(table, root, command, lab)
     nd.survival_by_n(data, root, command)
     if readme is not None:
         from .report.markdown import update_readme

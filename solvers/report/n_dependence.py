@@ -36,6 +36,7 @@ from scipy import stats
 
 from . import paper
 from .comparison import ALONG_WALL_DEG, broken
+from .comparison import EXPERIMENT as ALONG_WALL_EXPERIMENT
 from .figures import save_figure
 from .markdown import h_key
 from .statistics import km_quantile, km_times, lifetimes
@@ -321,15 +322,20 @@ def where_model_meets_experiments(table: pd.DataFrame, lab: pd.DataFrame) -> pd.
     return pd.DataFrame(rows)
 
 
-def figure(table: pd.DataFrame, out_dir, command: str) -> None:
-    """Each statistic against N, one line per h/D; L and T on log-log axes with the experiments beside."""
+def figure(table: pd.DataFrame, out_dir, command: str, lab: pd.DataFrame | None = None) -> None:
+    """Each statistic against N, one line per h/D; L and T on log-log axes with the experiments beside.  The
+    length is drawn in the laboratory frame, the experiments' (V0 T added with V0 of model I at each N,
+    model II's hollow beside it), so that points and bands are in one frame."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     exp = experiments().set_index("h_over_d")
-    panels = (("time", "T / tau", True), ("length", "(L - V0 T) / D", True),
+    lab = lab_frame(table) if lab is None else lab
+    table = table.merge(lab[["n_particles", "h_over_d", "L_lab_I", "L_lab_I_err", "L_lab_II", "L_lab_II_err"]],
+                        on=["n_particles", "h_over_d"], how="left")
+    panels = (("time", "T / tau", True), ("L_lab_I", "L / D, laboratory frame", True),
               ("retained_fraction", "fraction kept in the body at T", False),
               ("three_or_more", "rate of >= 3 fragments", False), ("along_wall", "centre line along the wall", False),
               ("h_at_T", "distance from the wall at T / D", False))
@@ -341,18 +347,25 @@ def figure(table: pd.DataFrame, out_dir, command: str) -> None:
                 err = ([g[q] - g[f"{q}_lo"], g[f"{q}_hi"] - g[q]] if exact else g[f"{q}_err"])
                 ax.errorbar(g["n_particles"], g[q], err, fmt="o-", capsize=3, color=f"C{k}",
                             label=f"model, h/D = {h}" + (" (mean of broken)" if q == "time" else "")
-                            + (" (exact 95 %)" if exact else ""))
+                            + (" (exact 95 %)" if exact else "") + (", V0 of model I" if q == "L_lab_I" else ""))
+            if q == "L_lab_I" and g["L_lab_II"].notna().any():
+                ax.errorbar(g["n_particles"] * 1.03, g["L_lab_II"], g["L_lab_II_err"], fmt="o", mfc="none",
+                            capsize=3, color=f"C{k}", label=f"model, h/D = {h}, V0 of model II")
             if q == "time" and g["km_median_time"].notna().any():  # censoring-free, beside the biased mean
                 lo, hi = g["km_median_time_lo"], g["km_median_time_hi"]
                 ax.errorbar(g["n_particles"] * 1.03, g["km_median_time"],
                             [g["km_median_time"] - lo, (hi - g["km_median_time"]).fillna(0.0)],
                             fmt="s--", capsize=3, color=f"C{k}", mfc="none",
                             label=f"model, h/D = {h} (Kaplan-Meier median, 95 %)")
-            if q in ("time", "length") and h in exp.index:
+            if q in ("time", "L_lab_I") and h in exp.index:
                 e = exp.loc[h]
                 v, err = (e["T_over_tau"], e["T_over_tau_err"]) if q == "time" else (e["L_over_D"], e["L_over_D_err"])
-                ax.axhspan(v - err, v + err, color=f"C{k}", alpha=0.15,
-                           label=f"experiment, h = {e['h_mm']:g} mm" + (" (lab frame)" if q == "length" else ""))
+                ax.axhspan(v - err, v + err, color=f"C{k}", alpha=0.15, label=f"experiment, h = {e['h_mm']:g} mm")
+            if q == "along_wall" and h == h_key(ALONG_WALL_EXPERIMENT["h_over_d"]):
+                k_e, n_e = ALONG_WALL_EXPERIMENT["along_wall"], ALONG_WALL_EXPERIMENT["drops"]
+                ci = stats.binomtest(k_e, n_e).proportion_ci(0.95, method="exact")
+                ax.axhspan(ci.low, ci.high, color=f"C{k}", alpha=0.15,
+                           label=f"experiments, h = 2 mm: {k_e} of {n_e} (exact 95 %)")
         ax.set_xscale("log")
         sizes = sorted(table["n_particles"].unique())  # ticks at the sizes run, not the log axis's crowded minors
         ax.set_xticks(sizes, [f"{n:g}" for n in sizes])
@@ -363,7 +376,8 @@ def figure(table: pd.DataFrame, out_dir, command: str) -> None:
         ax.set_ylabel(label)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    fig.suptitle("The drop's statistics against the particle number N (mean and standard error)", fontsize=10)
+    fig.suptitle("The drop's statistics against the particle number N: means with standard errors, rates with exact 95 % "
+                 "intervals, the length in the laboratory frame", fontsize=10)
     save_figure(plt, fig, out_dir, "n_dependence.png", command)
 
 
