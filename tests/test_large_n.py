@@ -198,3 +198,18 @@ def test_a_kaplan_meier_quantile_by_hand():
     assert km_quantile(data, 0.2)["time"] == 1.0  # S = 0.8 after t = 1
     assert km_quantile(data, 0.5)["time"] == 3.0  # S = 0.6, then 0.4 at t = 3
     assert math.isnan(km_quantile(data, 0.9)["time"])  # S stops at 0.2, held up by the censored drop
+
+
+def test_the_laboratory_frame_reads_the_experiments_T_both_ways():
+    rng = np.random.default_rng(SEED)
+    t = nd.n_table({700: synthetic(700, rng)})
+    lab = nd.lab_frame(t)
+    assert np.allclose(lab["time_geometric"], np.exp(t["ln_time"]))
+    assert np.allclose(lab["time_geometric_err"], lab["time_geometric"] * t["ln_time_err"])
+    wall = lab[lab["h_over_d"] == "1.77"].iloc[0]
+    exp = nd.experiments().set_index("h_over_d").loc["1.77"]
+    assert math.isclose(wall["T_geometric_minus_experiment_sigma"],
+                        (wall["time_geometric"] - exp["T_over_tau"]) / math.hypot(wall["time_geometric_err"],
+                                                                                exp["T_over_tau_err"]))
+    assert wall["time_geometric"] < wall["time"]  # a geometric mean never exceeds the arithmetic one
+    assert nd.EXPERIMENT_T_READING in ("geometric", "arithmetic")

@@ -43,6 +43,11 @@ from .statistics import km_quantile, km_times, lifetimes
 from ..mobility import radius_for, v0_in_d_per_tau
 
 LAB_SIZES = ("I", "II")  # the paper's radius rules, each giving V0 at N
+# How the experiments' Table II averages T.  The paper's text (Sec. IV, after its Fig. of the T statistics):
+# "the average destabilization time is evaluated as the exponential function of the mean ln(T/tau)
+# throughout this paper (both in the numerical simulations and the experiments)"; its appendix writes the
+# experiments' mean as the arithmetic (1/n) sum chi_i.  Both readings are compared; the text names the geometric.
+EXPERIMENT_T_READING = "geometric"
 
 
 def v0_fraction(size: str, n: int) -> float:
@@ -261,9 +266,15 @@ def lab_frame(table: pd.DataFrame) -> pd.DataFrame:
             row[f"L_lab_{size}"], row[f"L_lab_{size}_err"] = lab, lab_err
             if e is not None:
                 row[f"L_lab_{size}_minus_experiment_sigma"] = (lab - e["L_over_D"]) / math.hypot(lab_err, e["L_over_D_err"])
+        # the two readings of the experiments' average T (EXPERIMENT_T_READING): arithmetic over broken drops,
+        # and exp(mean ln T), Table IV's, with its error carried from ln T
+        row["time_geometric"] = math.exp(r["ln_time"])
+        row["time_geometric_err"] = row["time_geometric"] * r["ln_time_err"]
         if e is not None:
             row["L_experiment"], row["T_experiment"] = e["L_over_D"], e["T_over_tau"]
             row["T_minus_experiment_sigma"] = (r["time"] - e["T_over_tau"]) / math.hypot(r["time_err"], e["T_over_tau_err"])
+            row["T_geometric_minus_experiment_sigma"] = ((row["time_geometric"] - e["T_over_tau"])
+                                                         / math.hypot(row["time_geometric_err"], e["T_over_tau_err"]))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -442,12 +453,16 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         lines.append(f"- The experiment at h = {e['h_mm']:g} mm (model h/D = {h}): L/D = {e['L_over_D']:.0f} ± "
                      f"{e['L_over_D_err']:.0f}, T/τ = {e['T_over_tau']:.0f} ± {e['T_over_tau_err']:.0f}. The model's "
                      "laboratory-frame L/D with V0 at each N from model I … model II (V0 T/D = 5/(12 N d/D) T/τ), then "
-                     "its mean T/τ, each minus the experiment in combined errors: "
+                     "its T/τ under both readings of the experiments' average, each minus the experiment in combined errors: "
                      + "; ".join(f"N = {int(r['n_particles'])} (V0 T/D = {100 * r['v0_I']:.2g} … "
                                  f"{100 * r['v0_II']:.2g} % of T/τ): {r['L_lab_I']:.0f} … {r['L_lab_II']:.0f} "
                                  f"({r['L_lab_I_minus_experiment_sigma']:+.1f} … "
-                                 f"{r['L_lab_II_minus_experiment_sigma']:+.1f} σ), T {r['time']:.0f} "
-                                 f"({r['T_minus_experiment_sigma']:+.1f} σ)" for _, r in at.iterrows()) + ".")
+                                 f"{r['L_lab_II_minus_experiment_sigma']:+.1f} σ), T {r['time_geometric']:.0f} "
+                                 f"as exp(mean ln T) ({r['T_geometric_minus_experiment_sigma']:+.1f} σ), "
+                                 f"{r['time']:.0f} as the arithmetic mean ({r['T_minus_experiment_sigma']:+.1f} σ)"
+                                 for _, r in at.iterrows()) + ". The paper's text says the experiments' T, too, "
+                     f"is exp(mean ln T) (the {EXPERIMENT_T_READING} reading; `EXPERIMENT_T_READING` in "
+                     "`solvers/report/n_dependence.py`).")
     for _, r in meet.iterrows():
         where = ("" if not np.isfinite(r["n_star"]) else
                  f"; the power law equals it at N ≈ {r['n_star']:.3g} (one σ: {r['n_star_lo']:.3g} … "
