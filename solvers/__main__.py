@@ -209,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     ln.add_argument("--rtol", type=float, help="ode113's rtol, atol = 1e-3 rtol (default: the paper's 1e-3 / 1e-6); "
                                                "give such a run its own --root")
+    ln.add_argument("--sensitivity", action="store_true",
+                    help="also run the detector variants (each drop 60 tau past break-up); give such a run its own "
+                         "--root, and the store target (SUSPENSION_DROPS_TARGET) of the stores it repeats")
     mov = sub.add_parser("movie", help="draw a drop breaking up (GIF or MP4) from its stored trajectory",
                          description="One drop of a store that kept its trajectory (tables --trajectory-seeds), "
                                      "drawn frame by frame from the stored positions: the wall, the body's "
@@ -457,7 +460,8 @@ def main(argv=None) -> int:
                 executor = (DaskExecutor(args.scheduler) if args.scheduler
                             else LocalExecutor(args.workers, target=large_n.STUDY.target))
                 counts = large_n.STUDY.run(executor, sizes, args.seeds, args.root, progress=not args.no_progress,
-                                           t_max=args.t_max, backend=args.backend, rtol=args.rtol)
+                                           t_max=args.t_max, backend=args.backend, rtol=args.rtol,
+                                           sensitivity=args.sensitivity)
                 for name, c in counts.items():
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
             # the report covers every planned size the root holds, not only the ones this call ran

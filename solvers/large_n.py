@@ -38,15 +38,18 @@ class Size:
         return Path(root) / self.name
 
     def specs(self, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu",
-              rtol: float | None = None) -> list:
+              rtol: float | None = None, sensitivity: bool = False) -> list:
         """The size's drops at the paper's protocol; rtol (issue 31's tolerance check at large N) moves the
-        tolerance with atol = 1e-3 rtol, as the work-precision study's cells do."""
+        tolerance with atol = 1e-3 rtol, as the work-precision study's cells do; sensitivity also runs the
+        detector variants (issue 31's detector check at large N: the same seeds again, in the arithmetic that
+        made them, so that the main detector's outcome is the stored one)."""
         from .ensemble import make_specs
         from .integrators import Tolerance
 
         control = Tolerance() if rtol is None else Tolerance(rtol, 1e-3 * rtol)
         return make_specs(self.n_particles, list(LARGE_N_H), self.seeds if seeds is None else seeds, "ode113",
-                          control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend)
+                          control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend,
+                          sensitivity=sensitivity)
 
 
 SIZES = (Size(1400, 100), Size(2800, 50), Size(7100, 10))
@@ -96,10 +99,13 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     lab = nd.lab_frame(table)
     meet = nd.where_model_meets_experiments(table, lab)
     dip = nd.dip_table(data)
+    trends = nd.variant_trends(data)
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet),
-                    ("t_quantiles_by_n", dip)):
+                    ("t_quantiles_by_n", dip), ("variant_trends", trends)):
+        if t.empty and name == "variant_trends":  # only where some size ran with the variants
+            continue
         t.to_csv(root / f"{name}.csv", index=False)
     planned = ", ".join(f"N = {s.n_particles}: {s.seeds} seeds" for s in sizes)
     t_max = ", ".join(sorted({f"{float(v):g}" for df in data.values() for v in df["t_max"]}))
@@ -124,6 +130,11 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           "on two clocks: T, the bending onset, and the split, which the bending criterion does not set. "
           "rho_T_retained: Spearman correlation over broken drops of T with the particles the body keeps at T.", "",
           markdown_table(dip), "",
+          *(["## The N dependence under each detector variant (`variant_trends.csv`)", "",
+             "Per variant and step between sizes: the change of mean ln T and of mean (L - V0 T)/D over broken "
+             "drops, its standard error and z; the Kaplan-Meier median of T at both ends. Only sizes whose drops "
+             "ran with the variants enter a variant's rows.", "", markdown_table(trends), ""]
+            if len(trends) and (trends["variant"] != nd.MAIN_DETECTOR).any() else []),
           "From the smallest size to the next: " + nd.dip_sentence(dip, *sorted(data)[:2]) + "."
           if len(data) > 1 else "", "",
           markdown_footer(command)]

@@ -213,3 +213,30 @@ def test_the_laboratory_frame_reads_the_experiments_T_both_ways():
                                                                                 exp["T_over_tau_err"]))
     assert wall["time_geometric"] < wall["time"]  # a geometric mean never exceeds the arithmetic one
     assert nd.EXPERIMENT_T_READING in ("geometric", "arithmetic")
+
+
+def test_variant_trends_report_each_variants_step_between_sizes():
+    rng = np.random.default_rng(SEED)
+    frames = {700: synthetic(700, rng), 1400: synthetic(1400, rng, scale=0.8)}
+    for n, df in frames.items():  # one variant that sees every break-up 10 % later
+        for f in ("broke", "time", "length", "n_fragments", "retained", "orientation_deg", "split_time",
+                  "z_at_time"):
+            df[f"variants/bend_0.7/{f}"] = df[f] * 1.1 if f in ("time", "split_time") else df[f]
+    tr = nd.variant_trends(frames)
+    assert set(tr["variant"]) == {nd.MAIN_DETECTOR, "bend_0.7"} and len(tr) == 4
+    for _, r in tr.iterrows():
+        assert r["from_n"] == 700 and r["to_n"] == 1400
+        assert r["ln_time_change"] < 0 and r["ln_time_change_z"] < -5  # T falls by a fifth at both
+        assert math.isclose(r["ln_time_change_z"], r["ln_time_change"] / r["ln_time_change_err"])
+    main = tr[tr["variant"] == nd.MAIN_DETECTOR].set_index("h_over_d")["ln_time_change"]
+    late = tr[tr["variant"] == "bend_0.7"].set_index("h_over_d")["ln_time_change"]
+    assert np.allclose(main, late)  # a constant factor on T at both sizes leaves the step in ln T unchanged
+    assert nd.variant_trends({700: frames[700]}).empty  # one size: no step
+
+
+def test_the_sizes_can_run_with_the_detector_variants():
+    from solvers import large_n
+
+    specs = large_n.BY_N[1400].specs(seeds=1, sensitivity=True)
+    assert len(specs) == 2 and all(s.sensitivity for s in specs)
+    assert not any(s.sensitivity for s in large_n.BY_N[1400].specs(seeds=1))

@@ -177,6 +177,44 @@ def dip_sentence(dip: pd.DataFrame, small: int, large: int) -> str:
     return "; ".join(parts)
 
 
+MAIN_DETECTOR = "main"
+
+
+def variant_trends(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
+    """Does the N dependence survive each detector variant?  Per variant (the main detector as "main"), h/D
+    and step between successive sizes: the change of mean ln T and of mean (L - V0 T)/D over broken drops,
+    with its standard error (the sizes are independent samples) and z, and the Kaplan-Meier median of T at
+    both ends.  A size enters a variant's rows only where its drops ran with the variants (sensitivity)."""
+    from .tables import variant_frames
+
+    per_variant: dict[str, dict[int, pd.DataFrame]] = {}
+    for n_particles, df in frames.items():
+        per_variant.setdefault(MAIN_DETECTOR, {})[n_particles] = df
+        for name, v in variant_frames(df).items():
+            per_variant.setdefault(name, {})[n_particles] = v
+    rows = []
+    for name, by_n in per_variant.items():
+        if len(by_n) < 2:
+            continue
+        t = n_table(by_n).set_index(["n_particles", "h_over_d"])
+        sizes = sorted(by_n)
+        for h in t.index.get_level_values("h_over_d").unique():
+            for small, large in zip(sizes, sizes[1:]):
+                if (small, h) not in t.index or (large, h) not in t.index:
+                    continue
+                a, b = t.loc[(small, h)], t.loc[(large, h)]
+                row = {"variant": name, "h_over_d": h, "from_n": small, "to_n": large,
+                       "broke_from": int(a["broke"]), "broke_to": int(b["broke"])}
+                for q in ("ln_time", "length"):
+                    d = b[q] - a[q]
+                    se = math.hypot(a[f"{q}_err"], b[f"{q}_err"])
+                    row[f"{q}_change"], row[f"{q}_change_err"] = d, se
+                    row[f"{q}_change_z"] = d / se if se > 0 else float("nan")
+                row["km_median_from"], row["km_median_to"] = a["km_median_time"], b["km_median_time"]
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def power_law(n, q, q_err) -> dict:
     """Fit q = a N^b by weighted least squares on ln q, weights from the standard errors.
 
