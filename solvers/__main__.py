@@ -467,6 +467,8 @@ def main(argv=None) -> int:
             # the report covers every planned size the root holds, not only the ones this call ran
             reported = list(large_n.SIZES) + [s for s in sizes if s.n_particles not in large_n.BY_N]
             large_n.report(reported, args.root, command, base, readme=args.readme)
+            if args.rtol is not None and Path(args.root).resolve() != large_n.ROOT.resolve():
+                large_n.tolerance_report(sizes, args.root, command)  # against the paper's tolerance
             print(f"particle-number report written to {args.root}")
             return 0 if args.report_only else _status(counts)
         if args.command == "movie":

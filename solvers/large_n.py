@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import pandas as pd
+
 from .protocol import PAPER_N, PAPER_T_MAX
 from .studies import Study
 
@@ -80,6 +82,48 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
         if not df.empty:
             out[n] = df
     return out
+
+
+def tolerance_report(sizes, root: Path, command: str = "", reference_root: Path = ROOT) -> pd.DataFrame:
+    """tolerance_shift.csv/.md in root: the sizes run at another rtol (issue 31) against the paper's
+    tolerance in reference_root, on the seeds both hold, against the declared margins."""
+    from .provenance import markdown_footer
+    from .report import n_dependence as nd
+    from .report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
+    from .report.markdown import markdown_table
+
+    cell, ref = frames(sizes, root, None), frames(sizes, reference_root, None)
+    table = nd.tolerance_shift(cell, ref)
+    root = Path(root)
+    table.to_csv(root / "tolerance_shift.csv", index=False)
+    planned = {s.n_particles: s.seeds for s in sizes}
+    held = ", ".join(f"N = {r['n_particles']} h/D {r['h_over_d']}: {r['seeds']} of {planned.get(r['n_particles'], '?')} "
+                     "seeds" for _, r in table.iterrows())
+    def verdict(r) -> str:
+        # at 50 drops a side the failure margin cannot be shown even with none failed on either side: say so,
+        # with the bound, rather than let the margin sized for 300-drop cells decide
+        floor = failed_difference_bound(0, int(r["seeds"]), 0, int(r["seeds"]))
+        lt = [w for w, ok in (("L", r["L_equivalent"]), ("T", r["T_equivalent"])) if not ok]
+        words = ("L and T equivalent within the margins" if not lt else
+                 f"not shown equivalent ({' and '.join(lt)} outside the margins)")
+        words += (f": L {100 * r['L_shift']:+.1f} % [{100 * r['L_lo90']:+.1f}, {100 * r['L_hi90']:+.1f}], "
+                  f"T {100 * r['T_shift']:+.1f} % [{100 * r['T_lo90']:+.1f}, {100 * r['T_hi90']:+.1f}]; failed "
+                  f"{r['failed']} against {r['failed_reference']}")
+        if not r["failures_within_margin"] and floor >= MARGIN_FAILED:
+            words += (f" (the failure margin, {100 * MARGIN_FAILED:g} points, cannot be shown at {r['seeds']} drops "
+                      f"a side: with none failed on either side the bound is {100 * floor:.1f} points)")
+        if r["seeds"] < planned.get(r["n_particles"], 0):
+            words += " (still filling: no verdict yet)"
+        return f"- N = {r['n_particles']}, h/D = {r['h_over_d']}: {words}."
+
+    verdicts = [verdict(r) for _, r in table.iterrows()]
+    md = ["# The tolerance at large N: this root's rtol against the paper's (issue 31)", "",
+          f"This root (`{root}`) against `{reference_root}` on the seeds both hold. Held: {held or 'nothing'}. "
+          f"Margins declared in solvers/report/equivalence.py before the run: {margin_words()}. Shifts are this "
+          "root minus the reference, 90 % intervals.", "", markdown_table(table) if len(table) else "(no drops)", "",
+          *verdicts, "", markdown_footer(command)]
+    (root / "tolerance_shift.md").write_text("\n".join(md) + "\n")
+    return table
 
 
 def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE,

@@ -240,3 +240,18 @@ def test_the_sizes_can_run_with_the_detector_variants():
     specs = large_n.BY_N[1400].specs(seeds=1, sensitivity=True)
     assert len(specs) == 2 and all(s.sensitivity for s in specs)
     assert not any(s.sensitivity for s in large_n.BY_N[1400].specs(seeds=1))
+
+
+def test_the_tolerance_shift_is_judged_on_the_seeds_both_hold():
+    rng = np.random.default_rng(SEED)
+    ref = synthetic(2800, rng, drops=60)
+    cell = ref[ref["seed"] < 50].copy()  # the same drops on 50 of the reference's 60 seeds ...
+    cell["time"] *= 1.02  # ... 2 % later
+    t = nd.tolerance_shift({2800: cell}, {2800: ref})
+    assert list(t["seeds"]) == [50, 50] and len(t) == 2
+    assert np.allclose(t["T_shift"], 0.02, atol=1e-12)  # exactly: the reference is cut to the cell's seeds
+    assert np.allclose(t["L_shift"], 0.0, atol=1e-12)
+    assert t["L_equivalent"].all() and t["T_equivalent"].all()  # within +-8 % and +-12 %
+    assert not t["failures_within_margin"].any()  # 50 a side cannot show a 2-point failure margin
+    assert (t["rho_lnT"] > 0.99).all()  # the same clouds, the same times
+    assert nd.tolerance_shift({1400: cell}, {2800: ref}).empty  # no reference at that N: nothing compared
