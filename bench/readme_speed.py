@@ -18,9 +18,17 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 BEGIN, END = "<!-- speed:begin (written by python bench/readme_speed.py) -->", "<!-- speed:end -->"
 PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
+    "timing/paper_zen3": (
+        "the `paper` preset as a user runs it (float64, h/D = 1.77 added: 360 drops), without the detector "
+        "variants; back to back with the next row, machine idle",
+        "python -m solvers tables --preset paper --no-sensitivity --workers 2 --out results/timing/paper_zen3"),
+    "timing/fast_zen3": (
+        "the `fast` preset (360 drops: ode113 rtol 1e-3 in mixed precision, `study.FAST_CELL`; full images by "
+        "`--model auto`; no detector variants); back to back with the row above, machine idle",
+        "python -m solvers tables --preset fast --workers 2 --out results/timing/fast_zen3"),
     "protocol_mixed": (
         "the paper's protocol with h/D = 1.77 added (360 drops) plus the 11 detector variants, mixed precision, "
-        "on the machine named in its source (shared with the test suite for part of the run)",
+        "on a machine shared with the test suite for part of the run",
         "python -m solvers tables --preset paper --precision mixed --workers 2 --out results/protocol_mixed"),
     "timing/paper_protocol_mixed": (
         "the paper's protocol, mixed precision",
@@ -34,6 +42,64 @@ PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
         "other jobs",
         "python -m solvers tables --preset paper --out results/paper"),
 }
+
+
+BACK_TO_BACK = ("timing/paper_zen3", "timing/fast_zen3")  # one machine, one after the other, idle
+ONE_DROP_RUN = "timing/n7100_zen3"
+ONE_DROP_COMMAND = ("python -m solvers tables --n-particles 7100 --h-over-d inf --seeds 1 --precision mixed "
+                    "--no-sensitivity --workers 1 --allow-large --out results/timing/n7100_zen3")
+
+
+GOAL_SECONDS = {"timing/paper_zen3": 600.0, "timing/fast_zen3": 300.0}  # issue 33: on 2 AVX2 cores
+
+
+def _floor_lines(by_store: dict, kb) -> list[str]:
+    """Each back-to-back run against its goal and two floors that ignore everything but the velocity sums:
+    its evaluations (per h/D, free or wall, from the store's records) at the kernel time measured here (2
+    threads at N = 700, standing for the 2 one-thread workers), and at the roofline's bound (one core's,
+    results/roofline.json, the 2 cores in parallel)."""
+    import pandas as pd
+
+    from solvers.ensemble.store import Store
+
+    roof = _load(RESULTS / "roofline.json")
+    kernel = {(r["impl"], r["scene"]): r["seconds_min"] for r in (kb or {}).get("rows", []) if r["n"] == 700}
+    bound = {(r["geometry"], r["precision"]): r["bound_ns_per_pair"] * 1e-9
+             for r in (roof or {}).get("rows", []) if r["model"] == "point"}
+    out = []
+    for store, rep in by_store.items():
+        df = Store(RESULTS / store).frame()
+        prec = rep.get("settings", {}).get("precision") or (df["precision"].dropna().iloc[0] if "precision" in df and
+                                                             df["precision"].notna().any() else "float64")
+        n = int(df["n_particles"].iloc[0])
+        nfev = pd.to_numeric(df["nfev"], errors="coerce").fillna(0)
+        free = df["h_over_d"].astype(float) == float("inf")
+        impl = "ours-mixed" if prec == "mixed" else "ours"
+        sec = rep["elapsed_seconds_first_start_to_last_end"]
+        words = f"- `{store}`: {sec / 60:.1f} min against the goal of {GOAL_SECONDS[store] / 60:.0f} min"
+        if (impl, "free") in kernel and (impl, "wall") in kernel:
+            measured = nfev[free].sum() * kernel[(impl, "free")] + nfev[~free].sum() * kernel[(impl, "wall")]
+            words += f"; its evaluations at this kernel's measured time alone take {measured / 60:.1f} min"
+        if ("free", prec) in bound and ("wall", prec) in bound:
+            at_bound = (nfev[free].sum() * n * (n - 1) / 2 * bound[("free", prec)]
+                        + nfev[~free].sum() * n * n * bound[("wall", prec)]) / 2
+            words += f", at the roofline's bound {at_bound / 60:.1f} min ({prec} pairs, 2 cores)"
+        out.append(words + ".")
+    return out
+
+
+def _drops_cpu(store: Path, rep) -> str:
+    """The CPU the drops ran on, as their records name it; a report rewritten later on another host names
+    that host in its provenance, which is not the machine the timing belongs to."""
+    cpus = set()
+    for f in (store / "drops").glob("*.json"):
+        cpus.add(json.loads(f.read_text()).get("cpu"))
+    named = sorted(c for c in cpus if c)
+    if named and None not in cpus:
+        return ", ".join(named)
+    report_cpu = rep["provenance"]["machine"].get("cpu", "?")
+    return (f"CPU not recorded in the drops ({', '.join(named)} in some); the report's host: {report_cpu}"
+            if named else f"CPU not recorded in the drops; the report's host: {report_cpu}")
 
 
 def _load(path: Path):
@@ -76,16 +142,30 @@ def block() -> str:
             runs.append((what, command, rep, path))
     if runs:
         lines += ["Whole protocol, 330 drops unless said (N = 700, ode113 at rtol 1e-3, 11 wall distances x 30 seeds, "
-                  "2 worker processes of 1 thread each); the machine is the last item of each source:", "",
+                  "2 worker processes of 1 thread each); the last item of each source is the CPU the drops ran on, as their "
+                  "records name it:", "",
                   "| run | wall time, first drop start to last drop end | velocity evaluations | command | source |",
                   "|---|---|---|---|---|"]
         for what, command, rep, path in runs:
             sec = rep["elapsed_seconds_first_start_to_last_end"]
             nfev = f"{rep['nfev_sum']:,}" if rep.get("nfev_sum") else "n/a"
-            cpu = rep["provenance"]["machine"].get("cpu", "?")
+            cpu = _drops_cpu(path.parent, rep)
             lines.append(f"| {what} | {int(sec // 60)} min {sec % 60:.0f} s | {nfev} | `{command}` | "
                          f"{_source(rep, path)}; {cpu} |")
+        by_store = {store: _load(RESULTS / store / "report.json") for store in BACK_TO_BACK}
+        if all(by_store.values()):
+            (a, b) = (by_store[k]["elapsed_seconds_first_start_to_last_end"] for k in BACK_TO_BACK)
+            lines += ["", f"`paper` over `fast`, run back to back on one machine: {a / b:.2f}x the wall time."]
+            lines += ["", *_floor_lines(by_store, kb)]
         lines.append("")
+    one = _load(RESULTS / ONE_DROP_RUN / "report.json")
+    if one and one.get("elapsed_seconds_first_start_to_last_end"):
+        sec = one["elapsed_seconds_first_start_to_last_end"]
+        lines += [f"One drop at N = 7100 (the experiments' particle count), h/D = inf, mixed precision, one worker "
+                  f"on {one['provenance']['machine'].get('numba_threads', '?')} Numba threads, machine idle: "
+                  f"{int(sec // 60)} min {sec % 60:.0f} s, {one.get('nfev_sum', 0):,} velocity evaluations "
+                  f"(`{ONE_DROP_COMMAND}`; {_source(one, RESULTS / ONE_DROP_RUN / 'report.json')}; "
+                  f"{one['provenance']['machine'].get('cpu', '?')}).", ""]
     prof_path = RESULTS / "profile.json"
     prof = _load(prof_path)
     if prof:
