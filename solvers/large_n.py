@@ -144,6 +144,8 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     meet = nd.where_model_meets_experiments(table, lab)
     dip = nd.dip_table(data)
     trends = nd.variant_trends(data)
+    reruns = (nd.rerun_matches({n: df for n, df in data.items() if n != PAPER_N}, frames(sizes, ROOT, None))
+              if Path(root).resolve() != ROOT.resolve() else pd.DataFrame())
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet),
@@ -179,6 +181,10 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
              "drops, its standard error and z; the Kaplan-Meier median of T at both ends. Only sizes whose drops "
              "ran with the variants enter a variant's rows.", "", markdown_table(trends), ""]
             if len(trends) and (trends["variant"] != nd.MAIN_DETECTOR).any() else []),
+          *(["## This root's drops against the same seeds in `results/large_n`", "",
+             "A rerun in the arithmetic that made the stored drops leaves the main detector's outcome as stored: "
+             "per N, the drops both hold and how many are identical in every outcome field.", "",
+             markdown_table(reruns), ""] if len(reruns) else []),
           "From the smallest size to the next: " + nd.dip_sentence(dip, *sorted(data)[:2]) + "."
           if len(data) > 1 else "", "",
           markdown_footer(command)]

@@ -255,3 +255,13 @@ def test_the_tolerance_shift_is_judged_on_the_seeds_both_hold():
     assert not t["failures_within_margin"].any()  # 50 a side cannot show a 2-point failure margin
     assert (t["rho_lnT"] > 0.99).all()  # the same clouds, the same times
     assert nd.tolerance_shift({1400: cell}, {2800: ref}).empty  # no reference at that N: nothing compared
+
+
+def test_a_rerun_is_checked_against_the_stored_outcomes():
+    rng = np.random.default_rng(SEED)
+    stored = synthetic(1400, rng)
+    rerun = stored[stored["seed"] < 10].copy()
+    assert nd.rerun_matches({1400: rerun}, {1400: stored}).iloc[0][["shared_drops", "identical"]].tolist() == [20, 20]
+    rerun.loc[rerun.index[3], "time"] += 2.0  # one outcome moved: named
+    r = nd.rerun_matches({1400: rerun}, {1400: stored}).iloc[0]
+    assert r["identical"] == 19 and r["differing"] == f"h/D inf seed {int(rerun.iloc[3]['seed'])}"

@@ -211,6 +211,30 @@ def tolerance_shift(cell: dict[int, pd.DataFrame], reference: dict[int, pd.DataF
     return pd.DataFrame(rows)
 
 
+RERUN_FIELDS = ("broke", "time", "length", "n_fragments", "retained", "orientation_deg", "split_time",
+                "confirm_time", "z_at_time")  # the main detector's outcome, which a rerun must leave as stored
+
+
+def rerun_matches(rerun: dict[int, pd.DataFrame], stored: dict[int, pd.DataFrame]) -> pd.DataFrame:
+    """Per N: of the drops a rerun (with the variants) shares with the stored run by (h/D, seed), how many
+    have the main detector's outcome identical in every field, and which differ."""
+    rows = []
+    for n_particles, a in sorted(rerun.items()):
+        if n_particles not in stored:
+            continue
+        b = stored[n_particles].set_index(["h_over_d", "seed"])
+        a = a.set_index(["h_over_d", "seed"])
+        common = a.index.intersection(b.index)
+        fields = [f for f in RERUN_FIELDS if f in a and f in b]
+        differ = [k for k in common
+                  if any(not (a.at[k, f] == b.at[k, f] or (pd.isna(a.at[k, f]) and pd.isna(b.at[k, f])))
+                         for f in fields)]
+        rows.append({"n_particles": int(n_particles), "shared_drops": len(common),
+                     "identical": len(common) - len(differ),
+                     "differing": ", ".join(f"h/D {h_key(h)} seed {int(sd)}" for h, sd in differ)})
+    return pd.DataFrame(rows)
+
+
 MAIN_DETECTOR = "main"
 
 
