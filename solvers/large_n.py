@@ -99,6 +99,7 @@ def tolerance_report(sizes, root: Path, command: str = "", reference_root: Path 
     planned = {s.n_particles: s.seeds for s in sizes}
     held = ", ".join(f"N = {r['n_particles']} h/D {r['h_over_d']}: {r['seeds']} of {planned.get(r['n_particles'], '?')} "
                      "seeds" for _, r in table.iterrows())
+
     def verdict(r) -> str:
         # at 50 drops a side the failure margin cannot be shown even with none failed on either side: say so,
         # with the bound, rather than let the margin sized for 300-drop cells decide
@@ -144,8 +145,11 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     meet = nd.where_model_meets_experiments(table, lab)
     dip = nd.dip_table(data)
     trends = nd.variant_trends(data)
-    reruns = (nd.rerun_matches({n: df for n, df in data.items() if n != PAPER_N}, frames(sizes, ROOT, None))
-              if Path(root).resolve() != ROOT.resolve() else pd.DataFrame())
+    # a root of reruns with the variants (large-n --sensitivity) is checked against the stored drops it repeats
+    rerun = {n: df for n, df in data.items()
+             if n != PAPER_N and "sensitivity" in df and df["sensitivity"].fillna(False).astype(bool).any()}
+    reruns = (nd.rerun_matches(rerun, frames(sizes, ROOT, None))
+              if rerun and Path(root).resolve() != ROOT.resolve() else pd.DataFrame())
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet),
@@ -176,6 +180,8 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           "on two clocks: T, the bending onset, and the split, which the bending criterion does not set. "
           "rho_T_retained: Spearman correlation over broken drops of T with the particles the body keeps at T.", "",
           markdown_table(dip), "",
+          "From the smallest size to the next: " + nd.dip_sentence(dip, *sorted(data)[:2]) + "."
+          if len(data) > 1 else "", "",
           *(["## The N dependence under each detector variant (`variant_trends.csv`)", "",
              "Per variant and step between sizes: the change of mean ln T and of mean (L - V0 T)/D over broken "
              "drops, its standard error and z; the Kaplan-Meier median of T at both ends. Only sizes whose drops "
@@ -185,8 +191,6 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
              "A rerun in the arithmetic that made the stored drops leaves the main detector's outcome as stored: "
              "per N, the drops both hold and how many are identical in every outcome field.", "",
              markdown_table(reruns), ""] if len(reruns) else []),
-          "From the smallest size to the next: " + nd.dip_sentence(dip, *sorted(data)[:2]) + "."
-          if len(data) > 1 else "", "",
           markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     nd.figure(table, root, command, lab)
