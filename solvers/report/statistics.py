@@ -28,39 +28,39 @@ def lifetimes(g: pd.DataFrame):
                               right=g.loc[~ok, "t_final"].to_numpy(float))
 
 
-def kaplan_meier(times, events):
-    """Survival S(t) from 0 and just after each distinct event time, (t, S), by scipy's estimate (the one
-    km_times reads), for step plots."""
-    e = np.asarray(events, bool)
-    t = np.asarray(times, float)
-    if not e.any():
-        return np.array([0.0]), np.array([1.0])
-    sf = stats.ecdf(stats.CensoredData(uncensored=t[e], right=t[~e])).sf
-    return np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities]
-
-
 KM_CONFIDENCE = 0.95  # every Kaplan-Meier interval the reports print or draw
 
 
-def _km_band(sf, confidence: float = KM_CONFIDENCE):
-    """The pointwise band of one Kaplan-Meier estimate (scipy's Greenwood form, clipped to [0, 1])."""
-    with warnings.catch_warnings():  # undefined where S is 0 or 1; harmless there
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return sf.confidence_interval(confidence)
-
-
-def kaplan_meier_band(times, events, confidence: float = KM_CONFIDENCE):
-    """(t, S, low, high) from 0 and just after each distinct event time, for step plots with their band;
-    the same estimate and band as km_times."""
+def _km(times, events):
+    """scipy's Kaplan-Meier estimate of S from times and events (True: broke), and its pointwise band
+    (Greenwood form; undefined where S is 0 or 1, harmless there)."""
     e = np.asarray(events, bool)
     t = np.asarray(times, float)
-    if not e.any():
+    return _km_of(stats.CensoredData(uncensored=t[e], right=t[~e]))
+
+
+def _km_of(data: "stats.CensoredData", confidence: float = KM_CONFIDENCE):
+    sf = stats.ecdf(data).sf
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return sf, sf.confidence_interval(confidence)
+
+
+def kaplan_meier_band(times, events):
+    """(t, S, low, high) from 0 and just after each distinct event time, for step plots with their band;
+    the estimate and band km_times and km_quantile read."""
+    if not np.asarray(events, bool).any():
         return np.array([0.0]), np.array([1.0]), np.array([1.0]), np.array([1.0])
-    sf = stats.ecdf(stats.CensoredData(uncensored=t[e], right=t[~e])).sf
-    band = _km_band(sf, confidence)
+    sf, band = _km(times, events)
     lo = np.nan_to_num(band.low.probabilities, nan=0.0)
     hi = np.nan_to_num(band.high.probabilities, nan=1.0)
     return np.r_[0.0, sf.quantiles], np.r_[1.0, sf.probabilities], np.r_[1.0, lo], np.r_[1.0, hi]
+
+
+def kaplan_meier(times, events):
+    """Survival S(t) from 0 and just after each distinct event time, (t, S), for step plots."""
+    t, s, _, _ = kaplan_meier_band(times, events)
+    return t, s
 
 
 def _first_below(curve, level: float) -> float:
@@ -68,25 +68,27 @@ def _first_below(curve, level: float) -> float:
     return float(curve.quantiles[below[0]]) if len(below) else float("nan")
 
 
-def km_quantile(data: "stats.CensoredData", fraction_broken: float, confidence: float = KM_CONFIDENCE) -> dict:
+def _crossing(sf, band, level: float) -> tuple[float, float, float]:
+    """Where S falls to `level`, and where the band does (the lower band first): Brookmeyer and Crowley's
+    interval for that quantile; nan where censoring stops a curve above the level."""
+    return _first_below(sf, level), _first_below(band.low, level), _first_below(band.high, level)
+
+
+def km_quantile(data: "stats.CensoredData", fraction_broken: float) -> dict:
     """The time by which `fraction_broken` of the drops have broken (S falls to 1 - fraction_broken), with
-    the interval where the pointwise band crosses that level (Brookmeyer and Crowley's construction, as
-    km_times does for the median); nan where censoring stops S above the level."""
-    sf = stats.ecdf(data).sf
-    band = _km_band(sf, confidence)
-    level = 1.0 - fraction_broken
-    return {"time": _first_below(sf, level), "lo": _first_below(band.low, level),
-            "hi": _first_below(band.high, level)}
+    its interval."""
+    time, lo, hi = _crossing(*_km_of(data), 1.0 - fraction_broken)
+    return {"time": time, "lo": lo, "hi": hi}
 
 
-def km_times(data: "stats.CensoredData", confidence: float = KM_CONFIDENCE) -> dict:
-    """From one Kaplan-Meier estimate: the median lifetime with its interval (where the pointwise band of
-    S crosses 1/2, as Brookmeyer and Crowley do) and the quartiles (S falls to 3/4 and to 1/4).  Each is
-    nan where censoring stops S above its level (the median: more than half censored)."""
-    sf = stats.ecdf(data).sf
-    band = _km_band(sf, confidence)  # undefined where S is 0 or 1, not where it crosses 1/2
-    return {"median": _first_below(sf, 0.5), "median_lo": _first_below(band.low, 0.5),  # the lower band crosses first
-            "median_hi": _first_below(band.high, 0.5), "q25": _first_below(sf, 0.75), "q75": _first_below(sf, 0.25)}
+def km_times(data: "stats.CensoredData") -> dict:
+    """From one Kaplan-Meier estimate: the median lifetime with its interval and the quartiles (S falls to
+    3/4 and to 1/4).  Each is nan where censoring stops S above its level (the median: more than half
+    censored)."""
+    sf, band = _km_of(data)
+    median, lo, hi = _crossing(sf, band, 0.5)
+    return {"median": median, "median_lo": lo, "median_hi": hi, "q25": _first_below(sf, 0.75),
+            "q75": _first_below(sf, 0.25)}
 
 
 def survival_frame(df: pd.DataFrame) -> pd.DataFrame:
