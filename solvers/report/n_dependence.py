@@ -119,12 +119,6 @@ DIP_FRACTIONS = (0.1, 0.25, 0.5, 0.75)  # the fractions broken whose times the d
 DIP_CLOCKS = {"T": "time", "split": "split_time"}  # the bending onset, and the split, which no bending rule sets
 
 
-def _clock_lifetimes(g: pd.DataFrame, column: str):
-    ok = (g["status"] >= 0) & g["broke"].astype(bool) & g[column].notna()
-    return stats.CensoredData(uncensored=g.loc[ok, column].to_numpy(float),
-                              right=g.loc[~ok, "t_final"].to_numpy(float))
-
-
 def dip_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
     """Where in the distribution of T the change with N sits: per N, h/D and clock (T, and the split, which
     the bending criterion does not touch), the Kaplan-Meier time by which 10, 25, 50 and 75 % of the drops
@@ -141,7 +135,7 @@ def dip_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
             for clock, column in DIP_CLOCKS.items():
                 if column not in g:
                     continue
-                life = _clock_lifetimes(g, column)
+                life = lifetimes(g, column)
                 row = {"n_particles": int(n_particles), "h_over_d": h_key(h), "clock": clock, "drops": len(g),
                        "censored": int(life.num_censored())}
                 for f in DIP_FRACTIONS:

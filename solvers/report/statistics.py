@@ -21,10 +21,11 @@ def inv_h(h) -> float:
     return 0.0 if not math.isfinite(float(h)) else 1.0 / float(h)
 
 
-def lifetimes(g: pd.DataFrame):
-    """Break-up times as censored data: drops that did not break (or failed) are censored where they stopped."""
-    ok = (g["status"] >= 0) & g["broke"].astype(bool)
-    return stats.CensoredData(uncensored=g.loc[ok, "time"].to_numpy(float),
+def lifetimes(g: pd.DataFrame, clock: str = "time"):
+    """Break-up times as censored data: drops that did not break (or failed) are censored where they stopped.
+    clock: the record's column that times the break-up ("time", T; or "split_time", the split)."""
+    ok = (g["status"] >= 0) & g["broke"].astype(bool) & g[clock].notna()
+    return stats.CensoredData(uncensored=g.loc[ok, clock].to_numpy(float),
                               right=g.loc[~ok, "t_final"].to_numpy(float))
 
 
