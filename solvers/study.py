@@ -424,12 +424,10 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     the declared margins (the TOST the verdicts use), a filled marker where the cell is equivalent at that
     distance; the failures only where some drop failed.  The detectability bands, every failure panel and
     the one-trajectory contrast are in the detail figure."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from .report.equivalence import MARGIN_LENGTH, MARGIN_TIME
+    from .report.figures import _plt, save_figure
+
+    plt = _plt()
 
     hs = list(dict.fromkeys(table["h_over_d"]))
     lossy = [h for h in hs if int(table.loc[(table["h_over_d"] == h) & (table["cell"] != REFERENCE), "failed"].sum())]
@@ -472,10 +470,8 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
         axes[1, -1].legend(handles, labels, loc="center", fontsize=8)
     else:
         axes[1, 0].legend(fontsize=7)
-    fig.text(0.01, 0.005, command + "  (detail: statistical_work_precision_detail.png)", fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(plt, fig, Path(path).parent, Path(path).name,
+                command + "  (detail: statistical_work_precision_detail.png)")
 
 
 def _detail_chart(table: pd.DataFrame, path: Path, command: str) -> None:
