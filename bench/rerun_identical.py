@@ -118,6 +118,12 @@ def fingerprints() -> dict[str, dict]:
     return out
 
 
+def _blas_threads() -> str:
+    import os
+
+    return os.environ.get("OPENBLAS_NUM_THREADS", "OpenBLAS's default, one per core")
+
+
 def main(argv=None) -> int:
     from solvers.provenance import arithmetic, markdown_footer, write_json
 
@@ -151,6 +157,8 @@ def main(argv=None) -> int:
              f"{len(rows)} stored drops rerun, {sum(not r['differ'] for r in rows)} identical in every field "
              f"but {', '.join(VOLATILE)} and in every stored position.", "",
              f"This process computes in: {arithmetic()}.", "",
+             f"OpenBLAS threads in this process: {_blas_threads()} (the stored drops name none: spawned workers took "
+             "OpenBLAS's default, one per core, until WORKER_BLAS_THREADS).", "",
              "| store | drop | method | made in | nfev | fields compared | result |", "|---|---|---|---|---:|---:|---|"]
     lines += [f"| {r['store']} | {r['key']} | {r['method']} | {r.get('made_in', '')} | {r['nfev']} | {r['fields']} | "
               f"{'identical' if not r['differ'] else 'differs: ' + ', '.join(r['differ'])} |" for r in rows]

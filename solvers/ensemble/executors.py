@@ -42,24 +42,35 @@ def _terminate_workers(pool) -> None:
         proc.terminate()
 
 
+# OpenBLAS threads per worker.  A drop's BLAS work is small (the detector's 7-column least-squares fits,
+# the integrators' history products over at most 13 rows) and gains nothing from threads, while OpenBLAS's
+# default, one thread per core in every worker, oversubscribes the cores the kernels already fill: a fit on
+# a 2800-particle body took 2.0 ms on two threads beside a running ensemble and 0.26 ms on one.  The thread
+# count does not change a bit of what these products return (results/evidence/blas_threads_identity.md).
+WORKER_BLAS_THREADS = 1
+_BLAS_THREADS_ENV = "OPENBLAS_NUM_THREADS"
+
+
 @contextlib.contextmanager
-def _worker_target(target: str | None):
-    """The environment the spawned workers inherit: TARGET_ENV set to `target` while the pool lives (the
-    pool may spawn a worker at any submit), then as it was."""
+def _worker_environment(target: str | None):
+    """The environment the spawned workers inherit while the pool lives (the pool may spawn a worker at
+    any submit), then as it was: TARGET_ENV set to `target` (None: this process's own choice) and
+    WORKER_BLAS_THREADS."""
     from .._jit import TARGET_ENV
 
-    if target is None:
-        yield
-        return
-    before = os.environ.get(TARGET_ENV)
-    os.environ[TARGET_ENV] = target
+    wanted = {_BLAS_THREADS_ENV: str(WORKER_BLAS_THREADS)}
+    if target is not None:
+        wanted[TARGET_ENV] = target
+    before = {name: os.environ.get(name) for name in wanted}
+    os.environ.update(wanted)
     try:
         yield
     finally:
-        if before is None:
-            os.environ.pop(TARGET_ENV, None)
-        else:
-            os.environ[TARGET_ENV] = before
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 DRAIN_SIGNAL = "SIGUSR1"  # kill -USR1 <pid>: finish the drops in flight, start no more (nothing is lost)
@@ -97,7 +108,8 @@ class _Drain:
 
 
 class LocalExecutor:
-    """Local processes; each uses cores // workers Numba threads.  DRAIN_SIGNAL drains the run.
+    """Local processes; each uses cores // workers Numba threads and WORKER_BLAS_THREADS OpenBLAS threads.
+    DRAIN_SIGNAL drains the run.
 
     `target` (_jit.STORE_TARGET, say) is the arithmetic the workers compute in; None: this process's own
     choice, inherited.  The workers are spawned, fresh interpreters, so they can take a target this
@@ -110,7 +122,7 @@ class LocalExecutor:
         self.target = target
 
     def run(self, specs, on_done):
-        with _worker_target(self.target):
+        with _worker_environment(self.target):
             self._run(specs, on_done)
 
     def _run(self, specs, on_done):
