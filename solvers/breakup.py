@@ -173,32 +173,71 @@ def nearest_sq(xs, ys, zs, out):
         out[k] = best
 
 
-@kernel(fastmath=False)
-def close_pairs(xs, ys, zs, order, r2, pairs, d2):
-    """Original indices of the pairs closer than sqrt(r2) (d^2 <= r2) into pairs, in scan order, and each
-    pair's d^2 into d2; their count, -1 if it is full.
+# The 13 neighbour cells "after" a cell in (x, y, z) order: each pair of adjacent cells is visited once.
+_HALF_SHELL = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+                        if (a, b, c) > (0, 0, 0)], dtype=np.int64)
+CELL_SLACK = 1e-9  # cells a little wider than the link, so rounding in the cell index never parts a pair
 
-    The pairs within a shorter link are exactly those of this list whose d2 is within its r2, in the same
-    order (the scan stops a row only where dx^2 alone exceeds r2): SnapshotGeometry filters one scan at the
-    widest link instead of scanning again for each.
+
+@kernel(fastmath=False)
+def close_pairs_grid(xs, ys, zs, order, r2, shell, pairs, d2):
+    """Original indices of the pairs closer than sqrt(r2) (d^2 <= r2) into pairs, and each pair's d^2 into d2;
+    their count, -1 if pairs is full.
+
+    By cells of the link's width: a particle is compared only with those in its own and the 26 adjacent
+    cells, not with the whole slab of the drop within a link along x as the sweep before it did
+    (reference/pair_sweep.py, the same pairs with d^2 rounded the same, tests/test_breakup.py).  The order
+    of the pairs is the cells'; no caller depends on it (the labels are numbered by smallest member).
+    The pairs within a shorter link are exactly those of this list whose d2 is within its r2:
+    SnapshotGeometry filters one search at the widest link instead of searching again for each.
     """
     n = xs.shape[0]
-    m = 0
+    width = math.sqrt(r2) * (1.0 + CELL_SLACK)
+    x0, y0, z0 = xs.min(), ys.min(), zs.min()
+    ny = int((ys.max() - y0) / width) + 3  # one empty cell each side: a neighbour's key never wraps
+    nz = int((zs.max() - z0) / width) + 3
+    keys = np.empty(n, dtype=np.int64)
     for k in range(n):
-        for j in range(k + 1, n):
-            dx = xs[j] - xs[k]
-            if dx * dx > r2:
-                break
-            dy = ys[j] - ys[k]
-            dz = zs[j] - zs[k]
-            dd = dx * dx + dy * dy + dz * dz
-            if dd <= r2:
-                if m == pairs.shape[0]:
-                    return -1
-                pairs[m, 0] = order[k]
-                pairs[m, 1] = order[j]
-                d2[m] = dd
-                m += 1
+        ix = int((xs[k] - x0) / width) + 1
+        iy = int((ys[k] - y0) / width) + 1
+        iz = int((zs[k] - z0) / width) + 1
+        keys[k] = (ix * ny + iy) * nz + iz
+    by_cell = np.argsort(keys, kind="mergesort")
+    sorted_keys = keys[by_cell]
+    m = 0
+    start = 0
+    while start < n:
+        key = sorted_keys[start]
+        stop = start
+        while stop < n and sorted_keys[stop] == key:
+            stop += 1
+        for s in range(-1, shell.shape[0]):
+            if s < 0:
+                lo, hi = start, stop  # the cell itself: each pair once
+            else:
+                other = key + (shell[s, 0] * ny + shell[s, 1]) * nz + shell[s, 2]
+                lo = np.searchsorted(sorted_keys, other)
+                hi = lo
+                while hi < n and sorted_keys[hi] == other:
+                    hi += 1
+                if lo == hi:
+                    continue
+            for p in range(start, stop):
+                a = by_cell[p]
+                for q in range(lo if s >= 0 else p + 1, hi):
+                    b = by_cell[q]
+                    dx = xs[b] - xs[a]
+                    dy = ys[b] - ys[a]
+                    dz = zs[b] - zs[a]
+                    dd = dx * dx + dy * dy + dz * dz
+                    if dd <= r2:
+                        if m == pairs.shape[0]:
+                            return -1
+                        pairs[m, 0] = order[a]
+                        pairs[m, 1] = order[b]
+                        d2[m] = dd
+                        m += 1
+        start = stop
     return m
 
 
@@ -213,9 +252,13 @@ class SnapshotGeometry:
     body).  Sharing them is exact: a variant sees the numbers it would have
     computed alone.
 
-    Neighbours come from a sweep along the gravity axis (the drop and its tail
-    are long in x), not a kd-tree: on the snapshots of six drops it gave labels
-    and link lengths bit-identical to SciPy's cKDTree in 2-5x less time.
+    The nearest-neighbour scale comes from a sweep along the gravity axis (the
+    drop and its tail are long in x), not a kd-tree: on the snapshots of six
+    drops it gave link lengths bit-identical to SciPy's cKDTree in 2-5x less
+    time.  The close pairs come from cells of the link's width
+    (close_pairs_grid): the same pairs as a sweep, at a third of its cost from
+    N = 2800 on, where the slab a sweep scans holds many more particles than a
+    link's neighbourhood.
     widest_link: the longest link any detector will ask for; the pairs are then
     found once, at that link, and every shorter link's are a filter of them (the
     same pairs in the same order, so the same labels).
@@ -247,7 +290,7 @@ class SnapshotGeometry:
         while True:
             pairs = np.empty((capacity, 2), dtype=np.int64)
             d2 = np.empty(capacity)
-            m = close_pairs(self.xs, self.ys, self.zs, self.order, r2, pairs, d2)
+            m = close_pairs_grid(self.xs, self.ys, self.zs, self.order, r2, _HALF_SHELL, pairs, d2)
             if m >= 0:
                 return pairs[:m], d2[:m]
             capacity *= 4  # a dense cluster: more than 8 links per particle
@@ -289,9 +332,9 @@ class SnapshotGeometry:
             body_idx = np.concatenate(frags) if frags else np.arange(len(self.pos))
             body = self.pos[body_idx]
             members = body_idx.tobytes()  # same particles in the same order: the same amplitude
-            if members not in self._bends:
-                self._bends[members] = bending_amplitude(body)
             centroid = body.mean(axis=0)
+            if members not in self._bends:
+                self._bends[members] = bending_amplitude(body, centroid)
             self._summaries[key] = (len(frags), len(body_idx), float(centroid[0]), float(centroid[2]),
                                     self._bends[members])
         return self._summaries[key]
@@ -307,19 +350,119 @@ def fragments(pos: np.ndarray, link: float, min_size: int) -> list[np.ndarray]:
     return SnapshotGeometry(pos).fragments(link, min_size)
 
 
-def bending_amplitude(body: np.ndarray) -> float:
-    """Largest m = 2, 3 Fourier mode of the axial offset x(phi), over the residual axial scatter."""
-    if len(body) < 8:
+BEND_MIN_PARTICLES = 8  # fewer than the fit's seven terms plus one: no residual to measure the thickness by
+# Smallest pivot of the Cholesky factor, relative to sqrt(n), that the normal equations may use.  The fit's
+# basis is orthogonal over a uniform azimuth (G = n/2 I but for G[0,0] = n), so a real body's pivots are
+# ~0.7 sqrt(n); a pivot 100 times smaller means azimuths so bunched that the normal equations' squared
+# condition number would cost digits (a rank-3 set of azimuths, seen from an offset centroid, lost eight).
+# Then the rank-revealing SVD answers instead.
+BEND_MIN_PIVOT = 1e-2
+
+
+@kernel(fastmath=False)
+def _fourier_basis(ry, rz):
+    """(1, cos phi, sin phi, cos 2phi, sin 2phi, cos 3phi, sin 3phi), phi the azimuth of (ry, rz), by
+    recurrence (no trigonometric call); phi = 0 on the axis."""
+    r2 = ry * ry + rz * rz
+    if r2 > 0.0:
+        inv = 1.0 / math.sqrt(r2)
+        c1, s1 = ry * inv, rz * inv
+    else:
+        c1, s1 = 1.0, 0.0
+    c2, s2 = c1 * c1 - s1 * s1, 2.0 * s1 * c1
+    return (1.0, c1, s1, c2, s2, c2 * c1 - s2 * s1, s2 * c1 + c2 * s1)
+
+
+@kernel(fastmath=False)
+def _bend_fit(pos, cx, cy, cz):
+    """The bending amplitude of the body pos about the centroid (cx, cy, cz); -1 where the normal
+    equations are unsafe (BEND_MIN_PIVOT).
+
+    One pass builds the 7 x 7 normal equations of the Fourier fit of the axial offset x - cx on the
+    azimuth about the axis; a Cholesky solve gives the coefficients; a second pass the residual, the
+    torus' axial thickness.  The basis is a tuple, not an array, so that it stays in registers.
+    """
+    n = pos.shape[0]
+    g = np.zeros((7, 7))
+    b = np.zeros(7)
+    for i in range(n):
+        row = _fourier_basis(pos[i, 1] - cy, pos[i, 2] - cz)
+        x = pos[i, 0] - cx
+        for p in range(7):
+            b[p] += row[p] * x
+            for q in range(p + 1):
+                g[p, q] += row[p] * row[q]
+    scale = math.sqrt(n)
+    for p in range(7):  # Cholesky in place, lower triangle
+        for q in range(p):
+            acc = g[p, q]
+            for r in range(q):
+                acc -= g[p, r] * g[q, r]
+            g[p, q] = acc / g[q, q]
+        acc = g[p, p]
+        for r in range(p):
+            acc -= g[p, r] * g[p, r]
+        if not acc > (BEND_MIN_PIVOT * scale) ** 2:
+            return -1.0
+        g[p, p] = math.sqrt(acc)
+    for p in range(7):  # forward, then back substitution: the coefficients in b
+        acc = b[p]
+        for r in range(p):
+            acc -= g[p, r] * b[r]
+        b[p] = acc / g[p, p]
+    for p in range(6, -1, -1):
+        acc = b[p]
+        for r in range(p + 1, 7):
+            acc -= g[r, p] * b[r]
+        b[p] = acc / g[p, p]
+    ss = 0.0
+    for i in range(n):
+        row = _fourier_basis(pos[i, 1] - cy, pos[i, 2] - cz)
+        fit = 0.0
+        for p in range(7):
+            fit += row[p] * b[p]
+        d = pos[i, 0] - cx - fit
+        ss += d * d
+    thickness = math.sqrt(ss / n)
+    if thickness == 0.0:
         return 0.0
-    rel = body - body.mean(axis=0)
-    phi = np.arctan2(rel[:, 2], rel[:, 1])
-    basis = np.stack([np.ones_like(phi), np.cos(phi), np.sin(phi), np.cos(2 * phi), np.sin(2 * phi),
-                      np.cos(3 * phi), np.sin(3 * phi)], axis=1)
-    coef, *_ = np.linalg.lstsq(basis, rel[:, 0], rcond=None)
-    thickness = float(np.sqrt(np.mean((rel[:, 0] - basis @ coef) ** 2)))
+    return max(math.hypot(b[3], b[4]), math.hypot(b[5], b[6])) / thickness
+
+
+@kernel(fastmath=False)
+def _basis_rows(pos, cy, cz, basis):
+    for i in range(pos.shape[0]):
+        row = _fourier_basis(pos[i, 1] - cy, pos[i, 2] - cz)
+        for p in range(7):
+            basis[i, p] = row[p]
+
+
+def _bend_by_svd(body: np.ndarray, c: np.ndarray) -> float:
+    """The same fit by the rank-revealing SVD, for azimuths too bunched for the normal equations."""
+    basis = np.empty((len(body), 7))
+    _basis_rows(body, float(c[1]), float(c[2]), basis)
+    x = body[:, 0] - c[0]
+    coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
+    thickness = float(np.sqrt(np.mean((x - basis @ coef) ** 2)))
     if thickness == 0.0:
         return 0.0
     return max(math.hypot(coef[3], coef[4]), math.hypot(coef[5], coef[6])) / thickness
+
+
+def bending_amplitude(body: np.ndarray, centroid: np.ndarray | None = None) -> float:
+    """Largest m = 2, 3 Fourier mode of the axial offset x(phi), over the residual axial scatter.
+
+    A compiled least-squares fit by the normal equations.  It agrees with NumPy's SVD least squares on the
+    trigonometric basis (reference/bending.py, the implementation before it) to rounding
+    (tests/test_breakup.py); the SVD answers where the azimuths are too bunched for the normal equations.
+    `centroid`: the body's, where the caller has it.
+    """
+    if len(body) < BEND_MIN_PARTICLES:
+        return 0.0
+    body = np.ascontiguousarray(body, dtype=np.float64)
+    c = body.mean(axis=0) if centroid is None else centroid
+    amplitude = _bend_fit(body, float(c[0]), float(c[1]), float(c[2]))
+    return _bend_by_svd(body, c) if amplitude < 0.0 else amplitude
 
 
 @dataclass

@@ -132,6 +132,70 @@ def test_bending_amplitude_noise_and_signal():
     assert max(flat) < 0.35 < 0.5 < min(bent)
 
 
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(8, 2000), bend=st.floats(0.0, 3.0), tube=st.floats(0.02, 0.8), m=st.sampled_from([2, 3]),
+       seed=st.integers(0, 2**32 - 1))
+def test_compiled_bending_fit_agrees_with_the_svd_reference(n, bend, tube, m, seed):
+    """The normal-equation fit the detector runs gives NumPy's SVD least squares' amplitude to rounding."""
+    from reference.bending import bending_amplitude_lstsq
+
+    rng = np.random.default_rng(seed)
+    pos = torus(rng, n, tube=tube)
+    phi = np.arctan2(pos[:, 2] - 5.0, pos[:, 1])
+    pos[:, 0] += bend * tube * np.cos(m * phi + rng.uniform(0, 2 * np.pi))
+    want = bending_amplitude_lstsq(pos)
+    assert bending_amplitude(pos) == pytest.approx(want, rel=1e-10, abs=1e-12)
+
+
+def test_bunched_azimuths_take_the_svd_and_agree_with_the_reference():
+    """Particles on three azimuths only: the seven-term basis has rank 3, the normal equations would be
+    singular, and the SVD's minimum-norm fit answers, as the reference's does (to 1e-6 only: the basis
+    columns the two build differ in the last bit, and a rank-deficient fit's minimum-norm coefficients
+    amplify that)."""
+    from reference.bending import bending_amplitude_lstsq
+
+    from solvers.breakup import _bend_fit
+
+    rng = np.random.default_rng(RNG_SEED)
+    phi = np.repeat([0.3, 2.2, 4.4], 40)
+    r = rng.uniform(0.8, 1.2, phi.size)
+    pos = np.stack([rng.normal(0, 0.1, phi.size), r * np.cos(phi), r * np.sin(phi)], axis=1)
+    want = bending_amplitude_lstsq(pos)
+    c = pos.mean(axis=0)
+    assert _bend_fit(pos, *c) == -1.0  # the normal equations refuse
+    assert np.isfinite(want)
+    assert bending_amplitude(pos) == pytest.approx(want, rel=1e-6)
+    assert bending_amplitude(pos[:7]) == 0.0  # fewer particles than the fit has terms plus one
+
+
+def _pair_set(pairs, d2, m):
+    assert m >= 0
+    return {(int(min(a, b)), int(max(a, b))): float(d) for (a, b), d in zip(pairs[:m], d2[:m])}
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 1500), n_tail=st.integers(0, 300), link=st.sampled_from([2.0, 2.5, 3.0]),
+       seed=st.integers(0, 2**32 - 1))
+def test_grid_pairs_are_the_sweeps_pairs_with_the_same_bits(n, n_tail, link, seed):
+    """The cell grid finds exactly the pairs the axial sweep finds, each d^2 rounded the same, on a torus
+    with a long tail (the shapes the detector sees): so the labels, and every record, are unchanged."""
+    from reference.pair_sweep import close_pairs_sweep
+
+    from solvers.breakup import _HALF_SHELL, SnapshotGeometry, close_pairs_grid
+
+    rng = np.random.default_rng(seed)
+    pos = np.vstack([torus(rng, n), tail(rng, n_tail)])
+    geo = SnapshotGeometry(pos)
+    r2 = (link * geo.median_nn) ** 2
+    cap = 64 * len(pos) + 64
+    found = []
+    for search, extra in ((close_pairs_sweep, ()), (close_pairs_grid, (_HALF_SHELL,))):
+        pairs, d2 = np.empty((cap, 2), dtype=np.int64), np.empty(cap)
+        found.append(_pair_set(pairs, d2, search(geo.xs, geo.ys, geo.zs, geo.order, r2, *extra, pairs, d2)))
+    assert found[0] == found[1]
+    assert found[0]  # a link longer than the median nearest-neighbour distance always links someone
+
+
 def test_detector_bank_runs_variants_and_stops_after_margin():
     rng = np.random.default_rng(RNG_SEED)
     frames = []
