@@ -330,13 +330,11 @@ class SnapshotGeometry:
         if key not in self._summaries:
             frags = self.fragments(link, min_size)
             body_idx = np.concatenate(frags) if frags else np.arange(len(self.pos))
-            body = self.pos[body_idx]
             members = body_idx.tobytes()  # same particles in the same order: the same amplitude
-            centroid = body.mean(axis=0)
+            cx, cy, cz = body_centroid(self.pos, body_idx)
             if members not in self._bends:
-                self._bends[members] = bending_amplitude(body, centroid)
-            self._summaries[key] = (len(frags), len(body_idx), float(centroid[0]), float(centroid[2]),
-                                    self._bends[members])
+                self._bends[members] = _amplitude_of(self.pos, body_idx, cx, cy, cz)
+            self._summaries[key] = (len(frags), len(body_idx), cx, cz, self._bends[members])
         return self._summaries[key]
 
 
@@ -374,18 +372,19 @@ def _fourier_basis(ry, rz):
 
 
 @kernel(fastmath=False)
-def _bend_fit(pos, cx, cy, cz):
-    """The bending amplitude of the body pos about the centroid (cx, cy, cz); -1 where the normal
+def _bend_fit(pos, idx, cx, cy, cz):
+    """The bending amplitude of the body pos[idx] about the centroid (cx, cy, cz); -1 where the normal
     equations are unsafe (BEND_MIN_PIVOT).
 
     One pass builds the 7 x 7 normal equations of the Fourier fit of the axial offset x - cx on the
     azimuth about the axis; a Cholesky solve gives the coefficients; a second pass the residual, the
     torus' axial thickness.  The basis is a tuple, not an array, so that it stays in registers.
     """
-    n = pos.shape[0]
+    n = idx.shape[0]
     g = np.zeros((7, 7))
     b = np.zeros(7)
-    for i in range(n):
+    for k in range(n):
+        i = idx[k]
         row = _fourier_basis(pos[i, 1] - cy, pos[i, 2] - cz)
         x = pos[i, 0] - cx
         for p in range(7):
@@ -416,7 +415,8 @@ def _bend_fit(pos, cx, cy, cz):
             acc -= g[r, p] * b[r]
         b[p] = acc / g[p, p]
     ss = 0.0
-    for i in range(n):
+    for k in range(n):
+        i = idx[k]
         row = _fourier_basis(pos[i, 1] - cy, pos[i, 2] - cz)
         fit = 0.0
         for p in range(7):
@@ -427,6 +427,20 @@ def _bend_fit(pos, cx, cy, cz):
     if thickness == 0.0:
         return 0.0
     return max(math.hypot(b[3], b[4]), math.hypot(b[5], b[6])) / thickness
+
+
+@kernel(fastmath=False)
+def body_centroid(pos, idx):
+    """pos[idx].mean(axis=0) to the bit, without the copy: NumPy reduces along the first axis row after
+    row, as this does (no fast-math: the order of the sum is the point); the centroid is in every record."""
+    sx = sy = sz = 0.0
+    for k in range(idx.shape[0]):
+        i = idx[k]
+        sx += pos[i, 0]
+        sy += pos[i, 1]
+        sz += pos[i, 2]
+    n = idx.shape[0]
+    return sx / n, sy / n, sz / n
 
 
 @kernel(fastmath=False)
@@ -449,6 +463,14 @@ def _bend_by_svd(body: np.ndarray, c: np.ndarray) -> float:
     return max(math.hypot(coef[3], coef[4]), math.hypot(coef[5], coef[6])) / thickness
 
 
+def _amplitude_of(pos: np.ndarray, idx: np.ndarray, cx: float, cy: float, cz: float) -> float:
+    """The bending amplitude of the body pos[idx] with centroid (cx, cy, cz)."""
+    if len(idx) < BEND_MIN_PARTICLES:
+        return 0.0
+    amplitude = _bend_fit(pos, idx, cx, cy, cz)
+    return _bend_by_svd(pos[idx], np.array([cx, cy, cz])) if amplitude < 0.0 else amplitude
+
+
 def bending_amplitude(body: np.ndarray, centroid: np.ndarray | None = None) -> float:
     """Largest m = 2, 3 Fourier mode of the axial offset x(phi), over the residual axial scatter.
 
@@ -457,12 +479,9 @@ def bending_amplitude(body: np.ndarray, centroid: np.ndarray | None = None) -> f
     (tests/test_breakup.py); the SVD answers where the azimuths are too bunched for the normal equations.
     `centroid`: the body's, where the caller has it.
     """
-    if len(body) < BEND_MIN_PARTICLES:
-        return 0.0
     body = np.ascontiguousarray(body, dtype=np.float64)
     c = body.mean(axis=0) if centroid is None else centroid
-    amplitude = _bend_fit(body, float(c[0]), float(c[1]), float(c[2]))
-    return _bend_by_svd(body, c) if amplitude < 0.0 else amplitude
+    return _amplitude_of(body, np.arange(len(body)), float(c[0]), float(c[1]), float(c[2]))
 
 
 @dataclass

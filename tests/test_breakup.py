@@ -162,10 +162,23 @@ def test_bunched_azimuths_take_the_svd_and_agree_with_the_reference():
     pos = np.stack([rng.normal(0, 0.1, phi.size), r * np.cos(phi), r * np.sin(phi)], axis=1)
     want = bending_amplitude_lstsq(pos)
     c = pos.mean(axis=0)
-    assert _bend_fit(pos, *c) == -1.0  # the normal equations refuse
+    assert _bend_fit(pos, np.arange(len(pos)), *c) == -1.0  # the normal equations refuse
     assert np.isfinite(want)
     assert bending_amplitude(pos) == pytest.approx(want, rel=1e-6)
     assert bending_amplitude(pos[:7]) == 0.0  # fewer particles than the fit has terms plus one
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 3000), spread=st.floats(1e-3, 1e3), shift=st.floats(-1e3, 1e3), seed=st.integers(0, 2**32 - 1))
+def test_body_centroid_is_numpys_mean_to_the_bit(n, spread, shift, seed):
+    """The compiled centroid rounds as pos[idx].mean(axis=0) does: the records' lengths and distances
+    from the wall come from it."""
+    from solvers.breakup import body_centroid
+
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(shift, spread, (n + 20, 3))
+    idx = rng.permutation(n + 20)[:n]
+    assert np.array_equal(np.array(body_centroid(pos, idx)), pos[idx].mean(axis=0))
 
 
 def _pair_set(pairs, d2, m):
