@@ -177,7 +177,33 @@ def block() -> str:
             lines.append(f"| {r['scene']} | {r.get('precision', 'float64')} | {r['variants']} | {pct('kernel_s')} | "
                          f"{pct('integrator_and_rest_s')} | {pct('detector_s')} | "
                          f"{1e3 * r['kernel_s'] / r['nfev']:.3f} |")
+        lines += ["", *_detector_goal_lines(prof["rows"])]
     return "\n".join(lines)
+
+
+DETECTOR_GOAL = 0.05  # issue 33: the detector, variants included, under 5 % of a drop
+
+
+def _detector_goal_lines(profile_rows) -> list[str]:
+    """The detector goal against the profile, and the floor of its design from results/detector_cost.json."""
+    with_variants = [r for r in profile_rows if r["variants"]]
+    if not with_variants:
+        return []
+    worst = max(with_variants, key=lambda r: r["detector_s"] / r["total_s"])
+    share = worst["detector_s"] / worst["total_s"]
+    line = (f"- The detector with its variants, against the goal of {100 * DETECTOR_GOAL:.0f} % of a drop: at most "
+            f"{100 * share:.0f} % in the profile ({worst['scene']}, {worst.get('precision', 'float64')}), "
+            f"{'met' if share <= DETECTOR_GOAL else 'not met'}.")
+    cost_path = RESULTS / "detector_cost.json"
+    cost = _load(cost_path)
+    rows = {r["n"]: r for r in (cost or {}).get("rows", [])}
+    r = rows.get(700)
+    if r and "neighbours_s" in r:
+        line += (f" Per snapshot at N = 700 the bank costs {1e3 * r['bank_s']:.2f} ms, of which the neighbour "
+                 f"search it cannot skip in this design (nearest-neighbour scale, close pairs, labels) is "
+                 f"{1e3 * r['neighbours_s']:.2f} ms, and one wall kernel evaluation {1e3 * r['kernel_s']:.2f} ms "
+                 f"({_source(cost, cost_path)}).")
+    return [line]
 
 
 def main(argv=None) -> int:

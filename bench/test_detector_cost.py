@@ -19,7 +19,7 @@ import pytest
 from common import publish
 
 from solvers import kernels
-from solvers.breakup import PRE_ONSET, SNAPSHOT_DT, BreakupDetector, DetectorBank
+from solvers.breakup import PRE_ONSET, SNAPSHOT_DT, BreakupDetector, DetectorBank, SnapshotGeometry
 from solvers.scene import ball_points
 
 SIZES = (700, 1400, 2800, 7100, 14200)
@@ -63,11 +63,17 @@ def test_detector_cost_per_snapshot(benchmark, n):
     def bank():
         DetectorBank(n, x0=0.0)(0.0, y)
 
+    widest = DetectorBank(n, x0=0.0).widest_link
+
+    def neighbours():  # the bank's floor in this design: nearest neighbours, close pairs, labels at one link
+        SnapshotGeometry(pos, widest).labels(widest)
+
     benchmark.group = f"detector N={n}"
     benchmark.pedantic(main_detector, rounds=3, iterations=1, warmup_rounds=1)
     t_main, t_bank, t_kernel = _best(main_detector), _best(bank), _best(lambda: kernel(pos, out))
+    t_neighbours = _best(neighbours)
     held = int(PRE_ONSET / SNAPSHOT_DT) + 4  # snapshots a drop may hold for its stored event
-    _ROWS[n] = {"n": n, "detector_s": t_main, "bank_s": t_bank, "kernel_s": t_kernel,
+    _ROWS[n] = {"n": n, "detector_s": t_main, "bank_s": t_bank, "kernel_s": t_kernel, "neighbours_s": t_neighbours,
                 "detector_over_kernel": t_main / t_kernel, "bank_over_kernel": t_bank / t_kernel,
                 "held_snapshot_mib": held * n * 3 * 4 / 2**20}
     assert np.isfinite(t_main) and t_main > 0
@@ -82,10 +88,12 @@ def report(results_dir):
     lines = ["# Break-up detector cost per snapshot against N", "",
              "Minimum over rounds; one snapshot of a torus-shaped drop, against one mixed-precision wall kernel "
              f"evaluation at the same N. A snapshot is taken every {SNAPSHOT_DT:g} tau. Held: the positions a drop "
-             "may keep at once for its stored event (float32).", "",
-             "| N | detector [ms] | with variants [ms] | kernel [ms] | detector / kernel | variants / kernel | "
-             "held positions [MiB] |", "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['n']} | {1e3 * r['detector_s']:.2f} | {1e3 * r['bank_s']:.2f} | {1e3 * r['kernel_s']:.2f} | "
+             "may keep at once for its stored event (float32). Neighbours: what the bank cannot skip in this design, the "
+             "nearest-neighbour scale, the close pairs at the widest link and their labels.", "",
+             "| N | detector [ms] | with variants [ms] | of which neighbours [ms] | kernel [ms] | detector / kernel | "
+             "variants / kernel | held positions [MiB] |", "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['n']} | {1e3 * r['detector_s']:.2f} | {1e3 * r['bank_s']:.2f} | {1e3 * r['neighbours_s']:.2f} | "
+              f"{1e3 * r['kernel_s']:.2f} | "
               f"{r['detector_over_kernel']:.3f} | {r['bank_over_kernel']:.3f} | {r['held_snapshot_mib']:.1f} |"
               for r in rows]
     publish(results_dir, "detector_cost", {"rows": rows}, lines, "pytest bench/test_detector_cost.py")
