@@ -134,7 +134,11 @@ def test_interrupt_stops_cleanly_keeps_finished_drops_and_leaves_no_worker(tmp_p
     seeds = 150
     argv = [*head, "tables", "--n-particles", "150", "--h-over-d", "inf,1",
             "--seeds", str(seeds), "--t-max", "1500", "--workers", "1", "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT as at a terminal: a shell starting a job in the background (`pytest &`, `nohup ... &`) has it
+    # ignored, the child inherits the ignoring, and Python then rightly installs no Ctrl-C handler: the run
+    # went on, which is what a background job should do, and made this test fail under such a shell.
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     drops = out / "drops"
     deadline = time.time() + 120
     while time.time() < deadline and not (drops.exists() and any(drops.glob("*.json"))):
