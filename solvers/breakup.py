@@ -480,8 +480,9 @@ def bending_amplitude(body: np.ndarray, centroid: np.ndarray | None = None) -> f
     `centroid`: the body's, where the caller has it.
     """
     body = np.ascontiguousarray(body, dtype=np.float64)
-    c = body.mean(axis=0) if centroid is None else centroid
-    return _amplitude_of(body, np.arange(len(body)), float(c[0]), float(c[1]), float(c[2]))
+    idx = np.arange(len(body))
+    cx, cy, cz = body_centroid(body, idx) if centroid is None else (float(c) for c in centroid)
+    return _amplitude_of(body, idx, cx, cy, cz)
 
 
 @dataclass
