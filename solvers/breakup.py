@@ -423,10 +423,15 @@ def _bend_fit(pos, idx, cx, cy, cz):
             fit += row[p] * b[p]
         d = pos[i, 0] - cx - fit
         ss += d * d
-    thickness = math.sqrt(ss / n)
+    return _mode_amplitude(b, math.sqrt(ss / n))
+
+
+@kernel(fastmath=False)
+def _mode_amplitude(coef, thickness):
+    """The larger of the m = 2 and m = 3 mode amplitudes of the fit coef, over the axial thickness."""
     if thickness == 0.0:
         return 0.0
-    return max(math.hypot(b[3], b[4]), math.hypot(b[5], b[6])) / thickness
+    return max(math.hypot(coef[3], coef[4]), math.hypot(coef[5], coef[6])) / thickness
 
 
 @kernel(fastmath=False)
@@ -457,10 +462,7 @@ def _bend_by_svd(body: np.ndarray, c: np.ndarray) -> float:
     _basis_rows(body, float(c[1]), float(c[2]), basis)
     x = body[:, 0] - c[0]
     coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
-    thickness = float(np.sqrt(np.mean((x - basis @ coef) ** 2)))
-    if thickness == 0.0:
-        return 0.0
-    return max(math.hypot(coef[3], coef[4]), math.hypot(coef[5], coef[6])) / thickness
+    return _mode_amplitude(coef, float(np.sqrt(np.mean((x - basis @ coef) ** 2))))
 
 
 def _amplitude_of(pos: np.ndarray, idx: np.ndarray, cx: float, cy: float, cz: float) -> float:
