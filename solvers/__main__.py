@@ -86,6 +86,17 @@ def _h_list(text: str) -> list[float]:
     return out
 
 
+def _names(text: str | None, flag: str, what: str) -> list[str] | None:
+    """A study's comma list of cell names: None (the option left out) for every cell; a list of no names
+    ("," or "") is refused, not read as every cell."""
+    if text is None:
+        return None
+    names = [v.strip() for v in text.split(",") if v.strip()]
+    if not names:
+        raise UsageError(f"{flag}: give at least one {what} (leave the option out for every {what})")
+    return names
+
+
 def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
     """The options every study command shares (studies.Study): where its stores go, the workers, report-only,
     the README block, the progress bar."""
@@ -97,6 +108,12 @@ def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
     sp.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     sp.add_argument("--readme", type=Path, help="also rewrite the README's generated block on this study")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _finite_size_cells():
+    from .finite_size import STUDY
+
+    return STUDY.cells
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -193,7 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Spheres of the paper's radius rules (solvers/finite_size.py) at N = 700 and "
                                     "2800, h/D = inf and 1.77, resumable, on the seeds of the point-force stores "
                                     "they pair with; model I at N = 700 first.")
-    fs.add_argument("--phases", help="comma list of phases (default: I_N700,II_N700,I_N2800,II_N2800)")
+    fs.add_argument("--phases", help="comma list of phases (default: every phase, in this order: %s)"
+                                     % ",".join(c.name for c in _finite_size_cells()))
     fs.add_argument("--seeds", type=int, help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
     _study_options(fs, Path("results") / "finite_size", "phases'")
     ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
@@ -360,11 +378,9 @@ def main(argv=None) -> int:
         if args.command == "study":
             from . import study
 
-            if args.cells is not None and not args.cells.strip(","):
-                raise UsageError("--cells: give at least one cell name (leave the option out for every cell)")
             if args.scheduler and args.workers is not None:
                 raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
-            cells = study.STUDY.named(args.cells.split(",") if args.cells else None)
+            cells = study.STUDY.named(_names(args.cells, "--cells", "cell name"))
             if args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
             _writable_dir(args.root, "--root")
@@ -384,9 +400,7 @@ def main(argv=None) -> int:
         if args.command == "ladder":
             from . import ladder_study
 
-            if args.rungs is not None and not args.rungs.strip(","):
-                raise UsageError("--rungs: give at least one rung (leave the option out for every rung)")
-            rungs = ladder_study.STUDY.named(args.rungs.split(",") if args.rungs else None)
+            rungs = ladder_study.STUDY.named(_names(args.rungs, "--rungs", "rung"))
             args.seeds = ladder_study.LADDER_SEEDS if args.seeds is None else args.seeds
             if args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
@@ -407,7 +421,7 @@ def main(argv=None) -> int:
         if args.command == "finite-size":
             from . import finite_size
 
-            phases = finite_size.STUDY.named([v for v in (args.phases or "").split(",") if v])
+            phases = finite_size.STUDY.named(_names(args.phases, "--phases", "phase"))
             if args.seeds is not None and args.seeds < 1:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
             _writable_dir(args.root, "--root")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ._jit import STORE_TARGET
+from .mobility import POINT_SIZE
 from .protocol import PAPER_T_MAX
 from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
 from .studies import ROUND as STUDY_ROUND
@@ -36,12 +37,14 @@ CONTROL = PROTOCOL_CONTROL
 
 @dataclass(frozen=True)
 class Phase:
-    """One store: a size rule at one N, over H_VALUES; `stage` orders the phases (studies.Study)."""
+    """One store: a size rule (or point forces) at one N, over H_VALUES; `stage` orders the phases
+    (studies.Study)."""
 
     size: str
     n_particles: int
     stage: int = 0
-    start: str = "uniform"  # the paper's uniform points, or "hard": no two spheres closer than 2a
+    # the paper's uniform points, "hard": no two spheres closer than 2a, or "hard-I": model I's hard clouds
+    start: str = "uniform"
 
     @property
     def name(self) -> str:
@@ -60,8 +63,13 @@ class Phase:
 
 # the order the issue asks: model I at N = 700, model II at N = 700, then N = 2800, each phase complete
 # before the next; then model I from non-overlapping clouds (random sequential addition at 2a), because
-# the paper's uniform points leave half of model I's spheres overlapping a neighbour (README "Finite size")
-PHASES = tuple(Phase(size, n, k, start) for k, (size, n, start) in enumerate(
+# the paper's uniform points leave half of model I's spheres overlapping a neighbour (README "Finite size");
+# then issue 41's balanced 2 x 2 (start {uniform, hard} x model {point, spheres I}): point forces from
+# exactly model I's hard clouds at N = 700, then at N = 2800 both hard cells, interleaved by rounds
+SPHERE_PHASES = tuple(Phase(size, n, k, start) for k, (size, n, start) in enumerate(
     (("I", 700, "uniform"), ("II", 700, "uniform"), ("I", 2800, "uniform"), ("II", 2800, "uniform"),
      ("I", 700, "hard"))))
+BALANCED_PHASES = (Phase(POINT_SIZE, 700, 5, "hard-I"), Phase("I", 2800, 6, "hard"),
+                   Phase(POINT_SIZE, 2800, 6, "hard-I"))
+PHASES = SPHERE_PHASES + BALANCED_PHASES
 STUDY = Study("finite-size", ROOT, PHASES, ROUND, TARGET)

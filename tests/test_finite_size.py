@@ -15,8 +15,12 @@ def test_model_i_fills_before_model_ii_and_n_700_before_2800():
     plan = study.STUDY.plan()
     names = [p.name for p, _ in plan]
     order = list(dict.fromkeys(names))
-    assert order == ["I_N700", "II_N700", "I_N2800", "II_N2800", "I_N700_hard"]
-    assert names == sorted(names, key=order.index)  # each phase whole before the next
+    assert order == ["I_N700", "II_N700", "I_N2800", "II_N2800", "I_N700_hard", "point_N700_hard-I", "I_N2800_hard",
+                     "point_N2800_hard-I"]
+    solo = [n for n in names if n not in ("I_N2800_hard", "point_N2800_hard-I")]
+    assert solo == sorted(solo, key=order.index) and names[:len(solo)] == solo  # each phase whole before the next
+    last = names[len(solo):]  # but the last stage's two cells fill round by round, together
+    assert last[: 4 * study.ROUND] == ["I_N2800_hard"] * (2 * study.ROUND) + ["point_N2800_hard-I"] * (2 * study.ROUND)
     first = [s for _, s in plan[: 2 * study.ROUND]]
     assert {s.scene.seed for s in first} == set(range(study.ROUND))  # a round covers both distances
     assert {s.scene.h_over_d for s in first} == set(study.H_VALUES)
@@ -81,4 +85,26 @@ def test_a_hard_start_keeps_every_pair_at_least_2a_apart_and_is_in_the_key():
         make_specs(700, [1.77], 1, start="hard")
     with pytest.raises(InputError, match="random sequential"):
         ball_points(100, 0, exclusion=0.3)
-    assert study.PHASES[-1].name == "I_N700_hard" and study.PHASES[-1].stage == max(p.stage for p in study.PHASES)
+    assert study.SPHERE_PHASES[-1].name == "I_N700_hard"
+    assert [p.name for p in study.BALANCED_PHASES] == ["point_N700_hard-I", "I_N2800_hard", "point_N2800_hard-I"]
+    assert study.BALANCED_PHASES[0].stage > study.SPHERE_PHASES[-1].stage
+
+
+def test_point_forces_start_from_exactly_the_spheres_hard_clouds():
+    """issue 41's 2 x 2: start hard-I gives point forces model I's exclusion, hence the same clouds, so the
+    point and sphere drops pair by seed; and the point drop is still a point drop (no size in its key)."""
+    import numpy as np
+
+    from solvers.ensemble import make_specs
+    from solvers.mobility import radius_for
+    from solvers.validation import InputError
+
+    sphere = make_specs(700, [1.77], 2, size="I", start="hard")
+    point = make_specs(700, [1.77], 2, start="hard-I")
+    for s, p in zip(sphere, point):
+        assert p.scene.exclusion == s.scene.exclusion == 2 * radius_for("I", 700)
+        assert np.array_equal(p.scene.initial_positions(), s.scene.initial_positions())
+        assert "size" not in p.settings() and p.key != s.key
+    assert make_specs(700, [1.77], 1, start="hard-II")[0].scene.exclusion == 2 * radius_for("II", 700)
+    with pytest.raises(InputError, match="--start must be one of"):
+        make_specs(700, [1.77], 1, start="hard-III")

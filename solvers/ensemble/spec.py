@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
-from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, FiniteSize, PointForces, check_backend, check_precision,
+from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, SIZE_RULES, FiniteSize, PointForces, check_backend, check_precision,
                         check_size, check_wall_model, model_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
@@ -26,7 +26,11 @@ if TYPE_CHECKING:
 
 UNIFORM_START = "uniform"  # the paper's: points uniform in the ball, overlapping where they fall
 HARD_START = "hard"  # spheres: no two closer than 2a (random sequential addition)
-STARTS = (UNIFORM_START, HARD_START)
+# the hard clouds of one size rule's spheres, for any model: point forces started from exactly the clouds the
+# spheres of that rule start from (the same seed and exclusion give the same points), so a start's structure
+# and the spheres' size can be told apart on paired seeds (issue 41's 2 x 2 design)
+HARD_OF = {f"{HARD_START}-{rule}": rule for rule in SIZE_RULES}
+STARTS = (UNIFORM_START, HARD_START, *HARD_OF)
 
 
 @dataclass(frozen=True)
@@ -163,14 +167,15 @@ AUTO_MODEL = "auto"
 
 
 def start_exclusion(start: str, size: str, n_particles: int) -> float:
-    """The initial cloud's minimum centre distance: 0 for the paper's uniform points, 2a for hard spheres."""
+    """The initial cloud's minimum centre distance: 0 for the paper's uniform points, 2a for hard spheres
+    (their own a, or with hard-I / hard-II that of the named rule's spheres, whatever this drop's model)."""
     from ..mobility import radius_for
 
     if start not in STARTS:
-        raise InputError(f"start must be one of {', '.join(STARTS)}; got {start!r}")
+        raise InputError(f"--start must be one of {', '.join(STARTS)}; got {start!r}")
     if start == UNIFORM_START:
         return 0.0
-    radius = radius_for(size, n_particles)
+    radius = radius_for(HARD_OF.get(start, size), n_particles)
     if radius is None:
         raise InputError("a hard start needs spheres (a size rule): point forces have no radius to exclude")
     return 2.0 * radius

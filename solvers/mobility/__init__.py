@@ -18,12 +18,12 @@ import importlib
 
 from ..validation import InputError
 from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
-from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZES, WALL_MODELS, FiniteSize, PointForces,
+from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, SIZES, WALL_MODELS, FiniteSize, PointForces,
                      check_size, check_wall_model, radius_for, v0_in_d_per_tau)
 from .precision import PRECISIONS, check_precision
 
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
-           "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "POINT_SIZE", "check_size",
+           "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
            "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "BACKENDS", "check_backend",
            "check_precision", "check_wall_model", "NEAR"]
 

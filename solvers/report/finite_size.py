@@ -35,7 +35,7 @@ import pandas as pd
 from scipy import stats
 
 from .. import finite_size as study
-from ..mobility import radius_for, v0_in_d_per_tau
+from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from .cells import cell_row
 from .ladder import paired
 from .comparison import ALONG_WALL_DEG, EXPERIMENT, broken
@@ -56,7 +56,7 @@ def _frames(root: Path) -> dict:
     from ..ensemble.store import Store
 
     out = {}
-    for ph in study.PHASES:
+    for ph in study.SPHERE_PHASES + tuple(p for p in study.BALANCED_PHASES if p.size != POINT_SIZE):
         path = ph.path(root)
         ref_path = study.POINT_STORES[ph.n_particles]
         if not (path / "drops").is_dir() or not (ref_path / "drops").is_dir():
