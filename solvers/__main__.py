@@ -97,6 +97,25 @@ def _names(text: str | None, flag: str, what: str) -> list[str] | None:
     return names
 
 
+def _store_input(sp) -> None:
+    """The store a command reads (report, movie, pictures, status): positional, or --out as before."""
+    sp.add_argument("store", nargs="?", type=_dir_arg, help="the results store directory")
+    sp.add_argument("--out", type=_dir_arg, dest="out_alias", help="the same store, as an option")
+
+
+def _the_store(args) -> Path:
+    """The one store asked, refused in one line unless it is a store (before anything is written to it)."""
+    given = list(dict.fromkeys(p for p in (args.store, args.out_alias) if p is not None))
+    if not given:
+        raise UsageError(f"{args.command}: give the results store directory, e.g. "
+                         f"python -m solvers {args.command} runs/smoke")
+    if len(given) > 1:
+        raise UsageError(f"{args.command}: two stores given ({given[0]} and --out {given[1]}); give one")
+    if not (given[0] / "drops").is_dir():
+        raise UsageError(f"{given[0]} is not a results store (no drops/ folder): give a directory a run wrote")
+    return given[0]
+
+
 def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
     """The options every study command shares (studies.Study): where its stores go, the workers, report-only,
     the README block, the progress bar."""
@@ -183,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also run the one-parameter detector variants (default: on for paper, off for smoke)")
     r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store",
                        description="Rewrite the tables, fits and figures of a store without running any drop.")
-    r.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
+    _store_input(r)
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
     r.add_argument("--format", choices=["csv", "parquet"], default=None,
                    help="the per-drop table beside the report: csv (drops.csv) or parquet (drops.csv and "
@@ -221,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/large_n.py)")
     ln.add_argument("--seeds", type=int, help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
     _study_options(ln, Path("results") / "large_n", "sizes'", scheduler=True)
-    ln.add_argument("--base", default=str(Path("results") / "ensemble_300"),
+    ln.add_argument("--base",
                     help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
     ln.add_argument("--backend", choices=["cpu", "cuda"], default="cpu", help="where the velocity sums run")
     ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
@@ -234,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
                          description="One drop of a store that kept its trajectory (tables --trajectory-seeds), "
                                      "drawn frame by frame from the stored positions: the wall, the body's "
                                      "fragments coloured, the tail grey.")
-    mov.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
+    _store_input(mov)
     mov.add_argument("--key", help="the drop (its record's key); default: the first drop with a trajectory")
     mov.add_argument("--seed", type=int, help="or the drop of this seed ...")
     mov.add_argument("--h-over-d", type=float, help="... at this h/D")
@@ -244,9 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Counts of a results store, read without changing it: finished drops "
                                      "(broken, unbroken by T_k, failed), drops in flight (live claims), records "
                                      "set aside in corrupt/, and the store's settings.")
-    stp.add_argument("dir", type=_dir_arg, help="the results store directory")
+    _store_input(stp)
     pic = sub.add_parser("pictures", help="draw broken drops of a store around T from their stored positions")
-    pic.add_argument("--out", type=_dir_arg, required=True, help="the results store directory")
+    _store_input(pic)
     pic.add_argument("--count", type=int, default=4, help="how many drops, spread over h/D (default: 4)")
     pic.add_argument("--fragments", type=int, default=2,
                      help="only drops that broke into at least this many fragments (default: 2)")
@@ -364,9 +383,9 @@ def main(argv=None) -> int:
         from .ensemble.store import Store
         from .report import write_report
 
+        if args.command in ("report", "movie", "status", "pictures"):
+            args.out = _the_store(args)
         if args.command == "report":
-            if not args.out.is_dir():
-                raise UsageError(f"--out: {args.out} is not a results store directory")
             _writable_dir(args.out, "--out")
             _readme_file(args.readme)
             store = Store(args.out)
@@ -385,6 +404,14 @@ def main(argv=None) -> int:
                 raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
             _writable_dir(args.root, "--root")
             _readme_file(args.readme)
+            reference = study.BY_NAME[study.REFERENCE]
+            if reference not in cells and not (reference.path(args.root) / "drops").is_dir():
+                raise UsageError(f"--cells: every cell is compared with the reference cell {study.REFERENCE}, which "
+                                 f"has no drops under {args.root}; add it to --cells")
+            for cell in cells:
+                if cell not in study.STUDY.writable([cell], args.root):
+                    print(f"{cell.name}: read from {cell.path(args.root)}, a committed store outside --root, never "
+                          "written", file=sys.stderr)
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
@@ -462,7 +489,7 @@ def main(argv=None) -> int:
                 raise UsageError(f"--t-max must be a positive finite number, got {args.t_max!r}")
             _writable_dir(args.root, "--root")
             _readme_file(args.readme)
-            base = None if args.base == "none" else Path(args.base)
+            base = (large_n.BASE_STORE if args.base is None else None if args.base == "none" else Path(args.base))
             if base is not None and not (base / "drops").is_dir():
                 raise UsageError(f"--base: {base} is not a results store (no drops/ folder); give the store holding "
                                  "N = 700 at these distances, or 'none'")
@@ -488,8 +515,6 @@ def main(argv=None) -> int:
         if args.command == "movie":
             from .report.movie import FORMATS, draw_movie, pick_drop
 
-            if not (args.out / "drops").is_dir():
-                raise UsageError(f"--out: {args.out} is not a results store directory")
             if not args.name or Path(args.name).name != args.name or Path(args.name).suffix.lower() not in FORMATS:
                 raise UsageError(f"--name must be a plain file name ending in {' or '.join(FORMATS)}, got {args.name!r}")
             if not 1 <= args.fps <= 60:
@@ -502,13 +527,11 @@ def main(argv=None) -> int:
         if args.command == "status":
             from .ensemble.store import store_status
 
-            print(store_status(args.dir))
+            print(store_status(args.out))
             return 0
         if args.command == "pictures":
             from .report.pictures import draw, pick
 
-            if not (args.out / "drops").is_dir():
-                raise UsageError(f"--out: {args.out} is not a results store directory (no drops/ folder)")
             if not 1 <= args.count <= MAX_PICTURES:
                 raise UsageError(f"--count must be between 1 and {MAX_PICTURES} (drops in one picture), got {args.count}")
             if args.fragments < 2:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ._jit import STORE_TARGET
 from .mobility import POINT_SIZE
+from .paths import committed
 from .protocol import PAPER_T_MAX
 from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
 from .studies import ROUND as STUDY_ROUND
@@ -29,7 +30,7 @@ ROOT = Path("results") / "finite_size"
 SIZES = ("I", "II")  # the paper's radius rules, model I first
 H_VALUES = (float("inf"), 1.77)
 SEEDS = {700: 300, 2800: 50}  # per N, as the point-force stores they pair with
-POINT_STORES = {700: Path("results") / "ensemble_300", 2800: Path("results") / "large_n" / "N2800"}
+POINT_STORES = {700: committed("results/ensemble_300"), 2800: committed("results/large_n/N2800")}  # read only
 ROUND = STUDY_ROUND
 PRECISION = PROTOCOL_PRECISION
 CONTROL = PROTOCOL_CONTROL

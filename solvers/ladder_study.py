@@ -23,13 +23,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ._jit import STORE_TARGET
+from .paths import committed
 from .protocol import PAPER_N, PAPER_T_MAX
 from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
 from .studies import ROUND as STUDY_ROUND
 
 TARGET = STORE_TARGET  # as the work-precision study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "model_ladder"
-REFERENCE_STORE = Path("results") / "ensemble_300"  # full images, the same seeds, the paper's protocol
+REFERENCE_STORE = committed("results/ensemble_300")  # full images, the same seeds, the paper's protocol
 RUNGS = ("none", "drift")
 LADDER_H = (30.0, 10.0, 5.0)
 LADDER_SEEDS = 300

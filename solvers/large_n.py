@@ -18,12 +18,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from .paths import committed
 from .protocol import PAPER_N, PAPER_T_MAX
 from .studies import Study
 
 LARGE_N_H = (math.inf, 1.77)  # no wall, and the experiments' h = 2 mm
 ROOT = Path("results") / "large_n"
-BASE_STORE = Path("results") / "ensemble_300"  # N = 700 at these distances: computed once
+BASE_STORE = committed("results/ensemble_300")  # N = 700 at these distances: computed once
 SNAPSHOT_SEEDS = 5  # per size, the seeds that keep their positions around the event (pictures at large N)
 
 

@@ -12,6 +12,9 @@ setting, a wall rung, a size, a radius rule) and share everything else, decided 
   the order within a round;
 - one stream of drops for the whole plan (ensemble.run_plan): one pool, each drop into its cell's store,
   resumable, each store refusing drops of other settings;
+- a cell whose store lies outside the root (a committed reference such as results/ensemble_300, read from the
+  repository: paths.committed) is an input: read by the report, never planned, so a run writes only under
+  its root;
 - the arithmetic the drops are computed in (`target`: the store target, so that any drop can be rerun bit
   for bit on an AVX2 host).
 
@@ -25,6 +28,7 @@ from typing import Protocol, Sequence
 
 from ._jit import STORE_TARGET
 from .integrators.control import Tolerance
+from .paths import under
 from .validation import InputError
 
 # The paper's protocol as the studies whose cells are not integrator settings run it: ode113 at the paper's
@@ -64,8 +68,8 @@ class Study:
 
     def plan(self, cells=None, seeds: int | None = None, root: Path | None = None, **spec_kw) -> list:
         """(store, spec) pairs: stage by stage, each stage's cells interleaved by rounds of seeds."""
-        cells = list(self.cells if cells is None else cells)
         root = self.root if root is None else Path(root)
+        cells = self.writable(self.cells if cells is None else cells, root)
         out = []
         for stage in sorted({getattr(c, "stage", 0) for c in cells}):
             per_cell = [(c.path(root), c.specs(seeds, **spec_kw)) for c in cells if getattr(c, "stage", 0) == stage]
@@ -77,6 +81,10 @@ class Study:
                     for s in ss if lo <= s.scene.seed < lo + self.round]
         return out
 
+    def writable(self, cells, root: Path) -> list:
+        """The cells whose stores lie under root: the others are inputs, read but never written."""
+        return [c for c in cells if under(c.path(root), root)]
+
     def run(self, executor, cells=None, seeds: int | None = None, root: Path | None = None, progress: bool = True,
             **spec_kw) -> dict:
         """Run or extend every cell's store as one stream of drops; returns {cell name: counts}."""
@@ -85,4 +93,4 @@ class Study:
         cells = list(self.cells if cells is None else cells)
         root = self.root if root is None else Path(root)
         counts = run_plan(self.plan(cells, seeds, root, **spec_kw), executor, progress)
-        return {c.name: counts[str(c.path(root))] for c in cells}
+        return {c.name: counts[str(c.path(root))] for c in self.writable(cells, root)}

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .paths import committed
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
 from .report.equivalence import margin_words
@@ -69,7 +70,7 @@ class Cell:
         return f"dt {self.level:g}" if self.fixed_step else f"rtol {self.level:g}"
 
     def path(self, root: Path = ROOT) -> Path:
-        return Path(self.store) if self.store else Path(root) / self.name
+        return committed(self.store) if self.store else Path(root) / self.name
 
     @property
     def stage(self) -> int:

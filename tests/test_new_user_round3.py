@@ -37,3 +37,164 @@ def test_finite_size_refuses_an_empty_phase_list_and_its_help_names_every_phase(
         main(["finite-size", "--help"])
     out = " ".join(capsys.readouterr().out.split()).replace("_ N", "_N")  # argparse wraps long words
     assert all(c.name in out.replace(" ", "") for c in finite_size.STUDY.cells)
+
+
+# 1. a study reads its committed reference read-only, wherever it is run from, and writes only under --root
+def test_a_study_never_plans_a_committed_store_and_refuses_a_missing_reference(capsys, tmp_path, monkeypatch):
+    from solvers import study
+
+    monkeypatch.chdir(tmp_path)
+    shared = study.BY_NAME["ode113_rtol1e-3_mixed"]
+    assert shared.path(tmp_path / "r") == ROOT / "results" / "ensemble_300"  # not the current directory's
+    plan = study.STUDY.plan(seeds=1, root=tmp_path / "r")
+    assert plan and all(str(path).startswith(str(tmp_path / "r")) for path, _ in plan)
+    refused(capsys, ["study", "--seeds", "1", "--cells", shared.name, "--root", str(tmp_path / "r")],
+            study.REFERENCE)
+    assert not (tmp_path / "results").exists() and not (tmp_path / "r").exists()
+
+
+# 8. a report reads its point-force references from the repository, not from the current directory
+def test_the_finite_size_report_does_not_depend_on_the_current_directory(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from solvers import finite_size
+
+    root = tmp_path / "fs"
+    shutil.copytree(ROOT / "results" / "finite_size" / "I_N700", root / "I_N700")
+    monkeypatch.chdir(tmp_path)
+    assert finite_size.POINT_STORES[700] == ROOT / "results" / "ensemble_300"
+    assert main(["finite-size", "--report-only", "--root", str(root)]) == 0
+    assert "spheres I" in (root / "models.csv").read_text()
+
+
+def test_a_ladder_report_over_no_drops_is_refused_not_announced(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "ladder.md").write_text("an older report")
+    refused(capsys, ["ladder", "--report-only", "--root", str(tmp_path / "r")], "no model-ladder drops")
+
+
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory):
+    """Three tiny finished drops (N = 30, T_k = 12), computed once for the module; tests copy it."""
+    import math
+
+    from solvers import Tolerance
+    from solvers.ensemble import Store, make_specs, run_drop, run_ensemble
+
+    class InProcess:
+        def run(self, specs, on_done):
+            for s in specs:
+                on_done(run_drop(s))
+
+    root = tmp_path_factory.mktemp("tiny")
+    specs = make_specs(30, [math.inf], 3, "ode113", Tolerance(1e-3, 1e-6), 12.0, snapshot_dt=4.0, snapshot_seeds=0)
+    run_ensemble(specs, Store(root), InProcess(), progress=False)
+    return root
+
+
+def copy_of(store, tmp_path):
+    import shutil
+
+    return Path(shutil.copytree(store, tmp_path / "s"))
+
+
+# 4. the tabular cache answers only for exactly the records on disk
+def test_load_store_does_not_return_a_deleted_drop_from_its_cache(tiny_store, tmp_path):
+    import solvers
+    from solvers.ensemble import Store
+
+    pytest.importorskip("pyarrow")
+    s = copy_of(tiny_store, tmp_path)
+    Store(s).export_csv(parquet=True)
+    assert len(solvers.load_store(s)) == 3
+    first = sorted((s / "drops").glob("*.json"))[0]
+    first.unlink()  # the README's retry step
+    (s / "drops.parquet").touch()  # even with the cache newer than every record
+    assert len(solvers.load_store(s)) == 2
+    Store(s).export_csv(parquet=True)
+    assert len(solvers.load_store(s)) == 2
+
+
+# 5. a claim must prove its owner: a live pid alone (reused after kill -9, or a copied store) does not
+def test_a_claim_holding_only_a_live_pid_is_stale_and_status_says_how_to_clear_it(tiny_store, tmp_path, capsys):
+    import os
+
+    from solvers.ensemble import Store
+    from solvers.ensemble.store import owner_token, store_status
+
+    s = copy_of(tiny_store, tmp_path)
+    first = sorted((s / "drops").glob("*.json"))[0]
+    key = first.stem
+    first.unlink()
+    (s / "drops" / f".{key}.claim").write_text("1")  # pid 1 is alive, and is not the owner
+    text = store_status(s)
+    assert "0 in flight" in text and "1 stale claim" in text and ".*.claim" in text
+    assert Store(s).claim(key)  # taken over
+    assert (s / "drops" / f".{key}.claim").read_text() == owner_token()
+    (s / "drops" / f".{key}.claim").write_text(f"{os.getppid()} 1 another-boot")  # right pid, wrong process
+    assert Store(s).claim(key)
+
+
+# 12. status names an unreadable record, and forgets a set-aside one once it is recomputed
+def test_status_names_an_unreadable_record_and_a_recomputed_one(tiny_store, tmp_path):
+    from solvers.ensemble.store import store_status
+
+    s = copy_of(tiny_store, tmp_path)
+    rec = sorted((s / "drops").glob("*.json"))[0]
+    good = rec.read_text()
+    rec.write_text(good[: len(good) // 2])
+    text = store_status(s)
+    assert "2 drops finished" in text and f"unreadable: {rec.name}" in text
+    (s / "corrupt").mkdir()
+    (s / "corrupt" / rec.name).write_text(good[: len(good) // 2])
+    rec.write_text(good)  # recomputed
+    text = store_status(s)
+    assert "3 drops finished" in text and "run the same command again" not in text and "recomputed since" in text
+
+
+# 6. report refuses a directory that is not a store before writing anything into it; 16. the store is
+# positional in every command that reads one, --out kept as its alias
+def test_report_refuses_a_non_store_and_every_reader_takes_the_store_positionally(tiny_store, tmp_path, capsys):
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    refused(capsys, ["report", "--out", str(plain)], "not a results store")
+    assert list(plain.iterdir()) == []
+    s = copy_of(tiny_store, tmp_path)
+    assert main(["status", str(s)]) == 0 and main(["status", "--out", str(s)]) == 0
+    assert main(["report", str(s)]) == 0 and (s / "summary.md").exists()
+    refused(capsys, ["report", str(s), "--out", str(plain)], "two stores given")
+    refused(capsys, ["pictures"], "give the results store directory")
+
+
+# 2. a finite-size store is not reported as the paper's model: its size and start head the summary and mark
+# the sigma columns
+def test_a_finite_size_store_is_named_and_marked_off_protocol(tmp_path, capsys):
+    import json
+    import shutil
+
+    root = tmp_path / "fsI"
+    shutil.copytree(ROOT / "results" / "finite_size" / "I_N700_hard", root)
+    assert main(["report", str(root)]) == 0
+    summary = (root / "summary.md").read_text()
+    head = summary.split("\n\n")[1]
+    assert "spheres of size rule I" in head and "hard start" in head
+    assert "Not the paper's protocol" in summary and "size I (paper point)" in summary and "\u2020" in summary
+    assert "exclusion" in (root / "tables.md").read_text().split("## Table III")[0]
+    report = json.loads((root / "report.json").read_text())
+    assert any(d.startswith("size I") for d in report["not_the_papers_protocol"])
+
+
+# 3. one store, one wall model: a second rung at another distance is refused, --model auto's map is not
+def test_a_store_refuses_a_second_wall_model_at_another_distance(capsys, tmp_path):
+    from solvers.ensemble.store import wall_model_conflict
+    from solvers.ladder import auto_model
+
+    args = ["--n-particles", "20", "--t-max", "4", "--seeds", "1", "--workers", "1", "--no-progress",
+            "--snapshot-seeds", "0", "--out", str(tmp_path)]
+    assert main(["tables", "--h-over-d", "inf,2", *args]) == 0
+    capsys.readouterr()
+    refused(capsys, ["tables", "--h-over-d", "4", "--model", "none", *args], "one wall model")
+    assert wall_model_conflict({2.0: "blake"}, {float("inf"): "none"}) is None  # free space holds any model
+    hs = [1.0, 5.0, 30.0, 100.0]
+    assert wall_model_conflict({h: auto_model(h) for h in hs}) is None

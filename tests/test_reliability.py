@@ -88,7 +88,7 @@ def test_cli_bad_combinations(capsys, argv, match):
 
 def test_cli_unknown_command_and_missing_store(capsys, tmp_path):
     cli_fails(capsys, ["simulate"], "invalid choice")
-    cli_fails(capsys, ["report", "--out", str(tmp_path / "nowhere")], "not a results store directory")
+    cli_fails(capsys, ["report", "--out", str(tmp_path / "nowhere")], "not a results store")
 
 
 @pytest.mark.parametrize("bad, exc, match", [

@@ -167,7 +167,9 @@ def test_a_dead_processes_claim_is_taken_over(tmp_path):
     store = Store(tmp_path)
     (store.drops / ".k.claim").write_text(str(2 ** 22 + 12345))  # no such process
     assert store.claim("k")
-    (store.drops / ".j.claim").write_text(str(os.getppid()))  # a live process
+    from solvers.ensemble.store import owner_token
+
+    (store.drops / ".j.claim").write_text(owner_token(os.getppid()))  # a live process, proved by its start time
     assert not store.claim("j")
     store.release("k")
     assert not (store.drops / ".k.claim").exists()

@@ -11,6 +11,7 @@ data, and the drop is run again.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import math
@@ -36,9 +37,10 @@ class Store:
     def claim(self, key: str) -> bool:
         """Take the drop for this process: False if its record exists or a live process holds its claim.
 
-        A claim is a file `.<key>.claim` holding the owner's pid, made with O_EXCL so two processes
-        cannot both make it; a claim whose owner is dead is taken over.  It lets concurrent runs on one
-        store share the drops instead of each computing all of them.
+        A claim is a file `.<key>.claim` holding the owner's identity (owner_token: pid, start time and
+        boot), made with O_EXCL so two processes cannot both make it; a claim whose owner cannot be proved
+        alive (dead, a reused pid, another boot, a copied store, a bare pid) is taken over.  It lets
+        concurrent runs on one store share the drops instead of each computing all of them.
         """
         if self._finished(key):
             return False
@@ -47,28 +49,22 @@ class Store:
             try:
                 fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
-                try:
-                    owner = int(path.read_text() or "0")
-                except (OSError, ValueError):
-                    owner = None
-                if owner == os.getpid():
+                token = _claim_token(path)
+                if token == owner_token():
                     return True
-                if owner is not None and _alive(owner):
+                if claim_alive(token):
                     return False
-                path.unlink(missing_ok=True)  # its owner died: take it over
+                path.unlink(missing_ok=True)  # no live owner: take it over
                 continue
             with os.fdopen(fd, "w") as fh:
-                fh.write(str(os.getpid()))
+                fh.write(owner_token())
             return True
         return False
 
     def release(self, key: str) -> None:
         path = self.drops / f".{key}.claim"
-        try:
-            if int(path.read_text() or "0") == os.getpid():
-                path.unlink(missing_ok=True)
-        except (OSError, ValueError):
-            pass
+        if _claim_token(path) == owner_token():
+            path.unlink(missing_ok=True)
 
     def _finished(self, key: str) -> bool:
         """Whether this drop has a readable record that needs no rerun (see finished_keys)."""
@@ -188,6 +184,7 @@ class Store:
     def export_csv(self, parquet: bool | None = None) -> Path:
         """drops.csv, and drops.parquet beside it (parquet None: where pyarrow is installed; True: or say
         what to install).  Both from one frame, so they always agree."""
+        digest = records_digest(self.root)  # before the frame: a record landing meanwhile makes the cache stale
         df = self.frame()
         path = self.root / "drops.csv"
         atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
@@ -196,11 +193,43 @@ class Store:
         elif parquet and not have_parquet():
             raise InputError("drops.parquet needs pyarrow: pip install -e '.[parquet]'")
         if parquet:
-            atomic_write(self.root / PARQUET, lambda tmp: df.to_parquet(tmp, index=False))
+            atomic_write(self.root / PARQUET, lambda tmp: _write_parquet(df, tmp, digest))
         return path
 
 
 PARQUET = "drops.parquet"
+DIGEST_KEY = b"solvers.records_sha1"  # in drops.parquet's schema metadata: the records it was made from
+
+
+def records_digest(root: Path) -> str:
+    """SHA-1 over every record's name and bytes: the tabular cache is valid only for exactly these records
+    (a removed, added or rewritten record changes it; an mtime can be older than the cache after a copy,
+    a checkout or a retry's rm)."""
+    h = hashlib.sha1()
+    for p in sorted((Path(root) / "drops").glob("*.json")):
+        h.update(p.name.encode() + b"\0")
+        h.update(p.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _write_parquet(df, path: Path, digest: str) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    pq.write_table(table.replace_schema_metadata({**(table.schema.metadata or {}), DIGEST_KEY: digest.encode()}), path)
+
+
+def _parquet_digest(path: Path) -> str | None:
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except Exception:  # an unreadable cache is only a stale one: the records are the store
+        return None
+    value = meta.get(DIGEST_KEY)
+    return value.decode() if value else None
 
 
 def have_parquet() -> bool:
@@ -241,16 +270,15 @@ def load_store(path) -> "pd.DataFrame":
     ended and the detector's outcome; the list fields (z_path: [t, z] pairs every 10 tau; fragment_sizes)
     as Python lists; each detector variant's outcome as variants/<name>/<field> columns.
 
-    Reads drops.parquet where it is newer than every record, else the records themselves."""
+    Reads drops.parquet where it was made from exactly the records on disk (records_digest), else the
+    records themselves."""
     import pandas as pd
 
     root = Path(path)
     if not (root / "drops").is_dir():
         raise InputError(f"{root} is not a results store (no drops/ folder)")
     parquet = root / PARQUET
-    records = list((root / "drops").glob("*.json"))
-    fresh = (parquet.exists() and have_parquet()
-             and all(p.stat().st_mtime <= parquet.stat().st_mtime for p in records))
+    fresh = parquet.exists() and have_parquet() and _parquet_digest(parquet) == records_digest(root)
     df = pd.read_parquet(parquet) if fresh else Store(root).frame()
     if df.empty:
         return df
@@ -271,10 +299,15 @@ def store_status(path) -> str:
     if not (root / "drops").is_dir():
         raise InputError(f"{root} is not a results store (no drops/ folder)")
     stored = [json.loads(p.read_text()) for p in sorted((root / "drops").glob("*.json")) if _readable(p)]
-    claims = [p for p in (root / "drops").glob(".*.claim") if _alive(_claim_owner(p))]
-    corrupt = sorted(p.name for p in (root / "corrupt").glob("*.json")) if (root / "corrupt").is_dir() else []
+    claim_files = sorted((root / "drops").glob(".*.claim"))
+    claims = [p for p in claim_files if claim_alive(_claim_token(p))]
+    stale = [p for p in claim_files if p not in claims]
+    unreadable = [p.name for p in sorted((root / "drops").glob("*.json")) if not _readable(p)]
+    set_aside = sorted((root / "corrupt").glob("*.json")) if (root / "corrupt").is_dir() else []
+    corrupt = [p.name for p in set_aside if not _readable(root / "drops" / p.name)]  # not yet recomputed
+    redone = [p.name for p in set_aside if p.name not in corrupt]
     lines = [f"store {root}: {len(stored)} drops finished, {len(claims)} in flight (live claims), "
-             f"{len(corrupt)} set aside in corrupt/"]
+             f"{len(corrupt) + len(unreadable)} unreadable or set aside"]
     by_h: dict = {}
     for r in stored:
         c = by_h.setdefault(float(r.get("h_over_d", math.nan)), {"broke": 0, "unbroken": 0, "failed": 0, "error": 0})
@@ -294,8 +327,16 @@ def store_status(path) -> str:
     fixed = json.loads(settings.read_text()) if settings.exists() else (setting_of(stored[0]) if stored else {})
     if fixed:
         lines.append("settings: " + ", ".join(f"{k} {v}" for k, v in sorted(fixed.items()) if v is not None))
+    if unreadable:
+        lines.append("unreadable: " + ", ".join(unreadable) + " (the next run sets them aside in corrupt/ and "
+                     "recomputes them)")
     if corrupt:
-        lines.append("set aside: " + ", ".join(corrupt) + " (run the same command again to recompute them)")
+        lines.append("set aside in corrupt/: " + ", ".join(corrupt) + " (run the same command again to recompute them)")
+    if redone:
+        lines.append(f"{len(redone)} record(s) in corrupt/ recomputed since: the copies there can be deleted")
+    if stale:
+        lines.append(f"{len(stale)} stale claim(s) (no live owner: taken over by the next run; or delete "
+                     f"{root / 'drops'}/.*.claim while no run is using the store)")
     return "\n".join(lines)
 
 
@@ -307,11 +348,44 @@ def _readable(path: Path) -> bool:
         return False
 
 
-def _claim_owner(path: Path) -> int | None:
+def _claim_token(path: Path) -> str | None:
     try:
-        return int(path.read_text() or "0")
-    except (OSError, ValueError):
+        return path.read_text().strip()
+    except OSError:
         return None
+
+
+def _boot_id() -> str:
+    try:
+        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+    except OSError:
+        return "-"
+
+
+def _start_time(pid: int) -> str:
+    """The process's start in clock ticks since boot (/proc/<pid>/stat field 22): with the pid and the boot it
+    names one process, where a pid alone is reused; "-" where /proc cannot say."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return "-"
+    return stat.rsplit(")", 1)[1].split()[19]  # after the command name, which may hold spaces
+
+
+def owner_token(pid: int | None = None) -> str:
+    """"pid start boot": what a claim file holds, proof of one process on one boot."""
+    pid = os.getpid() if pid is None else pid
+    return f"{pid} {_start_time(pid)} {_boot_id()}"
+
+
+def claim_alive(token: str | None) -> bool:
+    """Whether a claim's owner is provably running: its pid alive with the same start time on this boot.  A
+    bare pid (an older claim, or one typed by hand) proves nothing and is stale."""
+    parts = (token or "").split()
+    if len(parts) != 3 or not parts[0].isdigit():
+        return False
+    pid = int(parts[0])
+    return _alive(pid) and owner_token(pid) == token
 
 
 def _writer_pid(name: str) -> int | None:
@@ -368,6 +442,21 @@ def _refuse_if_different(root, old: dict, new: dict, what: str) -> None:
         raise InputError(f"the store at {root} {what}: {'; '.join(diff)}; give this run its own --out")
 
 
+def wall_model_conflict(held: dict, asked: dict | None = None) -> str | None:
+    """Why drops with these wall rungs ({h/D: rung}, the store's and a run's) cannot share a store, or None.
+    A store holds one wall model, as it holds one precision: the same rung at every wall distance, or the
+    rung --model auto picks at each (free space has no wall, and holds every model's drops)."""
+    from ..ladder import auto_model
+
+    both = {h: m for h, m in {**held, **(asked or {})}.items() if math.isfinite(h)}
+    if len(set(both.values())) <= 1 or all(m == auto_model(h) for h, m in both.items()):
+        return None
+    have = ", ".join(f"{m} at h/D {h:g}" for h, m in sorted(held.items()) if math.isfinite(h)) or "none"
+    ask = ", ".join(f"{m} at h/D {h:g}" for h, m in sorted((asked or {}).items()) if math.isfinite(h))
+    return (f"holds drops with wall models {have}" + (f" and this run asks {ask}" if ask else "")
+            + ": a store holds one wall model (one rung at every distance, or --model auto's choice at each)")
+
+
 def refuse_new_settings(store, specs) -> None:
     """Before a run: refuse specs whose setting differs from what the store holds (one line).
 
@@ -378,13 +467,17 @@ def refuse_new_settings(store, specs) -> None:
         return
     new = json.loads(json.dumps(setting_of(specs[0].settings()), default=str))
     models = {float(s.scene.h_over_d): s.settings().get(PER_H_SETTING, "blake") for s in specs}
+    held: dict = {}
     for rec in store.records():  # drops already stored (a store older than the settings file, too)
         _refuse_if_different(store.root, setting_of(rec.settings), new, "holds drops with other settings")
         h = float(rec.h_over_d)
-        if h in models and rec.settings.get(PER_H_SETTING, "blake") != models[h]:
+        held[h] = rec.settings.get(PER_H_SETTING, "blake")
+        if h in models and held[h] != models[h]:
             raise InputError(f"the store at {store.root} holds drops at h/D = {h:g} with model "
-                             f"{rec.settings.get(PER_H_SETTING, 'blake')}, and this run asks {models[h]} there; "
-                             "give this run its own --out")
+                             f"{held[h]}, and this run asks {models[h]} there; give this run its own --out")
+    conflict = wall_model_conflict(held, models)
+    if conflict:
+        raise InputError(f"the store at {store.root} {conflict}; give this run its own --out")
     path = store.root / SETTINGS_FILE
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -416,6 +509,10 @@ def refuse_mixed_settings(df, root) -> None:
         for h, n in per_h.nunique().items():
             if n > 1:
                 differing.append(f"{PER_H_SETTING} at h/D {h} ({', '.join(sorted(per_h.get_group(h).unique()))})")
+        if not differing:
+            conflict = wall_model_conflict({float(h): g.iloc[0] for h, g in per_h})
+            if conflict:
+                differing.append(conflict.removeprefix("holds drops with "))
     if differing:
         raise InputError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
                          "give each setting its own --out")

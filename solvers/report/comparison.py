@@ -162,6 +162,8 @@ def orientation_trends(df: pd.DataFrame) -> pd.DataFrame:
         if x is None or len(b) < 3:
             continue
         ok = np.isfinite(x.to_numpy(float))
+        if len(np.unique(x.to_numpy(float)[ok])) < 2:  # one distance: no trend to rank (not a warning)
+            continue
         r = stats.spearmanr(x.to_numpy(float)[ok], b["orientation_deg"].to_numpy(float)[ok])
         out.append({"against": name, "drops": int(ok.sum()), "spearman_rho": float(r.statistic),
                     "p": float(r.pvalue)})

@@ -253,9 +253,12 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
 
     root = Path(root)
     table = compare(seeds, root)
+    if table.empty:  # say so: "report written" over nothing would leave an older ladder.md looking current
+        from ..validation import InputError
+
+        raise InputError(f"no model-ladder drops under {root} (nor the reference's at these seeds): nothing to "
+                         f"report; run python -m solvers ladder --root {root}")
     root.mkdir(parents=True, exist_ok=True)
-    if table.empty:
-        return table
     table.to_csv(root / "cells.csv", index=False)
     chart(table, root / "model_precision.png")
     text = block(table, seeds, root)

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..mobility.models import DEFAULT_WALL_MODEL, POINT_SIZE
 from ..validation import InputError
 
 
@@ -92,15 +93,29 @@ def protocol_differences(settings: dict) -> list[str]:
     from ..protocol import PAPER_ATOL, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 
     paper = {"n_particles": PAPER_N, "t_max": PAPER_T_MAX, "method": "ode113", "rtol": PAPER_RTOL,
-             "atol": PAPER_ATOL, "model": "blake"}
+             "atol": PAPER_ATOL, **PAPER_DEFAULTS}
     out = []
     for k, v in paper.items():
-        mine = settings.get(k, "blake" if k == "model" else None)
+        mine = settings.get(k)
         if mine is None or (isinstance(mine, float) and math.isnan(mine)):
-            mine = "blake" if k == "model" else None
+            mine = PAPER_DEFAULTS.get(k)  # a setting a record leaves out is the paper's
         if mine != v:
             out.append(f"{k} {mine} (paper {v})")
     return out
+
+
+# the settings a record holds only where they differ from the paper's: full images, point forces, uniform
+# points (ensemble.spec.DropSpec.settings)
+PAPER_DEFAULTS = {"model": DEFAULT_WALL_MODEL, "size": POINT_SIZE, "exclusion": 0.0}
+
+
+def _model_words(settings: dict) -> str:
+    size = settings.get("size") if isinstance(settings.get("size"), str) else POINT_SIZE
+    exclusion = settings.get("exclusion")
+    body = "point forces" if size == POINT_SIZE else f"spheres of size rule {size}"
+    if isinstance(exclusion, (int, float)) and exclusion > 0:
+        return f"{body}, hard start (no two centres closer than {exclusion:.4g} D)"
+    return f"{body}, uniform start"
 
 
 def settings_header(settings: dict, seeds: str) -> list[str]:
@@ -110,7 +125,7 @@ def settings_header(settings: dict, seeds: str) -> list[str]:
     model = settings.get("model") if isinstance(settings.get("model"), str) else "blake"
     lines = [f"**What this is:** N = {int(settings['n_particles'])}, T_k = {float(settings['t_max']):g} tau, "
              f"{settings['method']} ({control}), {settings.get('precision', 'float64')} precision, wall model "
-             f"{model}. {seeds}"]
+             f"{model}, {_model_words(settings)}. {seeds}"]
     differs = protocol_differences(settings)
     if differs:
         lines += ["", f"**Not the paper's protocol** ({'; '.join(differs)}): every sigma column below, marked "

@@ -9,10 +9,11 @@ import numpy as np
 import pandas as pd
 
 from ..ensemble.store import refuse_mixed_settings
+from ..mobility.models import POINT_SIZE
 from ..validation import InputError
 from .figures import report_figures
 from .markdown import markdown_table as _markdown
-from .markdown import readme_markers, seed_coverage, summary_markdown, update_readme
+from .markdown import SIGMA_CAVEAT, protocol_differences, readme_markers, seed_coverage, summary_markdown, update_readme
 from .tables import comparison_tables, fits, sensitivity, table3, table4
 
 
@@ -53,11 +54,20 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
     settings["precision"] = precision if isinstance(precision, str) else "float64"
     settings["sensitivity"] = bool(df.iloc[0].get("sensitivity", False))
+    # the model and the start, as the off-protocol check and every header read them (absent: the paper's)
+    size, exclusion = df.iloc[0].get("size"), df.iloc[0].get("exclusion")
+    settings["size"] = size if isinstance(size, str) else POINT_SIZE
+    settings["exclusion"] = float(exclusion) if pd.notna(exclusion) else 0.0
     footer = markdown_footer(command)
     for name, table in (("table3", t3), ("table4", t4), ("fits", ft), ("sensitivity", sens), *extra.items()):
         if not table.empty:
             atomic_write(out_dir / f"{name}.csv", lambda tmp, t=table: t.to_csv(tmp, index=False))
     coverage = seed_coverage(df)
+    # the wall model is per h/D (free space has none): name the ones the wall rows ran
+    walls = df[np.isfinite(df["h_over_d"])]
+    models = sorted(set(walls["model"].fillna("blake"))) if "model" in walls and len(walls) else ["blake"]
+    head = {**settings, "model": ", ".join(models)}
+    differs = protocol_differences(head)
     missing = store.quarantined()
     missing_note = (f"**{len(missing)} record(s) could not be read and were moved to `{store.corrupt}`; their "
                     f"drops are missing from these tables: {', '.join(m[:-5] for m in missing)}. Run the same "
@@ -65,6 +75,8 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     md = ["# Tables III and IV from the store", "",
           f"Store: `{store.root}`; {len(df)} drops; settings (every drop): {settings}.", "",
           coverage, "",
+          *([f"Not the paper's protocol ({'; '.join(differs)}): every *_diff_sigma column is a contrast with the "
+             f"paper's numbers at its own settings ({SIGMA_CAVEAT}), not a test of agreement.", ""] if differs else []),
           *([missing_note, ""] if missing else []),
           "## Table III: outcome counts (paper's values in the *_paper columns)", "", _markdown(t3), "",
           "## Table IV: (L - V0 T)/D and T/tau over broken drops", "",
@@ -105,11 +117,8 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
                                          "note": "elapsed: first drop start to last drop end; meaningful for "
                                                  "a store filled by one uninterrupted run",
                                          "settings": {k: (None if isinstance(v, float) and np.isnan(v) else v)
-                                                      for k, v in settings.items()}}, command)
-    # the wall model is per h/D (free space has none): name the ones the wall rows ran
-    walls = df[np.isfinite(df["h_over_d"])]
-    models = sorted(set(walls["model"].fillna("blake"))) if "model" in walls and len(walls) else ["blake"]
-    head = {**settings, "model": ", ".join(models)}
+                                                      for k, v in head.items()},
+                                         "not_the_papers_protocol": differs}, command)
     summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage, head) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
     atomic_write(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))

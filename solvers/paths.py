@@ -1,0 +1,21 @@
+"""Where the committed stores live: in the repository beside this package, whatever the current directory.
+
+A study reads its reference stores (results/ensemble_300, results/large_n/N2800) from here, so a report or a
+run started from another directory reads the same drops; and it never writes to them unless they lie under
+the root it was given (studies.Study.plan)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+def committed(path) -> Path:
+    """A committed store's path: a relative one is read from the repository, not the current directory."""
+    p = Path(path)
+    return p if p.is_absolute() else REPOSITORY / p
+
+
+def under(path, root) -> bool:
+    """Whether `path` lies in `root` (both resolved: a run's --root may be relative)."""
+    return Path(path).resolve().is_relative_to(Path(root).resolve())
