@@ -408,10 +408,6 @@ def main(argv=None) -> int:
             if reference not in cells and not (reference.path(args.root) / "drops").is_dir():
                 raise UsageError(f"--cells: every cell is compared with the reference cell {study.REFERENCE}, which "
                                  f"has no drops under {args.root}; add it to --cells")
-            for cell in cells:
-                if cell not in study.STUDY.writable([cell], args.root):
-                    print(f"{cell.name}: read from {cell.path(args.root)}, a committed store outside --root, never "
-                          "written", file=sys.stderr)
             if not args.report_only:
                 from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
@@ -421,6 +417,10 @@ def main(argv=None) -> int:
                                          n_particles=args.n_particles, t_max=args.t_max)
                 for name, c in counts.items():
                     print(f"{name}: {counts_line(c)}", file=sys.stderr)
+                for cell in cells:
+                    if cell.name not in counts:
+                        print(f"{cell.name}: read from {cell.path(args.root)}, a committed store outside --root, "
+                              "never written", file=sys.stderr)
             study.report(args.seeds, args.root, command, cells, readme=args.readme)
             print(f"study report written to {args.root}")
             return 0 if args.report_only else _status(counts)
@@ -568,14 +568,24 @@ def main(argv=None) -> int:
         from .ensemble.store import refuse_new_settings
 
         refuse_new_settings(store, specs)
+        done = store.finished_keys()
+        kept_none = sorted({s.scene.seed for s in specs if s.trajectory_every and s.key in done})
+        if kept_none:
+            print(f"note: --trajectory-seeds {','.join(map(str, kept_none))}: those drops are already in the store and "
+                  "are not rerun, so they keep no trajectory (delete their records, drops/<key>.json, to recompute "
+                  "them with one)", file=sys.stderr)
         from .breakup import MIN_VALID_N
 
         if s["n_particles"] < MIN_VALID_N:
             print(f"note: the break-up detector is valid for N >= {MIN_VALID_N}; at N = {s['n_particles']} "
                   "the sampling noise of its bending amplitude reaches half its threshold, so T is noise-dominated",
                   file=sys.stderr)
-        print(f"{len(specs)} drops -> {out} ({s['method']}, N = {s['n_particles']}, h/D = {s['h_over_d']}, "
-              f"{s['seeds']} seeds, T_k = {s['t_max']:g} tau)", file=sys.stderr)
+        first = specs[0]
+        body = "point forces" if first.size == POINT_SIZE else f"spheres {first.size}"
+        start = f", {args.start} start" if args.start != UNIFORM_START else ""
+        print(f"{len(specs)} drops -> {out} ({s['method']}, {s['precision']} precision, wall model {s['model']}, "
+              f"{body}{start}, N = {s['n_particles']}, h/D = {s['h_over_d']}, {s['seeds']} seeds, "
+              f"T_k = {s['t_max']:g} tau)", file=sys.stderr)
         counts = run_ensemble(specs, store, executor, progress=not args.no_progress)
         print(counts_line(counts), file=sys.stderr)
         store.export_csv()

@@ -35,6 +35,23 @@ def drop_estimate(n: int, t_max: float, control) -> dict:
             "evaluations": evaluations}
 
 
+def control_words(control) -> str:
+    """The control as a user wrote it ("rtol 1e-3, atol 1e-6" or "dt 0.1"), not its repr."""
+    s = control.settings()
+    return f"dt {s['dt']:g}" if s.get("dt") is not None else f"rtol {s['rtol']:g}, atol {s['atol']:g}"
+
+
+def check_plan(specs, flag=lambda o: "--allow-large (tables only: a study runs its planned sizes)") -> None:
+    """check_run for a list of drops of several settings (a study's plan): each distinct (N, T_k, control)
+    once, against the whole list's length."""
+    seen = set()
+    for s in specs:
+        k = (s.scene.n_particles, s.scene.t_max, repr(s.control))
+        if k not in seen:
+            seen.add(k)
+            check_run(s.scene.n_particles, s.scene.t_max, s.control, len(specs), flag=flag)
+
+
 def check_run(n: int, t_max: float, control, drops: int, allow_large: bool = False, flag=lambda o: o) -> dict:
     """Refuse (InputError, one line) a run whose drops cannot fit in memory or that lists more than MAX_DROPS
     drops, and, unless allow_large, one that asks for more than a week of one core per drop; returns the
@@ -50,7 +67,7 @@ def check_run(n: int, t_max: float, control, drops: int, allow_large: bool = Fal
     if allow_large:
         return est
     if est["seconds"] > MAX_DROP_SECONDS:
-        raise InputError(f"one drop at N = {n} to T_k = {t_max:g} tau with {control} is estimated at about "
+        raise InputError(f"one drop at N = {n} to T_k = {t_max:g} tau with {control_words(control)} is estimated at about "
                          f"{est['seconds'] / 86400:.3g} core-days ({est['evaluations']:.3g} evaluations of "
                          f"{n}^2 pairs), above the limit of {MAX_DROP_SECONDS / 86400:g} core-days; "
                          f"add {flag('allow_large')} if you mean it")

@@ -89,8 +89,11 @@ class Study:
             **spec_kw) -> dict:
         """Run or extend every cell's store as one stream of drops; returns {cell name: counts}."""
         from .ensemble import run_plan
+        from .limits import check_plan
 
         cells = list(self.cells if cells is None else cells)
         root = self.root if root is None else Path(root)
-        counts = run_plan(self.plan(cells, seeds, root, **spec_kw), executor, progress)
+        plan = self.plan(cells, seeds, root, **spec_kw)
+        check_plan([s for _, s in plan])  # the limits every command that runs drops goes through
+        counts = run_plan(plan, executor, progress)
         return {c.name: counts[str(c.path(root))] for c in self.writable(cells, root)}

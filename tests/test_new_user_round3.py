@@ -198,3 +198,45 @@ def test_a_store_refuses_a_second_wall_model_at_another_distance(capsys, tmp_pat
     assert wall_model_conflict({2.0: "blake"}, {float("inf"): "none"}) is None  # free space holds any model
     hs = [1.0, 5.0, 30.0, 100.0]
     assert wall_model_conflict({h: auto_model(h) for h in hs}) is None
+
+
+# 13. spheres start with every centre at least a from the wall
+def test_spheres_refuse_a_distance_that_puts_a_centre_within_a_of_the_wall(capsys, tmp_path):
+    from solvers.ensemble import make_specs
+    from solvers.mobility import radius_for
+
+    a = radius_for("I", 100)
+    refused(capsys, ["tables", "--size", "I", "--n-particles", "100", "--h-over-d", "0.51", "--seeds", "1",
+                     "--t-max", "4", "--no-progress", "--out", str(tmp_path / "s")], "0.5 + a/D")
+    assert make_specs(100, [0.5 + 1.01 * a], 1, size="I")  # just outside: accepted
+    assert make_specs(100, [0.51], 1)  # point forces keep h/D > 0.5
+
+
+# 10. large-n and study go through the same up-front limits as tables; 16. which print no repr
+def test_every_command_that_runs_drops_refuses_an_absurd_size_up_front(capsys, tmp_path):
+    err = refused(capsys, ["large-n", "--n", "1000000", "--seeds", "1", "--root",
+                           str(tmp_path / "x"), "--no-progress"], "core-days")
+    assert "Tolerance(" not in err and "rtol 0.001, atol 1e-06" in err
+    refused(capsys, ["study", "--n-particles", "1000000", "--seeds", "1", "--root", str(tmp_path / "y"),
+                     "--no-progress"], "core-days")
+    assert not list((tmp_path / "x").rglob("*.json")) and not list((tmp_path / "y").rglob("*.json"))
+
+
+# 11. movie: the message names the seeds that did keep a trajectory; --key with --seed is refused; a
+# trajectory seed outside the run is refused; tables says when a trajectory seed is already stored without one
+def test_movie_and_trajectory_seeds_say_what_they_do(capsys, tmp_path):
+    from solvers.ensemble import make_specs
+    from solvers.validation import InputError
+
+    args = ["--n-particles", "30", "--t-max", "8", "--h-over-d", "1", "--seeds", "2", "--workers", "1",
+            "--no-progress", "--snapshot-seeds", "0", "--out", str(tmp_path)]
+    assert main(["tables", *args, "--trajectory-seeds", "0"]) == 0
+    capsys.readouterr()
+    err = refused(capsys, ["movie", str(tmp_path), "--seed", "1"], "no drop of seed 1 kept a trajectory")
+    assert "seeds 0 did" in err and "new --out" in err
+    key = next(p.stem for p in (tmp_path / "drops").glob("*seed0*.json"))
+    refused(capsys, ["movie", str(tmp_path), "--key", key, "--seed", "1"], "--key names one drop")
+    assert main(["tables", *args, "--trajectory-seeds", "1"]) == 0
+    assert "already in the store and are not rerun" in capsys.readouterr().err
+    with pytest.raises(InputError, match="--trajectory-seeds 5"):
+        make_specs(30, [1.0], 2, trajectory_seeds=[5])

@@ -65,6 +65,14 @@ class DropSpec:
         check_size(self.size)
         if not self.scene.wall:
             object.__setattr__(self, "model", DEFAULT_WALL_MODEL)
+        elif self.size != POINT_SIZE:
+            from ..mobility import radius_for
+
+            a = radius_for(self.size, self.scene.n_particles)
+            if self.scene.h_over_d <= 0.5 + a:  # h/D > 0.5 is the point forces' rule: a sphere needs its radius
+                raise InputError(f"--h-over-d {self.scene.h_over_d:g}: spheres of size rule {self.size} at N = "
+                                 f"{self.scene.n_particles} (a = {a:.3g} D) start with a centre within a of the "
+                                 f"wall; give h/D > 0.5 + a/D = {0.5 + a:.4g}")
         self.mobility_model  # spheres take every image: say so now, not in a worker
 
     @property
@@ -145,6 +153,10 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
     models = [resolve_model(model, h) for h in h_values]  # "auto": the cheapest rung enough at each h/D
     snapshot_seeds = nonnegative_int(snapshot_seeds, "snapshot_seeds")
     trajectory_seeds = {nonnegative_int(k, "trajectory_seeds") for k in trajectory_seeds}
+    outside = sorted(trajectory_seeds - set(range(first_seed, first_seed + n_seeds)))
+    if outside:  # silently keeping no trajectory would leave the movie with nothing to draw
+        raise InputError(f"--trajectory-seeds {','.join(map(str, outside))}: not among the seeds this run makes "
+                         f"({first_seed}-{first_seed + n_seeds - 1}); raise --seeds or pick seeds from that range")
     trajectory_every = positive_int(trajectory_every, "trajectory_every")
     return [DropSpec(Scene(n_particles, h, seed, t_max, exclusion), method, control, snapshot_dt, detector, bool(sensitivity),
                      precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung, size=size,

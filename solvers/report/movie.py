@@ -26,18 +26,31 @@ def pick_drop(records, key: str | None = None, seed: int | None = None, h_over_d
     """The drop to draw: by key, or by seed and h/D, among the records that kept a trajectory."""
     kept = [r for r in records if r.trajectory_file is not None]
     if key is not None:
+        if seed is not None or h_over_d is not None:
+            raise InputError("--key names one drop: leave out --seed and --h-over-d, or give them without --key")
         chosen = [r for r in records if r.key == key]
         if not chosen:
             raise InputError(f"--key: {key} is not in the store")
     else:
-        chosen = [r for r in kept if (seed is None or r.seed == seed)
-                  and (h_over_d is None or r.h_over_d == h_over_d)]
-    if not chosen:
-        raise InputError("no drop of the store kept a trajectory for a movie (run it with --trajectory-seeds)")
+        wanted = [r for r in records if (seed is None or r.seed == seed) and (h_over_d is None or r.h_over_d == h_over_d)]
+        chosen = [r for r in wanted if r.trajectory_file is not None]
+        if not chosen:
+            have = sorted({r.seed for r in kept})
+            what = " at ".join(w for w in (f"seed {seed}" if seed is not None else "",
+                                           f"h/D {h_over_d:g}" if h_over_d is not None else "") if w)
+            raise InputError(f"no drop{' of ' + what if what else ''} kept a trajectory"
+                             + (f" (drops of seeds {', '.join(map(str, have))} did: give --seed)" if have else "")
+                             + "; " + RERUN_ADVICE)
     rec = sorted(chosen, key=lambda r: (-r.h_over_d, r.seed))[0]
     if rec.trajectory_file is None:
-        raise InputError(f"drop {rec.key} kept no trajectory (run it with --trajectory-seeds {rec.seed})")
+        raise InputError(f"drop {rec.key} kept no trajectory; " + RERUN_ADVICE)
     return rec
+
+
+# a finished drop is never rerun for its trajectory (the trajectory is not part of its key), so say how to get one
+RERUN_ADVICE = ("a finished drop is not rerun to keep one: run the same tables command with --trajectory-seeds S into "
+                "a new --out, or delete the drop's record (drops/<key>.json) and run the same command with "
+                "--trajectory-seeds S")
 
 
 def draw_movie(store, rec, path: Path, fps: int = 12, dpi: int = 80) -> Path:
