@@ -240,3 +240,42 @@ def test_movie_and_trajectory_seeds_say_what_they_do(capsys, tmp_path):
     assert "already in the store and are not rerun" in capsys.readouterr().err
     with pytest.raises(InputError, match="--trajectory-seeds 5"):
         make_specs(30, [1.0], 2, trajectory_seeds=[5])
+
+
+# 14. the Python API names the argument it refuses
+@pytest.mark.parametrize("call, words", [
+    (lambda m: m.make_kernel(0), "n must be a positive integer"),
+    (lambda m: m.make_kernel(-3), "n must be a positive integer"),
+    (lambda m: m.make_kernel(2.7), "n must be a positive integer"),
+    (lambda m: m.make_kernel(10, scale=float("nan")), "scale must be a finite non-zero number"),
+])
+def test_make_kernel_refuses_what_is_not_a_particle_count_or_a_scale(call, words):
+    from solvers import mobility
+    from solvers.validation import InputError
+
+    with pytest.raises((InputError, TypeError), match=words):
+        call(mobility)
+
+
+def test_an_int_out_array_and_loose_unknowns_are_refused_and_t_is_documented():
+    import numpy as np
+
+    from solvers import integrate
+    from solvers.integrators.base import Result
+    from solvers.kernels import VelocityKernel
+    from solvers.mobility import make_kernel
+    from solvers.validation import InputError
+
+    with pytest.raises((InputError, TypeError), match="n must be"):
+        VelocityKernel(0, True)
+    k = make_kernel(4)
+    pos = np.random.default_rng(0).uniform(-0.5, 0.5, (4, 3))
+    with pytest.raises(InputError, match="float64"):
+        k(pos, np.zeros(12, dtype=int))
+    rhs = lambda t, y: -y  # noqa: E731
+    with pytest.raises(TypeError, match="unknown option.*foo"):
+        integrate(rhs, [1.0], (0, 1), foo=1)
+    with pytest.raises(InputError, match="t_eval must hold finite"):
+        integrate(rhs, [1.0], (0, 1), t_eval=[float("nan")])
+    r = integrate(rhs, [1.0], (0, 1))
+    assert r.t.size == 0 and "empty without t_eval" in Result.__doc__

@@ -72,10 +72,21 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
+LOOSE_OPTIONS = frozenset({"rtol", "atol", "dt", "max_nfev"})  # what control_from builds a control from
+
+
 def integrate(rhs, y0, t_span, method: str = "ode113", control: Control | None = None, *, t_eval=None,
               observer=None, max_steps: int = 1_000_000, keep_samples: bool = True, **loose) -> Result:
-    """Integrate dy/dt = rhs(t, y) from t_span[0] to t_span[1] with a registered method."""
+    """Integrate dy/dt = rhs(t, y) from t_span[0] to t_span[1] with a registered method.
+
+    Loose options (rtol, atol, dt, max_nfev) build the method's control, as in solve_ivp.  Unlike solve_ivp,
+    Result.t and Result.y hold only the t_eval samples: without t_eval they are empty (the run's end is in
+    t_final and y_final), so a long run does not keep every step."""
     m = get_method(method)
+    unknown = sorted(set(loose) - LOOSE_OPTIONS)
+    if unknown:
+        raise InputTypeError(f"integrate got unknown option(s) {', '.join(unknown)}; it takes "
+                             f"{', '.join(sorted(LOOSE_OPTIONS))}, or a control")
     if control is None:
         control = m.control_from(**loose)
     elif loose:
@@ -96,6 +107,8 @@ def integrate(rhs, y0, t_span, method: str = "ode113", control: Control | None =
     max_steps = positive_int(max_steps, "max_steps")
     if t_eval is not None:
         t_eval = np.asarray(t_eval, dtype=float)
+        if not np.all(np.isfinite(t_eval)):
+            raise InputError("t_eval must hold finite times (it holds nan or inf)")
         if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0) or (t_eval.size and (t_eval[0] < t0 or t_eval[-1] > t1)):
             raise InputError("t_eval must be a sorted 1-D array inside t_span")
     return drive(m.name, m.solver, rhs, y0, t0, t1, Sampler(t_eval, observer, keep=keep_samples), control,

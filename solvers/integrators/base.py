@@ -27,6 +27,9 @@ STALL_STEPS = 50  # accepted steps in a row that leave t unchanged
 
 @dataclass
 class Result:
+    """What integrate returns.  t and y hold the t_eval samples only (empty without t_eval, unlike
+    solve_ivp's every step); the state where the run stopped is t_final, y_final."""
+
     method: str
     t: np.ndarray  # sample times reached, (m,)
     y: np.ndarray  # samples, (n, m) as in solve_ivp

@@ -15,8 +15,9 @@ scale = drop_scale(N) = -5 / (32 N) unless another is given.
 from __future__ import annotations
 
 import importlib
+import math
 
-from ..validation import InputError
+from ..validation import InputError, InputTypeError, positive_int
 from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
 from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, SIZES, WALL_MODELS, FiniteSize, PointForces,
                      check_size, check_wall_model, radius_for, v0_in_d_per_tau)
@@ -59,18 +60,29 @@ def model_for(images: str, size: str, n: int):
     return PointForces(images) if radius is None else FiniteSize(radius, images)
 
 
+def _finite_nonzero(value, name: str) -> float:
+    """The kernel's prefactor: any finite non-zero number (its sign is the force's direction)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a finite non-zero number, got {value!r}") from None
+    if not (math.isfinite(v) and v != 0.0):
+        raise InputError(f"{name} must be a finite non-zero number, got {value!r}")
+    return v
+
+
 def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = POINT_FORCES,
                 precision: str = "float64", backend: str = "cpu", scale: float | None = None):
     """A velocity kernel for N point forces or spheres: kernel(positions (N, 3) or flat, out) writes into out,
     returns it."""
-    n = int(n)
+    n = positive_int(n, "n")  # 2.7 is not silently 2, and 0 is not a ZeroDivisionError
     precision = check_precision(precision)
     if not isinstance(model, (PointForces, FiniteSize)):
         raise InputError(f"model must be a PointForces or a FiniteSize, got {model!r}")
     if not isinstance(geometry, (FreeSpace, Wall)):
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
     pair_sum = _backend_sum(backend)
-    scale = drop_scale(n) if scale is None else float(scale)
+    scale = drop_scale(n) if scale is None else _finite_nonzero(scale, "scale")
     if isinstance(model, FiniteSize):
         return pair_sum(n, "wall" if geometry.has_wall else "free", precision, scale, radius=model.radius)
     images = model.images if geometry.has_wall else "none"

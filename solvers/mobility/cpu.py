@@ -16,6 +16,7 @@ from numba import prange, uint64
 
 from .._jit import kernel
 from .pairs import damped, free_pair, low_part, pair_diff, row_end, rpy_constants, wall_pair
+from ..validation import InputError
 from .precision import Layout
 
 BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
@@ -176,6 +177,8 @@ class CpuSum:
         self.lift = WallLift(self.n, radius, type(self.one)) if radius is not None and pairs == "wall" else None
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
+        if out.dtype != np.float64:  # the compiled sum would write into a copy cast back, or truncate to 0
+            raise InputError(f"out must be a float64 array of N * 3 = {3 * self.n} values, got dtype {out.dtype}")
         o = out.reshape(self.n, 3)
         p = pos.reshape(self.n, 3)
         w = None
