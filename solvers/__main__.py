@@ -295,11 +295,27 @@ def _dir_arg(text: str) -> Path:
     return Path(text)
 
 
+def _check_workers(workers: int | None) -> None:
+    """--workers for every command that runs drops: positive; more than the cores only shares them (the pool
+    never starts more processes than there are drops to run), so say so."""
+    if workers is None:
+        return
+    if workers < 1:
+        raise UsageError(f"--workers must be a positive integer, got {workers!r}")
+    cores = os.cpu_count() or 1
+    if workers > cores:
+        print(f"{PROG}: note: --workers {workers} is more than this machine's {cores} cores: at most one process per "
+              "drop to run is started, and they share the cores (no faster than --workers "
+              f"{cores})", file=sys.stderr)
+
+
 def _writable_dir(path: Path, option: str) -> None:
     """--out must be a directory we can write (or creatable): say so in one line, before any work."""
     if path.exists() and not path.is_dir():
         raise UsageError(f"{option}: {path} is a file, not a directory")
     probe = path if path.exists() else next((q for q in path.parents if q.exists()), Path("."))
+    if not probe.is_dir():  # --out file/sub: a file stands where a directory would have to be made
+        raise UsageError(f"{option}: {probe} is a file, so {path} cannot be made a directory")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise UsageError(f"{option}: {probe} is not writable; choose another directory")
 
@@ -356,8 +372,6 @@ def _settings(args) -> dict:
     for name in ("n_particles", "seeds"):
         if s[name] < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {s[name]!r}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be a positive integer, got {args.workers!r}")
     s["h_values"] = _h_list(s["h_over_d"]) if isinstance(s["h_over_d"], str) else list(s["h_over_d"])
     if args.scheduler and args.workers is not None:
         raise UsageError("--workers sets local processes and is not used with --scheduler: give the Dask workers "
@@ -376,7 +390,52 @@ def _say_missing(report: dict, out: Path) -> None:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
+    """The command line: one line on stderr for every refusal, failure or warning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        seen: set = set()
+
+        def one_line(message, category, filename, lineno, file=None, line=None):  # no source path, once each
+            text = f"{PROG}: note: {category.__name__}: {message}"
+            if text not in seen:
+                seen.add(text)
+                print(text, file=sys.stderr)
+
+        warnings.showwarning = one_line
+        rc = _main(argv)
+    try:
+        sys.stdout.flush()  # here, not at exit: a closed pipe is then ours to handle
+    except BrokenPipeError:
+        return _closed_pipe()
+    return rc
+
+
+def _closed_pipe() -> int:
+    """The reader stopped reading (| head, | true): as CLI tools do, stop quietly with 128 + SIGPIPE."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing left to flush at exit
+    except (OSError, ValueError):
+        pass
+    return 141
+
+
+def _negative_values(argv: list[str]) -> list[str]:
+    """--h-over-d -inf as --h-over-d=-inf: argparse reads a value that starts with '-' and is not a plain
+    negative number as the next option, and would answer "expected one argument"; joined, the value reaches
+    the option's own check, which says what is wrong with it."""
+    out: list[str] = []
+    for a in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and a[:1] == "-" and a[1:2] not in ("-", "") \
+                and (a[1:2].isdigit() or a[1:2] == "." or a[1:].lower().startswith(("inf", "nan"))):
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
+    return out
+
+
+def _main(argv=None) -> int:
+    argv = _negative_values(sys.argv[1:] if argv is None else list(argv))
     command = PROG + " " + " ".join(shlex.quote(a) for a in argv)
     try:
         args = build_parser().parse_args(argv)
@@ -385,6 +444,7 @@ def main(argv=None) -> int:
 
         if args.command in ("report", "movie", "status", "pictures"):
             args.out = _the_store(args)
+        _check_workers(getattr(args, "workers", None))
         if args.command == "report":
             _writable_dir(args.out, "--out")
             _readme_file(args.readme)
@@ -596,6 +656,8 @@ def main(argv=None) -> int:
     except (UsageError, InputError) as exc:  # bad input or environment: the user can fix it
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return _closed_pipe()
     except OSError as exc:  # the environment (a full disk, a read-only store, a name too long): one line
         where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
         print(f"{PROG}: error: {exc.strerror or exc}{where} (finished drops are kept in the store)", file=sys.stderr)
@@ -608,7 +670,8 @@ def main(argv=None) -> int:
         where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         at = f" at {Path(where.filename).name}:{where.lineno}" if where else ""
         print(f"{PROG}: failed: {exc.__class__.__name__}: {exc}{at} (an internal failure, not your input: "
-              "finished drops are kept in the store; please report it with the command)", file=sys.stderr)
+              "finished drops are kept in the store, so run the same command again to resume; please report it with "
+              "the command)", file=sys.stderr)
         return 1
 
 

@@ -91,7 +91,7 @@ def test_the_store_settings_are_fixed_by_the_first_run_before_any_drop(tmp_path,
     b = make_specs(30, [math.inf], 1, t_max=12.0)
     refuse_new_settings(store, a)  # the first run's guard writes the settings, no drop yet
     assert (tmp_path / SETTINGS_FILE).exists() and not list(store.drops.glob("*.json"))
-    with pytest.raises(ValueError, match="t_max"):
+    with pytest.raises(ValueError, match="--t-max"):
         refuse_new_settings(store, b)
     refuse_new_settings(store, a)  # the same settings: fine
 

@@ -279,3 +279,64 @@ def test_an_int_out_array_and_loose_unknowns_are_refused_and_t_is_documented():
         integrate(rhs, [1.0], (0, 1), t_eval=[float("nan")])
     r = integrate(rhs, [1.0], (0, 1))
     assert r.t.size == 0 and "empty without t_eval" in Result.__doc__
+
+
+# 15. one line: a closed pipe is quiet, a warning is one note without a source path, a failure says how to
+# resume, and no verdict prints nan
+def test_a_closed_pipe_is_quiet(tiny_store):
+    import subprocess
+    import sys
+
+    r = subprocess.run(f"{sys.executable} -m solvers status {tiny_store} | true", shell=True, cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert r.stderr == ""
+
+
+def test_warnings_are_one_line_notes_and_a_failure_says_how_to_resume(tiny_store, tmp_path, capsys, monkeypatch):
+    import warnings
+
+    import solvers.report as report
+
+    s = copy_of(tiny_store, tmp_path)
+
+    def warns(*a, **k):
+        for _ in range(3):
+            warnings.warn("an input array is constant", RuntimeWarning)
+        return {"missing": []}
+
+    monkeypatch.setattr(report, "write_report", warns)
+    assert main(["report", str(s)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["python -m solvers: note: RuntimeWarning: an input array is constant"]
+
+    def breaks(*a, **k):
+        raise KeyError("a defect")
+
+    monkeypatch.setattr(report, "write_report", breaks)
+    assert main(["report", str(s)]) == 1
+    assert "run the same command again to resume" in capsys.readouterr().err
+
+
+def test_a_missing_statistic_is_said_in_words():
+    from solvers.report.markdown import km_interval, num
+
+    assert num(float("nan"), "+.2f") == "too few drops" and num(1.234, "+.2f") == "+1.23"
+    assert km_interval(508.0, 442.0, float("nan")) == "508 [442, unbounded]"
+    assert "not reached" in km_interval(float("nan"), float("nan"), float("nan"))
+
+
+# 16. wording: flags, not field names; --start, not an exclusion distance; a file in the way is a file;
+# -inf reaches the option's own check; --workers above the cores is said
+def test_messages_name_the_flags_a_user_typed(capsys, tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    refused(capsys, ["tables", "--rtol", "2", "--out", str(tmp_path / "o")], "--rtol must lie")
+    refused(capsys, ["tables", "--out", str(f / "sub"), "--n-particles", "20"], "is a file")
+    refused(capsys, ["tables", "--h-over-d", "-inf", "--n-particles", "20", "--out", str(tmp_path / "o")],
+            "-inf must be > 0.5")
+    args = ["--n-particles", "20", "--seeds", "1", "--t-max", "4", "--h-over-d", "inf", "--no-progress",
+            "--snapshot-seeds", "0", "--out", str(tmp_path / "s")]
+    assert main(["tables", *args, "--workers", "1000"]) == 0
+    assert "--workers 1000 is more than" in capsys.readouterr().err
+    err = refused(capsys, ["tables", *args, "--start", "hard-I"], "--start (uniform in the store, hard")
+    assert "exclusion" not in err and "--root for a study" in err

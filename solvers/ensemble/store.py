@@ -435,11 +435,26 @@ def setting_of(settings: dict) -> dict:
     return {k: settings.get(k) for k in sorted(settings) if k in SETTING_COLUMNS or k.startswith("detector_")}
 
 
+# a setting as the command line spells it (a record's field names are not what a user typed)
+SETTING_FLAGS = {"n_particles": "--n-particles", "t_max": "--t-max", "method": "--method", "rtol": "--rtol",
+                 "atol": "--atol", "dt": "--dt", "precision": "--precision", "sensitivity": "--sensitivity",
+                 "backend": "--backend", "size": "--size", "exclusion": "--start", "max_nfev": "--max-nfev"}
+
+
+def _setting_words(k: str, v) -> str:
+    if k == "exclusion":  # the start's exclusion distance: the user chose --start, not a number
+        return "uniform" if not v else f"hard ({float(v):.4g} D apart)"
+    if k == "size" and v is None:
+        return "point"
+    return str(v)
+
+
 def _refuse_if_different(root, old: dict, new: dict, what: str) -> None:
-    diff = [f"{k} ({old.get(k)} in the store, {new.get(k)} asked)" for k in sorted(set(old) | set(new))
-            if old.get(k) != new.get(k)]
+    diff = [f"{SETTING_FLAGS.get(k, k)} ({_setting_words(k, old.get(k))} in the store, {_setting_words(k, new.get(k))} "
+            "asked)" for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
     if diff:
-        raise InputError(f"the store at {root} {what}: {'; '.join(diff)}; give this run its own --out")
+        raise InputError(f"the store at {root} {what}: {'; '.join(diff)}; give this run its own store (--out, or "
+                         "--root for a study)")
 
 
 def wall_model_conflict(held: dict, asked: dict | None = None) -> str | None:

@@ -107,7 +107,12 @@ def control_from(name: str, kind: type, flag=lambda option: option, **given) -> 
     if kind is Tolerance:
         if "dt" in given:
             raise InputTypeError(f"{name} is adaptive: it takes {flag('rtol')}/{flag('atol')}, not {flag('dt')}")
-        return Tolerance(**given)
+        try:
+            return Tolerance(**given)
+        except InputError as exc:  # Tolerance names its fields; the caller's spelling is the flag
+            text = str(exc)
+            field = text.split(" ", 1)[0]
+            raise type(exc)(flag(field) + text[len(field):] if field in given else text) from None
     if "dt" not in given:
         raise InputError(f"{name} is a fixed-step method and needs {flag('dt')} (the step size); none was given")
     extra = [flag(k) for k in ADAPTIVE_ONLY if k in given]

@@ -19,6 +19,7 @@ from scipy import stats
 from . import comparison
 from .comparison import broken
 from .markdown import h_key as _h_key
+from .markdown import num
 from .statistics import inv_h as _inv_h
 from .statistics import logrank_omnibus, logrank_trend, seed_carry_over, survival_frame
 
@@ -347,9 +348,10 @@ def claims_table(df: pd.DataFrame, t4: pd.DataFrame, orient: pd.DataFrame | None
         out.append({"claim": "break-up hazard depends on D/h",
                     "test": "log-rank trend test (score D/h), the omnibus log-rank over the h/D groups, the trend "
                             "without h/D <= 1",
-                    "value": f"trend z {tr['z']:+.2f} (p {tr['p']:.2g}); omnibus chi2 {omni['chi2']:.1f} / "
-                             f"{omni['dof']} (p {omni['p']:.2g}); trend for h/D > 1 z {tr_far['z']:+.2f} "
-                             f"(p {tr_far['p']:.2g})",
+                    "value": f"trend z {num(tr['z'], '+.2f')} (p {num(tr['p'], '.2g', 'none')}); omnibus chi2 "
+                             f"{num(omni['chi2'], '.1f')} / {omni['dof']} (p {num(omni['p'], '.2g', 'none')}); trend "
+                             f"for h/D > 1 z {num(tr_far['z'], '+.2f', 'too few distances')} "
+                             f"(p {num(tr_far['p'], '.2g', 'none')})",
                     "verdict": verdict, "p": float(max(every))})  # it holds only where all three reject
     ret = retained(df)
     fit = ret[ret["h_over_d"].astype(str).str.startswith("fit")] if not ret.empty else ret

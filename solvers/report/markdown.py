@@ -85,6 +85,23 @@ def seed_coverage(df: pd.DataFrame) -> str:
     return text + "."
 
 
+def num(value, spec: str, missing: str = "too few drops") -> str:
+    """A statistic as prose prints it: the number, or what its absence means (never 'nan')."""
+    try:
+        ok = value is not None and math.isfinite(float(value))
+    except (TypeError, ValueError):
+        ok = False
+    return format(float(value), spec) if ok else missing
+
+
+def km_interval(median, lo, hi, spec: str = ".0f") -> str:
+    """A Kaplan-Meier median with its interval: an upper end censoring leaves open is 'unbounded', a median
+    beyond the last event 'not reached (over half unbroken)'."""
+    if not (median is not None and math.isfinite(float(median))):
+        return "not reached (over half unbroken)"
+    return f"{format(median, spec)} [{num(lo, spec, 'unbounded')}, {num(hi, spec, 'unbounded')}]"
+
+
 SIGMA_CAVEAT = "\u2020"  # marks each sigma column of a run not at the paper's settings
 
 
@@ -216,8 +233,8 @@ def summary_markdown(t3: pd.DataFrame, t4: pd.DataFrame, ft: pd.DataFrame, sourc
                      "brackets): ", lambda r: f"{r['h_at_T']:.2f} ({r['h_over_d']})")
     lines += _listed(extra.get("censoring"), "T beside the censoring (`censoring.csv`; Kaplan-Meier median [95 %], "
                      "restricted mean up to T_k, broken by T_k with failure competing): ",
-                     lambda r: f"{r['h_over_d']}: {r['km_median_T']:.0f} [{r['km_median_T_lo']:.0f}, "
-                     f"{r['km_median_T_hi']:.0f}], {r['rmst_T_k']:.0f} ± {r['rmst_T_k_err']:.0f}, "
+                     lambda r: f"{r['h_over_d']}: {km_interval(r['km_median_T'], r['km_median_T_lo'], r['km_median_T_hi'])}, "
+                     f"{r['rmst_T_k']:.0f} ± {r['rmst_T_k_err']:.0f}, "
                      f"{100 * r['broke_by_T_k_aalen_johansen']:.0f} %", sep="; ")
     lines += _listed(extra.get("migration_all"), "All particles' centroid at T beside the body's, for the drops that "
                      "stored positions (`migration_all.csv`; share of the body's drift due to which particles count "

@@ -38,7 +38,7 @@ from . import paper
 from .comparison import ALONG_WALL_DEG, broken
 from .comparison import EXPERIMENT as ALONG_WALL_EXPERIMENT
 from .figures import save_figure
-from .markdown import h_key
+from .markdown import h_key, km_interval
 from .statistics import km_quantile, km_times, lifetimes
 from ..mobility import radius_for, v0_in_d_per_tau
 
@@ -497,7 +497,7 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         v, lo, hi = r["km_median_time"], r["km_median_time_lo"], r["km_median_time_hi"]
         if not np.isfinite(v):
             return "(over half censored)"
-        return f"{v:.0f} [{lo:.0f}, {'—' if not np.isfinite(hi) else f'{hi:.0f}'}]"
+        return km_interval(v, lo, hi)
 
     def rate(r, name):
         if not r[f"{name}_of"]:
