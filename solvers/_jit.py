@@ -61,6 +61,35 @@ def _pin_libraries() -> str | None:
 
 _LIBRARIES_UNPINNED = _pin_libraries() if _store_target_wanted() else None
 
+
+def cache_dir_fallback(package_writable: bool, user_cache_writable: bool, env: dict, tmp: str) -> str | None:
+    """Where Numba should cache when neither of its own places can be written (an installed, read-only
+    package and no writable HOME): a directory under the system's temporary one, else None (Numba's own
+    choice stands).  Without it Numba raises at import ("no locator available"), a traceback, not a line."""
+    if env.get("NUMBA_CACHE_DIR") or package_writable or user_cache_writable:
+        return None
+    return os.path.join(tmp, f"suspension-drops-numba-{os.getuid() if hasattr(os, 'getuid') else 'user'}")
+
+
+def _writable(path: str) -> bool:
+    while path and not os.path.exists(path):
+        path = os.path.dirname(path)
+    return bool(path) and os.access(path, os.W_OK | os.X_OK)
+
+
+def _set_cache_dir() -> None:
+    import tempfile
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    user = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "numba")
+    fallback = cache_dir_fallback(_writable(os.path.join(here, "__pycache__")), _writable(user), os.environ,
+                                  tempfile.gettempdir())
+    if fallback:
+        os.environ["NUMBA_CACHE_DIR"] = fallback  # read when numba.core.config is first imported, just below
+
+
+_set_cache_dir()
+
 from numba.core import config as _config  # noqa: E402  (after NumPy's dispatch is fixed, on purpose)
 from numba.core.codegen import get_host_cpu_features as _host_features  # noqa: E402
 

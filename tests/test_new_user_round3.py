@@ -340,3 +340,13 @@ def test_messages_name_the_flags_a_user_typed(capsys, tmp_path):
     assert "--workers 1000 is more than" in capsys.readouterr().err
     err = refused(capsys, ["tables", *args, "--start", "hard-I"], "--start (uniform in the store, hard")
     assert "exclusion" not in err and "--root for a study" in err
+
+
+# 15. with neither the package nor HOME writable, Numba caches under the temporary directory, not a traceback
+def test_numba_caches_in_tmp_when_its_own_places_are_read_only():
+    from solvers._jit import cache_dir_fallback
+
+    assert cache_dir_fallback(False, False, {}, "/tmp").startswith("/tmp/suspension-drops-numba-")
+    assert cache_dir_fallback(True, False, {}, "/tmp") is None
+    assert cache_dir_fallback(False, True, {}, "/tmp") is None
+    assert cache_dir_fallback(False, False, {"NUMBA_CACHE_DIR": "/x"}, "/tmp") is None  # the user's wins
