@@ -102,3 +102,25 @@ def test_the_unbroken_fraction_against_the_experiments_is_fishers_test():
     c = cell(np.r_[np.full(20, 50.0), np.full(10, 200.0)], np.ones(30))
     r = censored.unbroken_vs_experiment(c, 0, 24)
     assert r["unbroken"] == 10 and r["fisher_p"] == pytest.approx(stats.fisher_exact([[10, 20], [0, 24]]).pvalue)
+
+
+def test_the_balanced_design_compares_only_the_seeds_all_four_cells_hold():
+    from solvers.report import balanced
+
+    def seeded(seeds):
+        c = synthetic(0, n=len(seeds))
+        return c.assign(seed=list(seeds), h_over_d=1.77)
+
+    cells = {("uniform", "point"): seeded(range(10)), ("uniform", "I"): seeded(range(10)),
+             ("hard", "I"): seeded(range(10)), ("hard", "point"): seeded(range(4, 8))}
+    at = balanced.balanced_at(cells, 1.77)
+    assert all(sorted(g["seed"]) == [4, 5, 6, 7] for g in at.values())
+
+
+def test_the_hard_start_is_smoother_than_the_uniform_one_at_the_same_seeds():
+    from solvers.report import balanced
+
+    d = balanced.describe_starts(700, seeds=4).set_index("start")
+    small = "count_var_over_mean_r0.15"
+    assert d.loc["hard", small] < d.loc["uniform", small] and d.loc["uniform", "exclusion_D"] == 0.0
+    assert d.loc["hard", "exclusion_D"] > 0.0

@@ -364,5 +364,8 @@ def report(root: Path, command: str, readme: Path | None = None) -> None:
     (root / "README.md").write_text(markdown(table, shifts, command) + "\n![finite size](finite_size.png)\n"
                                     + markdown_footer(command))
     figure(root, command)
+    from . import balanced
+
+    balanced.report(root, command)  # issue 41's start x model design, where its four cells hold drops
     if readme is not None:
         update_readme(readme, block(table, shifts, root), *README_MARKERS)
