@@ -146,6 +146,14 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     meet = nd.where_model_meets_experiments(table, lab)
     dip = nd.dip_table(data)
     trends = nd.variant_trends(data)
+    from .protocol import EXPERIMENT_H
+    from .report import orientation
+    from .report.markdown import h_key
+
+    near = h_key(float(EXPERIMENT_H))
+    orient_trend = orientation.trend(table, near)
+    orient_vs = orientation.against_experiment(table, data, near)
+    orient_line = orientation.sentence(orient_trend, orient_vs, near)
     # a root of reruns with the variants (large-n --sensitivity) is checked against the stored drops it repeats
     rerun = {n: df for n, df in data.items()
              if n != PAPER_N and "sensitivity" in df and df["sensitivity"].fillna(False).astype(bool).any()}
@@ -158,6 +166,8 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
         if t.empty and name == "variant_trends":  # only where some size ran with the variants
             continue
         t.to_csv(root / f"{name}.csv", index=False)
+    pd.DataFrame([{"h_over_d": near, **{f"trend_{k}": v for k, v in orient_trend.items()}, **orient_vs}]).to_csv(
+        root / "orientation_by_n.csv", index=False)
     planned = ", ".join(f"N = {s.n_particles}: {s.seeds} seeds" for s in sizes)
     t_max = ", ".join(sorted({f"{float(v):g}" for df in data.values() for v in df["t_max"]}))
     held = ", ".join(f"N = {n}: {len(df)} drops" for n, df in sorted(data.items()))
@@ -183,6 +193,8 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
           markdown_table(dip), "",
           "From the smallest size to the next: " + nd.dip_sentence(dip, *sorted(data)[:2]) + "."
           if len(data) > 1 else "", "",
+          "## The orientation against N (`orientation_by_n.csv`, solvers/report/orientation.py)", "",
+          orient_line.removeprefix("- "), "",
           *(["## The N dependence under each detector variant (`variant_trends.csv`)", "",
              "Per variant and step between sizes: the change of mean ln T and of mean (L - V0 T)/D over broken "
              "drops, its standard error and z; the Kaplan-Meier median of T at both ends. Only sizes whose drops "
@@ -202,5 +214,6 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
         planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
         held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
                             + " drops" for n, df in sorted(data.items()))
-        update_readme(readme, nd.readme_block(table, laws, lab, meet, held_vs, dip), *nd.README_MARKERS)
+        update_readme(readme, nd.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line,
+                      *nd.README_MARKERS)
     return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet, "t_quantiles": dip}
