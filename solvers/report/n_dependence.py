@@ -82,6 +82,11 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
                                  ("retained_fraction", b["retained"].astype(float) / n_particles),
                                  ("h_at_T", b["z_at_time"] if "z_at_time" in b and math.isfinite(h) else [])):
                 row[name], row[f"{name}_err"] = _mean_sem(values)
+            # the laboratory length's error per drop, L + f T drop by drop: L and T of one drop are
+            # correlated, so the errors of the two means do not add in quadrature (the finite-size block's SE)
+            for size in LAB_SIZES:
+                f = v0_fraction(size, int(n_particles))
+                _, row[f"L_lab_{size}_err_per_drop"] = _mean_sem(b["length"].astype(float) + f * b["time"].astype(float))
             frags = b["n_fragments"].astype(int).to_numpy()
             # the detector's two clocks: if the bending onset T moved with N while the split did not, the
             # bending criterion (not the dynamics) would be what N changes
@@ -351,7 +356,7 @@ def lab_frame(table: pd.DataFrame) -> pd.DataFrame:
         for size in LAB_SIZES:
             f = v0_fraction(size, int(r["n_particles"]))
             lab = r["length"] + f * r["time"]
-            lab_err = math.hypot(r["length_err"], f * r["time_err"])
+            lab_err = r.get(f"L_lab_{size}_err_per_drop", math.hypot(r["length_err"], f * r["time_err"]))
             row[f"v0_{size}"] = f
             row[f"L_lab_{size}"], row[f"L_lab_{size}_err"] = lab, lab_err
             if e is not None:
