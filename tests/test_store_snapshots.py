@@ -184,7 +184,7 @@ def test_a_run_with_other_settings_is_refused_before_any_work(tmp_path, capsys):
     capsys.readouterr()
     assert main(argv + ["--t-max", "30"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "t_max (20.0 in the store, 30.0 asked)" in err[0]
+    assert len(err) == 1 and "--t-max (20.0 in the store, 30.0 asked)" in err[0]
     assert len(list((tmp_path / "drops").glob("*.json"))) == 1
 
 

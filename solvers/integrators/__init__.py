@@ -16,7 +16,7 @@ METHODS does, and says which accuracy control each takes (control.py):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.integrate import DOP853, LSODA
@@ -72,14 +72,16 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
-LOOSE_OPTIONS = frozenset({"rtol", "atol", "dt", "max_nfev"})  # what control_from builds a control from
+# what control_from builds a control from: the controls' own fields, so a new field is an option at once
+LOOSE_OPTIONS = frozenset(f.name for kind in (Tolerance, FixedStep) for f in fields(kind))
 
 
 def integrate(rhs, y0, t_span, method: str = "ode113", control: Control | None = None, *, t_eval=None,
               observer=None, max_steps: int = 1_000_000, keep_samples: bool = True, **loose) -> Result:
     """Integrate dy/dt = rhs(t, y) from t_span[0] to t_span[1] with a registered method.
 
-    Loose options (rtol, atol, dt, max_nfev) build the method's control, as in solve_ivp.  Unlike solve_ivp,
+    Loose options (the fields of Tolerance and FixedStep: rtol, atol, max_nfev, max_step, first_step, dt) build
+    the method's control, as in solve_ivp.  Unlike solve_ivp,
     Result.t and Result.y hold only the t_eval samples: without t_eval they are empty (the run's end is in
     t_final and y_final), so a long run does not keep every step."""
     m = get_method(method)
