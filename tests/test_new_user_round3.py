@@ -350,3 +350,13 @@ def test_numba_caches_in_tmp_when_its_own_places_are_read_only():
     assert cache_dir_fallback(True, False, {}, "/tmp") is None
     assert cache_dir_fallback(False, True, {}, "/tmp") is None
     assert cache_dir_fallback(False, False, {"NUMBA_CACHE_DIR": "/x"}, "/tmp") is None  # the user's wins
+
+
+def test_a_run_whose_drops_folder_vanishes_remakes_it_at_the_next_claim(tmp_path):
+    import shutil
+
+    from solvers.ensemble import Store
+
+    store = Store(tmp_path / "s")
+    shutil.rmtree(store.drops)
+    assert store.claim("k") and (store.drops / ".k.claim").exists()

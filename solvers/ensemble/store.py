@@ -48,6 +48,9 @@ class Store:
         for _ in range(2):
             try:
                 fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileNotFoundError:  # drops/ removed under a running run (a cleanup, a stash): remake it
+                self.drops.mkdir(parents=True, exist_ok=True)
+                continue
             except FileExistsError:
                 token = _claim_token(path)
                 if token == owner_token():
