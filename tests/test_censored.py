@@ -124,3 +124,18 @@ def test_the_hard_start_is_smoother_than_the_uniform_one_at_the_same_seeds():
     small = "count_var_over_mean_r0.15"
     assert d.loc["hard", small] < d.loc["uniform", small] and d.loc["uniform", "exclusion_D"] == 0.0
     assert d.loc["hard", "exclusion_D"] > 0.0
+
+
+def test_the_pairing_view_finds_the_same_clouds_correlated_and_independent_ones_not():
+    from solvers.report import balanced
+
+    base = synthetic(3, n=60).assign(seed=range(60), h_over_d=1.77, t_max=T_K)
+    base["L_lab"] = base["length"]
+    other = synthetic(4, n=60).assign(seed=range(60), h_over_d=1.77, t_max=T_K)
+    other["L_lab"] = other["length"]
+    same = {(s, m): base for s in (balanced.UNIFORM, balanced.HARD) for m in (balanced.POINT, balanced.SPHERES)}
+    p = balanced.pairing_table(700, same)
+    assert (p["rho_min_T_Tk"] > 0.99).all() and (p["rho_L_lab_ranked"] > 0.99).all()
+    apart = dict(same) | {(balanced.UNIFORM, balanced.SPHERES): other}
+    q = balanced.pairing_table(700, apart).set_index("start")
+    assert abs(q.loc[balanced.UNIFORM, "rho_min_T_Tk"]) < 0.4

@@ -107,6 +107,34 @@ def effects_table(n: int, cells: dict) -> pd.DataFrame:
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
+def pairing_table(n: int, cells: dict) -> pd.DataFrame:
+    """Per start and h/D, the two models on the same clouds: Spearman correlation over seeds of min(T, T_k)
+    and of the ranked L_lab (unbroken longest).  Near 0, chaos has made the shared seeds independent and a
+    paired comparison would buy nothing; the declared rule treats the cells as independent either way."""
+    from scipy import stats
+
+    rows = []
+    for h in study.H_VALUES:
+        at = balanced_at(cells, h)
+        for start in (UNIFORM, HARD):
+            a, b = (at[(start, m)][at[(start, m)]["status"] >= 0].set_index("seed") for m in (POINT, SPHERES))
+            common = a.index.intersection(b.index)
+            if len(common) < 8:
+                continue
+            a, b = a.loc[common], b.loc[common]
+
+            def life(d):
+                return np.where(d["broke"].astype(bool), d["time"].astype(float), d["t_max"].astype(float))
+
+            def ranked(d):
+                return np.where(d["broke"].astype(bool), d["L_lab"].astype(float), np.inf)
+
+            rows.append({"n_particles": n, "h_over_d": h_key(h), "start": start, "seeds": len(common),
+                         "rho_min_T_Tk": float(stats.spearmanr(life(a), life(b)).statistic),
+                         "rho_L_lab_ranked": float(stats.spearmanr(ranked(a), ranked(b)).statistic)})
+    return pd.DataFrame(rows)
+
+
 def describe_starts(n: int, seeds: int = STARTS_SAMPLE_SEEDS) -> pd.DataFrame:
     """Uniform against hard clouds (model I's 2a) on the same seeds: count variance over mean in balls of
     SMALL_BALL about interior points, the variance of the count in a half ball (a plane through the centre),
@@ -135,7 +163,8 @@ def describe_starts(n: int, seeds: int = STARTS_SAMPLE_SEEDS) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def markdown(cells_t: pd.DataFrame, effects: pd.DataFrame, starts: pd.DataFrame) -> str:
+def markdown(cells_t: pd.DataFrame, effects: pd.DataFrame, starts: pd.DataFrame,
+             pairing: pd.DataFrame | None = None) -> str:
     lines = ["# Start x model at N = 700 and 2800 (issue 41's balanced design)", "",
              "Decided by the rule declared in `solvers/report/censored.py` before these cells ran: T by the "
              "restricted mean to T_k (RMST), L (laboratory frame, model I's V0 for every cell) by the probabilistic "
@@ -165,6 +194,11 @@ def markdown(cells_t: pd.DataFrame, effects: pd.DataFrame, starts: pd.DataFrame)
                                     "T_km", "broken_geomean", "experiment_T", "median_L_lab_ranked",
                                     "broken_mean_L_lab", "experiment_L", "experiment_unbroken", "fisher"]]).rstrip("\n"),
                   ""]
+    if pairing is not None and not pairing.empty:
+        lines += ["## Pairing by seed", "", "Point forces against spheres I on the same clouds: Spearman correlation "
+                  "over seeds of min(T, T_k) and of the ranked laboratory length. Near 0 the shared seeds are "
+                  "independent by break-up and a paired test would be no narrower (the rule above is unpaired).", "",
+                  markdown_table(pairing.round(3)).rstrip("\n"), ""]
     if not starts.empty:
         lines += ["## The two starts", "", f"Over the first {int(starts['clouds'].iloc[0])} clouds of each: count "
                   f"variance over mean in balls of radius {SMALL_BALL:g} D (1 for Poisson points), the variance of "
@@ -179,7 +213,7 @@ def report(root: Path, command: str = "") -> pd.DataFrame:
     from ..provenance import markdown_footer
 
     root = Path(root)
-    cells_t, effects, starts = [], [], []
+    cells_t, effects, starts, pairing = [], [], [], []
     for n in sorted(study.SEEDS):
         cells = frames(n, root)
         if not cells:
@@ -187,11 +221,13 @@ def report(root: Path, command: str = "") -> pd.DataFrame:
         cells_t.append(cells_table(n, cells))
         effects.append(effects_table(n, cells))
         starts.append(describe_starts(n))
+        pairing.append(pairing_table(n, cells))
     if not cells_t:
         return pd.DataFrame()
-    cells_t, effects, starts = (pd.concat(x, ignore_index=True) for x in (cells_t, effects, starts))
+    cells_t, effects, starts, pairing = (pd.concat(x, ignore_index=True) for x in (cells_t, effects, starts, pairing))
     cells_t.to_csv(root / "balanced_cells.csv", index=False)
     effects.to_csv(root / "balanced_effects.csv", index=False)
     starts.to_csv(root / "balanced_starts.csv", index=False)
-    (root / "balanced.md").write_text(markdown(cells_t, effects, starts) + "\n" + markdown_footer(command))
+    pairing.to_csv(root / "balanced_pairing.csv", index=False)
+    (root / "balanced.md").write_text(markdown(cells_t, effects, starts, pairing) + "\n" + markdown_footer(command))
     return effects
