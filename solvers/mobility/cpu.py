@@ -159,6 +159,9 @@ class WallLift:
         return q
 
 
+FLOAT64 = np.dtype(np.float64)  # the one dtype `out` may have
+
+
 class CpuSum:
     """One pair sum ("free" or "wall") on the CPU: positions (N, 3) or flat -> velocities, into `out`.
 
@@ -177,7 +180,8 @@ class CpuSum:
         self.lift = WallLift(self.n, radius, type(self.one)) if radius is not None and pairs == "wall" else None
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
-        if out.dtype != np.float64:  # the compiled sum would write into a copy cast back, or truncate to 0
+        if out.dtype != FLOAT64:  # the compiled sum would truncate into an int array (~80 ns a call; not `is`:
+            # an unpickled array's float64 is another dtype instance)
             raise InputError(f"out must be a float64 array of N * 3 = {3 * self.n} values, got dtype {out.dtype}")
         o = out.reshape(self.n, 3)
         p = pos.reshape(self.n, 3)

@@ -143,7 +143,7 @@ def describe_starts(n: int, seeds: int = STARTS_SAMPLE_SEEDS) -> pd.DataFrame:
 
     rng = np.random.default_rng(41)
     probes = rng.uniform(-1, 1, (4000, 3))
-    probes = probes[np.linalg.norm(probes, axis=1) < 0.5 - SMALL_BALL][:200] * 1.0
+    probes = probes[np.linalg.norm(probes, axis=1) < 0.5 - SMALL_BALL][:200]  # ball centres wholly inside
     normal = rng.normal(size=(seeds, 3))
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     rows = []

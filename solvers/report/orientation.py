@@ -72,7 +72,7 @@ def against_experiment(table: pd.DataFrame, frames: dict, h_key: str) -> dict:
     cpu, basis = math.nan, "none"
     broke_share = math.nan
     if df is not None:
-        g = df[df["h_over_d"].astype(float) == float(r["h_over_d"] if r["h_over_d"] != "inf" else math.inf)]
+        g = df[df["h_over_d"].astype(float) == float(r["h_over_d"])]
         if len(g):
             broke_share = float(g["broke"].astype(bool).mean())
             for col in ("cpu_seconds", "wall_seconds"):  # older stores recorded the wall time only
