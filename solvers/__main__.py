@@ -17,6 +17,7 @@ import traceback
 from pathlib import Path
 
 from .ensemble.spec import AUTO_MODEL, STARTS, UNIFORM_START
+from .finite_size import STUDY as FINITE_SIZE
 from .ladder_study import LADDER_SEEDS
 from .study import FAST_CELL
 from .limits import MAX_DROPS
@@ -129,12 +130,6 @@ def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _finite_size_cells():
-    from .finite_size import STUDY
-
-    return STUDY.cells
-
-
 def build_parser() -> argparse.ArgumentParser:
     from .ensemble import SNAPSHOT_SEEDS
     from .integrators import METHODS
@@ -230,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "2800, h/D = inf and 1.77, resumable, on the seeds of the point-force stores "
                                     "they pair with; model I at N = 700 first.")
     fs.add_argument("--phases", help="comma list of phases (default: every phase, in this order: %s)"
-                                     % ",".join(c.name for c in _finite_size_cells()))
+                                     % ",".join(c.name for c in FINITE_SIZE.cells))
     fs.add_argument("--seeds", type=int, help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
     _study_options(fs, Path("results") / "finite_size", "phases'")
     ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
