@@ -25,9 +25,6 @@ Writes results/model_ladder/velocity_error.md and .json.
 from __future__ import annotations
 
 import argparse
-import glob
-import json
-import math
 import sys
 from pathlib import Path
 
@@ -50,14 +47,16 @@ LATE_LABELS = ("onset", "confirmed")
 
 def late_states(h: float, limit: int):
     """(label, positions) of stored snapshots of drops made at this h/D, seeds ascending."""
-    store = ROOT / "results" / "ensemble_300" / "drops"
-    tag = f"N700_h{h:g}_seed"
-    files = sorted(glob.glob(str(store / f"{tag}*.npz")), key=lambda f: int(f.split("_seed")[1].split("_")[0]))
+    from solvers.ensemble.store import Store
+
+    store = Store(ROOT / "results" / "ensemble_300")
+    kept = sorted((r for r in store.records() if float(r.h_over_d) == h and r.snapshots_file is not None),
+                  key=lambda r: r.seed)
     out = []
-    for f in files[:limit]:
-        z = np.load(f)
+    for rec in kept[:limit]:
+        arrays = store.position_arrays(rec.key, rec.snapshots_file)
         for label in LATE_LABELS:
-            out.append((f"{Path(f).stem.split('_ode113')[0]}:{label}", np.ascontiguousarray(z[label], dtype=float)))
+            out.append((f"{rec.key.split('_ode113')[0]}:{label}", np.ascontiguousarray(arrays[label], dtype=float)))
     return out
 
 

@@ -58,31 +58,25 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
     its evaluations (per h/D, free or wall, from the store's records) at the kernel time measured here (2
     threads at N = 700, standing for the 2 one-thread workers), and at the roofline's bound (one core's,
     results/roofline.json, the 2 cores in parallel)."""
-    import pandas as pd
-
-    from solvers.ensemble.store import Store
-
     roof = _load(RESULTS / "roofline.json")
     kernel = {(r["impl"], r["scene"]): r["seconds_min"] for r in (kb or {}).get("rows", []) if r["n"] == 700}
     bound = {(r["geometry"], r["precision"]): r["bound_ns_per_pair"] * 1e-9
              for r in (roof or {}).get("rows", []) if r["model"] == "point"}
     out = []
     for store, rep in by_store.items():
-        df = Store(RESULTS / store).frame()
-        prec = rep.get("settings", {}).get("precision") or (df["precision"].dropna().iloc[0] if "precision" in df and
-                                                             df["precision"].notna().any() else "float64")
-        n = int(df["n_particles"].iloc[0])
-        nfev = pd.to_numeric(df["nfev"], errors="coerce").fillna(0)
-        free = df["h_over_d"].astype(float) == float("inf")
+        run = run_summary(RESULTS / store)
+        prec = rep.get("settings", {}).get("precision") or run["precision"]
+        n = run["n_particles"]
+        nfev_free, nfev_wall = run["nfev_free"], run["nfev_wall"]
         impl = "ours-mixed" if prec == "mixed" else "ours"
         sec = rep["elapsed_seconds_first_start_to_last_end"]
         words = f"- `{store}`: {sec / 60:.1f} min against the goal of {GOAL_SECONDS[store] / 60:.0f} min"
         if (impl, "free") in kernel and (impl, "wall") in kernel:
-            measured = nfev[free].sum() * kernel[(impl, "free")] + nfev[~free].sum() * kernel[(impl, "wall")]
+            measured = nfev_free * kernel[(impl, "free")] + nfev_wall * kernel[(impl, "wall")]
             words += f"; its evaluations at this kernel's measured time alone take {measured / 60:.1f} min"
         if ("free", prec) in bound and ("wall", prec) in bound:
-            at_bound = (nfev[free].sum() * n * (n - 1) / 2 * bound[("free", prec)]
-                        + nfev[~free].sum() * n * n * bound[("wall", prec)]) / 2
+            at_bound = (nfev_free * n * (n - 1) / 2 * bound[("free", prec)]
+                        + nfev_wall * n * n * bound[("wall", prec)]) / 2
             words += f", at the roofline's bound {at_bound / 60:.1f} min ({prec} pairs, 2 cores)"
         out.append(words + ".")
     return out
@@ -91,15 +85,47 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
 def _drops_cpu(store: Path, rep) -> str:
     """The CPU the drops ran on, as their records name it; a report rewritten later on another host names
     that host in its provenance, which is not the machine the timing belongs to."""
-    cpus = set()
-    for f in (store / "drops").glob("*.json"):
-        cpus.add(json.loads(f.read_text()).get("cpu"))
-    named = sorted(c for c in cpus if c)
-    if named and None not in cpus:
+    run = run_summary(store)
+    named = run["cpus"]
+    if named and not run["cpu_unrecorded"]:
         return ", ".join(named)
     report_cpu = rep["provenance"]["machine"].get("cpu", "?")
     return (f"CPU not recorded in the drops ({', '.join(named)} in some); the report's host: {report_cpu}"
             if named else f"CPU not recorded in the drops; the report's host: {report_cpu}")
+
+
+SUMMARY = "timing.json"  # a timing run's drops, summarized before they were removed (see summarize)
+
+
+def run_summary(store: Path) -> dict:
+    """What this block needs of a run's drops: their CPUs, N, precision and evaluations free and by the wall;
+    from the store's records, or from the timing.json they were summarized into (timing runs keep no drops)."""
+    if (store / SUMMARY).exists():
+        return json.loads((store / SUMMARY).read_text())
+    import pandas as pd
+
+    from solvers.ensemble.store import Store
+
+    stored = Store(store).stored()
+    df = Store(store).frame()
+    cpus = [r.get("cpu") for r in stored]
+    nfev = pd.to_numeric(df["nfev"], errors="coerce").fillna(0)
+    free = df["h_over_d"].astype(float) == float("inf")
+    prec = df["precision"].dropna().iloc[0] if "precision" in df and df["precision"].notna().any() else "float64"
+    return {"drops": len(df), "cpus": sorted({c for c in cpus if c}), "cpu_unrecorded": None in cpus,
+            "n_particles": int(df["n_particles"].iloc[0]), "precision": prec,
+            "nfev_free": int(nfev[free].sum()), "nfev_wall": int(nfev[~free].sum())}
+
+
+def summarize(store: Path) -> Path:
+    """Keep only a timing run's report: write its drops' summary beside report.json (python
+    bench/readme_speed.py --summarize results/timing/<run>); compact or remove the drops afterwards."""
+    from solvers.provenance import provenance
+
+    summary = {**run_summary(store), "provenance": provenance(
+        f"python bench/readme_speed.py --summarize {store.relative_to(ROOT) if store.is_relative_to(ROOT) else store}")}
+    (store / SUMMARY).write_text(json.dumps(summary, indent=1) + "\n")
+    return store / SUMMARY
 
 
 def _load(path: Path):
@@ -209,7 +235,13 @@ def _detector_goal_lines(profile_rows) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    ap.add_argument("--summarize", type=Path, nargs="+", metavar="STORE",
+                    help="write timing.json (the drops' CPUs and evaluations) beside each timing run's report.json")
     args = ap.parse_args(argv)
+    if args.summarize:
+        for store in args.summarize:
+            print(f"wrote {summarize(store.resolve())}")
+        return 0
     from solvers.report.markdown import update_readme
 
     update_readme(args.readme, block(), BEGIN, END)

@@ -16,7 +16,7 @@ import pytest
 from solvers import Tolerance
 from solvers.ensemble import LocalExecutor, make_specs, run_ensemble
 from solvers.provenance import markdown_footer
-from solvers.ensemble.store import Store
+from solvers.ensemble.store import Store, is_store
 from solvers.report.statistics import against_pool, compare_settings, lifetimes
 
 VARIANTS = {  # store name: (method, rtol, atol, precision[, evaluation budget per drop])
@@ -47,7 +47,7 @@ def _md_table(out) -> list[str]:
 
 def _paper_store(results_dir, name):
     root = results_dir / name
-    if not (root / "drops").is_dir():
+    if not is_store(root):
         return None
     df = Store(root).frame()
     return df[(df["method"] == "ode113") & (df["rtol"] == 1e-3)]
@@ -65,7 +65,7 @@ def test_statistics_against_baseline(results_dir, full):
             control = Tolerance(rtol, atol, max_nfev=budget[0] if budget else None)
             specs = make_specs(700, H, 30, method, control, 3920.0, precision=precision)
             run_ensemble(specs, Store(root), LocalExecutor())
-        if not (root / "drops").is_dir():
+        if not is_store(root):
             continue
         df = Store(root).frame()
         if not df.empty:

@@ -17,11 +17,12 @@ import traceback
 from pathlib import Path
 
 from .ensemble.spec import AUTO_MODEL, STARTS, UNIFORM_START
+from .ensemble.store import VIEW_FORMATS, is_store
 from .finite_size import STUDY as FINITE_SIZE
 from .ladder_study import LADDER_SEEDS
 from .study import FAST_CELL
 from .limits import MAX_DROPS
-from .mobility import DEFAULT_WALL_MODEL, POINT_SIZE, SIZES, WALL_MODELS
+from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
 
@@ -112,8 +113,9 @@ def _the_store(args) -> Path:
                          f"python -m solvers {args.command} runs/smoke")
     if len(given) > 1:
         raise UsageError(f"{args.command}: two stores given ({given[0]} and --out {given[1]}); give one")
-    if not (given[0] / "drops").is_dir():
-        raise UsageError(f"{given[0]} is not a results store (no drops/ folder): give a directory a run wrote")
+    if not is_store(given[0]):
+        raise UsageError(f"{given[0]} is not a results store (no drops/ folder and no records.parquet): give a "
+                         "directory a run wrote")
     return given[0]
 
 
@@ -164,11 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-nfev", type=int, default=None, metavar="N",
                    help="evaluation budget per drop for adaptive methods: a drop that needs more fails with "
                         "reason max_nfev (default: none)")
-    t.add_argument("--precision", choices=["float64", "mixed"], default=None,
+    t.add_argument("--precision", choices=PRECISIONS, default=None,
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
                         "(default: float64; the fast preset's cell's)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
-    t.add_argument("--backend", choices=["cpu", "cuda"], default="cpu",
+    t.add_argument("--backend", choices=tuple(BACKENDS), default="cpu",
                    help="where the velocity sums run: cpu (Numba, this machine's cores) or cuda (an NVIDIA GPU, "
                         "needs the [cuda] extra) (default: cpu)")
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
@@ -199,9 +201,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Rewrite the tables, fits and figures of a store without running any drop.")
     _store_input(r)
     r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
-    r.add_argument("--format", choices=["csv", "parquet"], default=None,
-                   help="the per-drop table beside the report: csv (drops.csv) or parquet (drops.csv and "
-                        "drops.parquet; needs pyarrow) (default: both where pyarrow is installed)")
+    r.add_argument("--format", choices=VIEW_FORMATS, default=None,
+                   help="also write every drop as one flat table beside the report: drops.csv or drops.parquet "
+                        "(default: none; the store is its records, and load_store reads them)")
     st = sub.add_parser("study", help="run or extend the statistical work-precision study, then its report",
                         description="Every cell of the study (solvers/study.py) at h/D = inf and 1, resumable, "
                                     "then cells.md, verdicts.csv and the chart in --root.")
@@ -237,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     _study_options(ln, Path("results") / "large_n", "sizes'", scheduler=True)
     ln.add_argument("--base",
                     help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
-    ln.add_argument("--backend", choices=["cpu", "cuda"], default="cpu", help="where the velocity sums run")
+    ln.add_argument("--backend", choices=tuple(BACKENDS), default="cpu", help="where the velocity sums run")
     ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     ln.add_argument("--rtol", type=float, help="ode113's rtol, atol = 1e-3 rtol (default: the paper's 1e-3 / 1e-6); "
                                                "give such a run its own --root")
@@ -267,6 +269,14 @@ def build_parser() -> argparse.ArgumentParser:
     pic.add_argument("--key", action="append", help="draw this drop (its record's key); repeatable")
     pic.add_argument("--name", default="breakup_snapshots.png",
                      help="file name of the picture in --out (default: breakup_snapshots.png)")
+    cmp = sub.add_parser("compact", help="fold a finished store's per-drop files into records.parquet and "
+                                         "snapshots.npz, verified bit for bit before any file is removed",
+                         description="Write every record into one zstd Parquet and every stored position into "
+                                     "one npz, read both back and compare each record and array with its "
+                                     "per-drop file, and only then remove the per-drop files. The store reads, "
+                                     "reports and resumes as before; drops run later land as per-drop files "
+                                     "until it is compacted again.")
+    cmp.add_argument("stores", nargs="+", type=Path, metavar="STORE", help="results store directories")
     return p
 
 
@@ -444,7 +454,8 @@ def _main(argv=None) -> int:
             _writable_dir(args.out, "--out")
             _readme_file(args.readme)
             store = Store(args.out)
-            store.export_csv(parquet=None if args.format is None else args.format == "parquet")  # as the tables
+            if args.format is not None:
+                print(f"table of every drop written to {store.export(args.format)}")
             report = write_report(store, args.out, command, readme=args.readme)
             print(f"tables and figures written to {args.out}")
             _say_missing(report, args.out)
@@ -460,7 +471,7 @@ def _main(argv=None) -> int:
             _writable_dir(args.root, "--root")
             _readme_file(args.readme)
             reference = study.BY_NAME[study.REFERENCE]
-            if reference not in cells and not (reference.path(args.root) / "drops").is_dir():
+            if reference not in cells and not is_store(reference.path(args.root)):
                 raise UsageError(f"--cells: every cell is compared with the reference cell {study.REFERENCE}, which "
                                  f"has no drops under {args.root}; add it to --cells")
             if not args.report_only:
@@ -545,7 +556,7 @@ def _main(argv=None) -> int:
             _writable_dir(args.root, "--root")
             _readme_file(args.readme)
             base = (large_n.BASE_STORE if args.base is None else None if args.base == "none" else Path(args.base))
-            if base is not None and not (base / "drops").is_dir():
+            if base is not None and not is_store(base):
                 raise UsageError(f"--base: {base} is not a results store (no drops/ folder); give the store holding "
                                  "N = 700 at these distances, or 'none'")
             if args.scheduler and args.workers is not None:
@@ -579,8 +590,17 @@ def _main(argv=None) -> int:
             rec = pick_drop(store.records(), args.key, args.seed, args.h_over_d)
             print(f"movie written to {draw_movie(store, rec, args.out / args.name, args.fps)}")
             return 0
+        if args.command == "compact":
+            for root in args.stores:
+                if not is_store(root):
+                    raise UsageError(f"{root} is not a results store (no drops/ folder and no records.parquet)")
+            for root in args.stores:
+                done = Store(root).compact()
+                print(f"{root}: {done['compacted']} per-drop record(s) folded in; {done['total']} drops in "
+                      "records.parquet")
+            return 0
         if args.command == "status":
-            from .ensemble.store import store_status
+            from .ensemble.status import store_status
 
             print(store_status(args.out))
             return 0
@@ -620,7 +640,7 @@ def _main(argv=None) -> int:
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
-        from .ensemble.store import refuse_new_settings
+        from .ensemble.store_settings import refuse_new_settings
 
         refuse_new_settings(store, specs)
         done = store.finished_keys()
@@ -643,7 +663,6 @@ def _main(argv=None) -> int:
               f"T_k = {s['t_max']:g} tau)", file=sys.stderr)
         counts = run_ensemble(specs, store, executor, progress=not args.no_progress)
         print(counts_line(counts), file=sys.stderr)
-        store.export_csv()
         report = write_report(store, out, command)
         print(f"tables and figures written to {out}")
         _say_missing(report, out)

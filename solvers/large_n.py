@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from .paths import committed
+from .ensemble.store import is_store
+from .paths import committed, shown
 from .protocol import PAPER_N, PAPER_T_MAX
 from .studies import Study
 
@@ -73,7 +74,7 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
         paths = {PAPER_N: Path(base), **paths}
     out = {}
     for n, path in paths.items():
-        if not (Path(path) / "drops").is_dir():
+        if not is_store(path):
             continue
         df = Store(path).frame()
         if df.empty:
@@ -172,7 +173,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     t_max = ", ".join(sorted({f"{float(v):g}" for df in data.values() for v in df["t_max"]}))
     held = ", ".join(f"N = {n}: {len(df)} drops" for n, df in sorted(data.items()))
     md = ["# The drop against the particle number N (issue 14)", "",
-          f"Planned per h/D: {planned}" + (f"; N = {PAPER_N} from `{base}`" if base is not None else "")
+          f"Planned per h/D: {planned}" + (f"; N = {PAPER_N} from `{shown(base)}`" if base is not None else "")
           + f". Held now: {held}. Every size: ode113 rtol 1e-3 / atol 1e-6, mixed precision, T_k = {t_max} tau. "
           "`censored`: drops not broken by T_k (their T and L are unknown, so many of them bias the means low). "
           "`time` is the arithmetic mean of T over broken drops, as the experiments' Table II is; Table IV's T is "

@@ -19,3 +19,13 @@ def committed(path) -> Path:
 def under(path, root) -> bool:
     """Whether `path` lies in `root` (both resolved: a run's --root may be relative)."""
     return Path(path).resolve().is_relative_to(Path(root).resolve())
+
+
+def shown(path) -> str:
+    """A path as a report prints it: relative to the repository when it lies inside (a committed report must
+    not carry the path of the machine that wrote it), else as given."""
+    p = Path(path)
+    try:
+        return p.resolve().relative_to(REPOSITORY).as_posix()
+    except ValueError:
+        return p.as_posix()

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .ensemble.store import is_store
 from .paths import committed
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
@@ -132,7 +133,7 @@ def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, 
     out = {}
     for cell in cells:
         path = cell.path(root)
-        if not (path / "drops").is_dir():
+        if not is_store(path):
             continue
         df = Store(path).frame()
         if df.empty:

@@ -293,17 +293,20 @@ def test_all_particle_centroid_beside_the_body_from_stored_positions(tmp_path):
     import numpy as np
     import pandas as pd
 
+    from solvers.ensemble import Store
     from solvers.report.comparison import migration_all_particles
 
     rng = np.random.default_rng(7)
     rows = []
+    (tmp_path / "drops").mkdir()
     for seed in range(3):
         pos = rng.normal(size=(50, 3)) + [0.0, 0.0, 3.0]
-        np.savez(tmp_path / f"d{seed}.npz", onset=pos)
-        rows.append({"h_over_d": 2.0, "seed": seed, "status": 1, "broke": True, "z_at_time": pos[:, 2].mean() + 0.5,
-                     "snapshots_file": f"d{seed}.npz"})
-    rows.append({"h_over_d": 2.0, "seed": 9, "status": 1, "broke": True, "z_at_time": 9.0, "snapshots_file": None})
-    out = migration_all_particles(pd.DataFrame(rows), tmp_path).iloc[0]
+        np.savez(tmp_path / "drops" / f"d{seed}.npz", onset=pos)
+        rows.append({"key": f"d{seed}", "h_over_d": 2.0, "seed": seed, "status": 1, "broke": True,
+                     "z_at_time": pos[:, 2].mean() + 0.5, "snapshots_file": f"d{seed}.npz"})
+    rows.append({"key": "d9", "h_over_d": 2.0, "seed": 9, "status": 1, "broke": True, "z_at_time": 9.0,
+                 "snapshots_file": None})
+    out = migration_all_particles(pd.DataFrame(rows), Store(tmp_path)).iloc[0]
     assert out["drops"] == 3  # the drop without positions is not counted
     assert out["body_minus_all"] == pytest.approx(0.5)
     assert out["share_of_body_drift_from_selection"] == pytest.approx(0.5 / (out["body_h_at_T"] - 2.0))

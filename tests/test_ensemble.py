@@ -201,7 +201,7 @@ def test_cli_smoke_path_end_to_end(tmp_path, capsys):
     assert list(t3["h_over_d"].astype(str)) == ["inf", "1"]
     assert (t3["total"] == 2).all()
     assert (t3[["breakup_2", "breakup_3", "no_breakup", "failed"]].sum(axis=1) == t3["total"]).all()
-    for name in ("table4.csv", "tables.md", "length_time_vs_h.png", "drop_statistics.png", "drops.csv",
+    for name in ("table4.csv", "tables.md", "length_time_vs_h.png", "drop_statistics.png",
                  "report.json"):
         assert (out / name).exists(), name
     assert "Produced by `python -m solvers tables" in (out / "tables.md").read_text()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import pandas as pd
 import pytest
 
 from solvers import Tolerance
@@ -84,7 +85,7 @@ def test_a_record_from_a_newer_version_is_refused_and_left_in_place(small_store,
 
 # 12. the store's settings are written once, before the first drop
 def test_the_store_settings_are_fixed_by_the_first_run_before_any_drop(tmp_path, capsys):
-    from solvers.ensemble.store import SETTINGS_FILE, refuse_new_settings
+    from solvers.ensemble.store_settings import SETTINGS_FILE, refuse_new_settings
 
     store = Store(tmp_path)
     a = make_specs(30, [math.inf], 1, t_max=10.0)
@@ -96,12 +97,12 @@ def test_the_store_settings_are_fixed_by_the_first_run_before_any_drop(tmp_path,
     refuse_new_settings(store, a)  # the same settings: fine
 
 
-# 13. report rewrites drops.csv
+# 13. report rewrites drops.csv (asked for: the store is its records, the flat table a view on request)
 def test_report_rewrites_drops_csv(small_store, tmp_path):
     root = _copy(small_store[0], tmp_path / "s")
     (root / "drops.csv").write_text("stale\n")
-    assert main(["report", "--out", str(root)]) == 0
-    assert (root / "drops.csv").read_text().startswith("key") or "seed" in (root / "drops.csv").read_text()
+    assert main(["report", "--out", str(root), "--format", "csv"]) == 0
+    assert (root / "drops.csv").read_text().startswith("key")
 
 
 # 1. duplicate distances and sizes are run once, with a note
@@ -298,9 +299,8 @@ def test_load_store_gives_one_row_per_drop_with_lists_and_variant_columns(small_
     assert len(df) == 3 and set(df["seed"]) == {0, 1, 2}
     assert all(isinstance(v, list) and all(len(p) == 2 for p in v) for v in df["z_path"])
     assert main(["report", "--out", str(root), "--format", "parquet"]) == 0
-    again = solvers.load_store(root)  # now from drops.parquet: the same table
-    assert (root / "drops.parquet").exists()
-    assert again["z_path"].tolist() == df["z_path"].tolist() and again["key"].tolist() == df["key"].tolist()
+    flat = pd.read_parquet(root / "drops.parquet")  # the flat table on request: the same rows
+    assert flat["key"].tolist() == df["key"].tolist() and len(flat.columns) == len(df.columns)
     with pytest.raises(ValueError, match="not a results store"):
         solvers.load_store(tmp_path / "nowhere")
 

@@ -99,20 +99,18 @@ def copy_of(store, tmp_path):
     return Path(shutil.copytree(store, tmp_path / "s"))
 
 
-# 4. the tabular cache answers only for exactly the records on disk
-def test_load_store_does_not_return_a_deleted_drop_from_its_cache(tiny_store, tmp_path):
+# 4. no tabular cache can answer for records that are gone: load_store reads the records themselves (and a
+# compacted store's records.parquet, checked by count and checksum: tests/test_compact.py)
+def test_load_store_does_not_return_a_deleted_drop(tiny_store, tmp_path):
     import solvers
     from solvers.ensemble import Store
 
-    pytest.importorskip("pyarrow")
     s = copy_of(tiny_store, tmp_path)
-    Store(s).export_csv(parquet=True)
+    Store(s).export("parquet")
     assert len(solvers.load_store(s)) == 3
     first = sorted((s / "drops").glob("*.json"))[0]
     first.unlink()  # the README's retry step
-    (s / "drops.parquet").touch()  # even with the cache newer than every record
-    assert len(solvers.load_store(s)) == 2
-    Store(s).export_csv(parquet=True)
+    (s / "drops.parquet").touch()  # even with the flat table newer than every record
     assert len(solvers.load_store(s)) == 2
 
 
@@ -121,7 +119,8 @@ def test_a_claim_holding_only_a_live_pid_is_stale_and_status_says_how_to_clear_i
     import os
 
     from solvers.ensemble import Store
-    from solvers.ensemble.store import owner_token, store_status
+    from solvers.ensemble.claims import owner_token
+    from solvers.ensemble.status import store_status
 
     s = copy_of(tiny_store, tmp_path)
     first = sorted((s / "drops").glob("*.json"))[0]
@@ -138,7 +137,7 @@ def test_a_claim_holding_only_a_live_pid_is_stale_and_status_says_how_to_clear_i
 
 # 12. status names an unreadable record, and forgets a set-aside one once it is recomputed
 def test_status_names_an_unreadable_record_and_a_recomputed_one(tiny_store, tmp_path):
-    from solvers.ensemble.store import store_status
+    from solvers.ensemble.status import store_status
 
     s = copy_of(tiny_store, tmp_path)
     rec = sorted((s / "drops").glob("*.json"))[0]
@@ -187,7 +186,7 @@ def test_a_finite_size_store_is_named_and_marked_off_protocol(tmp_path, capsys):
 
 # 3. one store, one wall model: a second rung at another distance is refused, --model auto's map is not
 def test_a_store_refuses_a_second_wall_model_at_another_distance(capsys, tmp_path):
-    from solvers.ensemble.store import wall_model_conflict
+    from solvers.ensemble.store_settings import wall_model_conflict
     from solvers.ladder import auto_model
 
     args = ["--n-particles", "20", "--t-max", "4", "--seeds", "1", "--workers", "1", "--no-progress",
@@ -358,5 +357,6 @@ def test_a_run_whose_drops_folder_vanishes_remakes_it_at_the_next_claim(tmp_path
     from solvers.ensemble import Store
 
     store = Store(tmp_path / "s")
+    store.drops.mkdir(parents=True)
     shutil.rmtree(store.drops)
     assert store.claim("k") and (store.drops / ".k.claim").exists()

@@ -114,6 +114,7 @@ def test_report_refuses_a_store_with_mixed_settings(tmp_path):
 
 def test_records_never_delete_a_live_writers_temporary_file(tmp_path):
     store = Store(tmp_path)
+    store.drops.mkdir(parents=True)
     live = store.drops / f".x.json.{os.getpid()}.tmp"
     live.write_text("{")
     dead_pid = 2 ** 22 + 12345  # above the default pid_max: no such process
@@ -165,9 +166,10 @@ def test_two_concurrent_runs_on_one_store_share_the_drops(tmp_path):
 
 def test_a_dead_processes_claim_is_taken_over(tmp_path):
     store = Store(tmp_path)
+    store.drops.mkdir(parents=True)
     (store.drops / ".k.claim").write_text(str(2 ** 22 + 12345))  # no such process
     assert store.claim("k")
-    from solvers.ensemble.store import owner_token
+    from solvers.ensemble.claims import owner_token
 
     (store.drops / ".j.claim").write_text(owner_token(os.getppid()))  # a live process, proved by its start time
     assert not store.claim("j")
@@ -192,18 +194,16 @@ def test_every_stored_record_reads_as_a_drop_record_and_the_current_layout_round
     """The committed stores: a current-layout record (protocol_mixed) comes back from DropRecord exactly as
     stored, so writing a record through the type changes nothing; an older layout (paper/, before z_path,
     fragment sizes and the gap rule) still reads, with the absent fields as they meant then."""
-    import json
     from pathlib import Path
 
     results = Path(__file__).resolve().parent.parent / "results"
-    current = sorted((results / "protocol_mixed" / "drops").glob("*.json"))
-    older = sorted((results / "paper" / "drops").glob("*.json"))
+    current = Store(results / "protocol_mixed").stored()
+    older = Store(results / "paper").stored()
     assert len(current) == 360 and len(older) == 330
-    for path in current:
-        stored = json.loads(path.read_text())
-        assert DropRecord.from_json(stored).to_json() == stored, path.name
-    for path in older:
-        rec = DropRecord.from_json(json.loads(path.read_text()))
+    for stored in current:
+        assert DropRecord.from_json(stored).to_json() == stored, stored["key"]
+    for stored in older:
+        rec = DropRecord.from_json(stored)
         assert rec.z_path is None and rec.outcome.fragment_sizes is None
         assert rec.detector_parameters().max_gap == 0.0
         assert DropSpec.from_record(rec).key == rec.key
@@ -221,6 +221,7 @@ def test_two_processes_exporting_the_csv_at_once_do_not_take_each_others_tempora
         return real_replace(src, dst)
 
     monkeypatch.setattr(os, "replace", spy)
-    store.export_csv()
-    assert names[0] == f".drops.csv.{os.getpid()}.tmp" and (tmp_path / "drops.csv").exists()
-    assert all(n.endswith(f".{os.getpid()}.tmp") for n in names)  # drops.parquet too, where pyarrow is there
+    store.export("csv")
+    store.export("parquet")
+    assert names == [f".drops.csv.{os.getpid()}.tmp", f".drops.parquet.{os.getpid()}.tmp"]
+    assert (tmp_path / "drops.csv").exists() and (tmp_path / "drops.parquet").exists()

@@ -23,8 +23,8 @@ pytestmark = pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), r
 
 STATISTICS = Path(__file__).resolve().parent.parent / "results" / "statistics"
 # two cheap stored drops made on the Zen 1 host: ode113 and VODE-Adams, mixed precision, beside the wall
-STORED = (STATISTICS / "ode113_rtol1e-2_mixed" / "drops" / "N700_h1_seed70_ode113_8fdaceec5d.json",
-          STATISTICS / "vode-adams_rtol1e-2_mixed" / "drops" / "N700_h1_seed37_vode-adams_f2bb0a0c24.json")
+STORED = ((STATISTICS / "ode113_rtol1e-2_mixed", "N700_h1_seed70_ode113_8fdaceec5d"),
+          (STATISTICS / "vode-adams_rtol1e-2_mixed", "N700_h1_seed37_vode-adams_f2bb0a0c24"))
 # what else in the environment picks an arithmetic: a probe starts without any of it
 CHOOSERS = (TARGET_ENV, "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE")
 PROBE = """
@@ -73,7 +73,7 @@ def test_a_target_that_comes_too_late_is_refused_not_half_applied():
 def test_store_target_workers_remake_drops_stored_on_another_host_bit_for_bit(tmp_path, monkeypatch):
     for name in CHOOSERS:
         monkeypatch.delenv(name, raising=False)
-    stored = [json.loads(p.read_text()) for p in STORED]
+    stored = [next(d for d in Store(root).stored() if d["key"] == key) for root, key in STORED]
     specs = [DropSpec.from_record(DropRecord.from_json(rec)) for rec in stored]
     store = Store(tmp_path)
     run_ensemble(specs, store, LocalExecutor(workers=1, target=STORE_TARGET), progress=False)

@@ -12,9 +12,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 
 import wall_crossing_anatomy as anatomy  # noqa: E402
 import dataclasses  # noqa: E402
-import json  # noqa: E402
 
 from solvers.ensemble.record import DropRecord  # noqa: E402
+from solvers.ensemble.store import Store  # noqa: E402
 from solvers.provenance import arithmetic  # noqa: E402
 from solvers.scene import Scene  # noqa: E402
 
@@ -42,9 +42,8 @@ def test_the_local_error_finds_the_one_component_that_errs_and_weighs_it_in_both
 
 
 def test_a_drop_made_in_another_arithmetic_is_reported_not_replayed():
-    path = next(p for p in sorted((STATISTICS / "vode-adams_rtol1e-2_mixed" / "drops").glob("N700_h1_*.json"))
-                if json.loads(p.read_text())["reason"] == "wall_crossing")
-    rec = DropRecord.from_json(json.loads(path.read_text()))
+    rec = next(DropRecord.from_json(d) for d in Store(STATISTICS / "vode-adams_rtol1e-2_mixed").stored()
+               if d["h_over_d"] == 1 and d["reason"] == "wall_crossing")
     elsewhere = dataclasses.replace(rec, cpu="Some Other CPU", target="native")
     assert elsewhere.arithmetic == "native on Some Other CPU" != arithmetic()
     out = anatomy.anatomy(elsewhere)  # returns before any step: nothing to compile or integrate

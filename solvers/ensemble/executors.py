@@ -233,7 +233,8 @@ class DaskExecutor:
 
 def run_into(root, specs, executor=None, progress: bool = True) -> dict:
     """Run specs into the store at root, refusing settings other than those it holds; returns counts."""
-    from .store import Store, refuse_new_settings
+    from .store import Store
+    from .store_settings import refuse_new_settings
 
     store = Store(root)
     refuse_new_settings(store, specs)
@@ -246,7 +247,8 @@ def run_plan(plan, executor=None, progress: bool = True) -> dict:
     whole plan: many stores neither pay a pool start each nor idle a worker at each store's last drop,
     and the caller's order decides what a run cut short leaves behind (the study interleaves its cells
     by rounds of seeds)."""
-    from .store import Store, refuse_new_settings
+    from .store import Store
+    from .store_settings import refuse_new_settings
 
     plan = [(str(root), spec) for root, spec in plan]
     stores = {root: Store(root) for root, _ in plan}

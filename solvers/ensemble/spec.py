@@ -14,7 +14,8 @@ from dataclasses import asdict, dataclass, field
 
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
-from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, SIZE_RULES, FiniteSize, PointForces, check_backend, check_precision,
+from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, SIZE_RULES, Backend, FiniteSize, PointForces, Precision,
+                        check_backend, check_precision,
                         check_size, check_wall_model, model_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
@@ -41,11 +42,11 @@ class DropSpec:
     snapshot_dt: float = SNAPSHOT_DT
     detector: DetectorParameters = field(default_factory=DetectorParameters)
     sensitivity: bool = False  # also run the one-parameter detector variants (DetectorBank)
-    precision: str = "float64"  # kernel arithmetic: "float64" or "mixed"
+    precision: Precision = Precision.FLOAT64  # kernel arithmetic (a str given is checked and made a Precision)
     # store the positions at T - 100 tau, T, split and confirmation beside the record; not a setting of
     # the drop (the outcome is the same either way), so not in its key
     keep_snapshots: bool = field(default=False, compare=False)
-    backend: str = "cpu"  # where the velocity sums run: "cpu" or "cuda" (another rounding: another drop)
+    backend: Backend = Backend.CPU  # where the velocity sums run (another rounding: another drop)
     # positions every trajectory_every snapshots (0: none), for movies; like the snapshots not in the key
     trajectory_every: int = field(default=0, compare=False)
     # the wall rung of the model ladder (mobility.WALL_MODELS); without a wall every rung is the same sum, so
@@ -61,6 +62,10 @@ class DropSpec:
         if dt is not None and dt > self.scene.t_max:
             raise InputError(f"dt = {dt:g} tau exceeds T_k = {self.scene.t_max:g} tau: a fixed step longer than "
                              "the whole run is no integration (the step would be cut to T_k)")
+        # each value checked once, here, and held typed: a bad one fails at construction, naming it, never
+        # later in a worker as an error record
+        object.__setattr__(self, "precision", check_precision(self.precision))
+        object.__setattr__(self, "backend", check_backend(self.backend, here=False))
         check_wall_model(self.model)
         check_size(self.size)
         if not self.scene.wall:

@@ -11,14 +11,16 @@ data, and the drop is run again.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..validation import InputError
+from . import compact
+from .claims import alive, claim_alive, claim_token, owner_token, writer_pid
 from .record import RERUN_REASON, DropRecord, NewerRecordError, check_schema, frame
 
 RECORD_KEYS = ("key", "status", "reason")
@@ -27,9 +29,44 @@ RECORD_KEYS = ("key", "status", "reason")
 class Store:
     def __init__(self, root: str | os.PathLike):
         self.root = Path(root)
-        self.drops = self.root / "drops"
-        self.drops.mkdir(parents=True, exist_ok=True)
+        # a seed view (view.json) reads another store's drops of a seed range and writes nothing; `data` is
+        # the store whose files hold them (the root itself for any other store)
+        self.view = read_view(self.root)
+        self.data = self.view.source if self.view else self.root
+        self.drops = self.data / "drops"  # made by the first write or claim: reading a compacted store makes nothing
+        if self.drops.exists() and not self.drops.is_dir():
+            raise InputError(f"{self.drops} is a file, where the store keeps its drops: move it away or give "
+                             "another --out")
         self.corrupt = self.root / "corrupt"
+        self._compacted = (None, compact.Compacted.empty())
+
+    def compacted(self) -> "compact.Compacted":
+        """The records folded into records.parquet (read once per change of the file, verified)."""
+        path = self.data / compact.RECORDS
+        try:
+            st = path.stat()
+            stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
+        except FileNotFoundError:
+            stamp = None
+        if stamp != self._compacted[0]:
+            held = compact.read(self.data) if stamp else compact.Compacted.empty()
+            self._compacted = (stamp, held if not self.view else self.view.of(held))
+        return self._compacted[1]
+
+    def compact(self) -> dict:
+        """Fold the per-drop files into records.parquet and snapshots.npz (see ensemble/compact.py)."""
+        self.refuse_if_view("compacted")
+        self._compacted = (None, compact.Compacted.empty())
+        return compact.compact(self)
+
+    def refuse_if_view(self, what: str) -> None:
+        if self.view:
+            raise InputError(f"{self.root} is a seed view of {self.view.source} ({VIEW}): it cannot be {what}; "
+                             "run or compact the store it views")
+
+    def _loose(self, rec: dict | None) -> bool:
+        """Whether a per-drop record (None: unreadable) belongs to this store (all do, but outside a view's seeds)."""
+        return rec is not None and (not self.view or self.view.holds(rec))
 
     def path(self, key: str) -> Path:
         return self.drops / f"{key}.json"
@@ -44,6 +81,7 @@ class Store:
         """
         if self._finished(key):
             return False
+        self.refuse_if_view("run into")
         path = self.drops / f".{key}.claim"
         for _ in range(2):
             try:
@@ -52,7 +90,7 @@ class Store:
                 self.drops.mkdir(parents=True, exist_ok=True)
                 continue
             except FileExistsError:
-                token = _claim_token(path)
+                token = claim_token(path)
                 if token == owner_token():
                     return True
                 if claim_alive(token):
@@ -66,12 +104,12 @@ class Store:
 
     def release(self, key: str) -> None:
         path = self.drops / f".{key}.claim"
-        if _claim_token(path) == owner_token():
+        if claim_token(path) == owner_token():
             path.unlink(missing_ok=True)
 
     def _finished(self, key: str) -> bool:
         """Whether this drop has a readable record that needs no rerun (see finished_keys)."""
-        rec = self._read(self.path(key)) if self.path(key).exists() else None
+        rec = self._read(self.path(key)) if self.path(key).exists() else self.compacted().records.get(key)
         return rec is not None and rec.get("reason") != RERUN_REASON
 
     def snapshot_path(self, key: str) -> Path:
@@ -79,7 +117,9 @@ class Store:
 
     def write(self, record: DropRecord) -> Path:
         """Store one drop: its positions (if it kept them) first, then its record."""
+        self.refuse_if_view("written to")
         path = self.path(record.key)
+        self.drops.mkdir(parents=True, exist_ok=True)
         if record.trajectory is not None and len(record.trajectory[0]):
             record.trajectory_file = self._write_trajectory(record.key, *record.trajectory).name
         if record.snapshots:
@@ -118,19 +158,52 @@ class Store:
 
         if not isinstance(record.trajectory_file, str):
             return None
-        with np.load(self.drops / record.trajectory_file) as z:
-            return z["t"], z["positions"].astype(float)
+        if (self.drops / record.trajectory_file).exists():
+            with np.load(self.drops / record.trajectory_file) as z:
+                return z["t"], z["positions"].astype(float)
+        arrays = compact.members(self.data, record.key)
+        prefix = f"{compact.TRAJECTORY}/"
+        return arrays[f"{prefix}t"], arrays[f"{prefix}positions"].astype(float)
 
     def snapshots(self, record: DropRecord) -> dict[str, tuple[float, "np.ndarray"]] | None:
         """{label: (t, positions (N, 3))} stored with a drop, or None if it kept none."""
+        return self.snapshots_of(record.key, record.snapshots_file)
+
+    def snapshots_of(self, key: str, name) -> dict[str, tuple[float, "np.ndarray"]] | None:
+        """{label: (t, positions)} of the drop `key` whose record names the file `name` (None: it kept none)."""
+        arrays = self.position_arrays(key, name)
+        if arrays is None:
+            return None
+        labels = [k for k in arrays if not k.startswith("t_")]
+        return {label: (float(arrays[f"t_{label}"]), arrays[label].astype(float)) for label in labels}
+
+    def position_arrays(self, key: str, name) -> dict | None:
+        """The snapshot arrays as stored (float32 positions, float64 times) of the drop `key` whose record names
+        the file `name`: from that per-drop file, or from snapshots.npz once compacted; None if it kept none."""
         import numpy as np
 
-        name = record.snapshots_file
         if not isinstance(name, str):
             return None
-        with np.load(self.drops / name) as z:
-            labels = [k for k in z.files if not k.startswith("t_")]
-            return {label: (float(z[f"t_{label}"]), z[label].astype(float)) for label in labels}
+        if (self.drops / name).exists():
+            with np.load(self.drops / name) as z:
+                return {k: z[k] for k in z.files}
+        return {k: v for k, v in compact.members(self.data, key).items()
+                if not k.startswith(f"{compact.TRAJECTORY}/")}
+
+    def record_times(self) -> dict[str, float]:
+        """{key: the record file's modification time}: what reports use for records older than finished_unix."""
+        times = dict(self.compacted().mtimes)
+        times.update({p.stem: p.stat().st_mtime for p in self.drops.glob("*.json")})
+        return times
+
+    def snapshot_file_sizes(self) -> list[int]:
+        """The size of every per-drop position file (snapshots and trajectories), compacted ones as they were."""
+        keys = {r["key"] for r in self.stored()}
+        loose = [(p.name.split(".npz")[0].removesuffix(".trajectory"), p) for p in self.drops.glob("*.npz")]
+        loose = [(k, p) for k, p in loose if k in keys]
+        sizes = [p.stat().st_size for _, p in loose]
+        sizes += [n for key, ns in self.compacted().npz_bytes.items() if key not in dict(loose) for n in ns]
+        return sizes
 
     def _read(self, path: Path) -> dict | None:
         try:
@@ -157,14 +230,14 @@ class Store:
     def stored(self) -> list[dict]:
         """Every readable record as stored (its JSON), in key order: what the frame is made of."""
         for stale in self.drops.glob(".*.tmp*"):  # a writer killed mid-write; never a live writer's file
-            if not _alive(_writer_pid(stale.name)):
+            if not alive(writer_pid(stale.name)):
                 stale.unlink(missing_ok=True)
-        out = []
-        for path in sorted(self.drops.glob("*.json")):
+        merged = dict(self.compacted().records)
+        for path in sorted(self.drops.glob("*.json")):  # a per-drop record overrides a compacted one (a rerun)
             rec = self._read(path)
-            if rec is not None:
-                out.append(rec)
-        return out
+            if self._loose(rec):
+                merged[rec["key"]] = rec
+        return [merged[k] for k in sorted(merged)]
 
     def quarantined(self) -> list[str]:
         """Names of the records set aside in corrupt/ (their drops are missing until they are run again)."""
@@ -184,61 +257,72 @@ class Store:
         """One row per drop, columns as record.frame names them."""
         return frame(self.stored())
 
-    def export_csv(self, parquet: bool | None = None) -> Path:
-        """drops.csv, and drops.parquet beside it (parquet None: where pyarrow is installed; True: or say
-        what to install).  Both from one frame, so they always agree."""
-        digest = records_digest(self.root)  # before the frame: a record landing meanwhile makes the cache stale
+    def export(self, fmt: str) -> Path:
+        """The whole store as one flat table beside it, on request: drops.csv or drops.parquet (fmt), one
+        row per drop as frame() makes it.  The store itself is its records, so neither is kept by default."""
+        if fmt not in VIEW_FORMATS:
+            raise InputError(f"the table format must be one of {', '.join(VIEW_FORMATS)}, not {fmt!r}")
         df = self.frame()
-        path = self.root / "drops.csv"
-        atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
-        if parquet is None:
-            parquet = have_parquet()
-        elif parquet and not have_parquet():
-            raise InputError("drops.parquet needs pyarrow: pip install -e '.[parquet]'")
-        if parquet:
-            atomic_write(self.root / PARQUET, lambda tmp: _write_parquet(df, tmp, digest))
+        path = self.root / f"drops.{fmt}"
+        if fmt == "csv":
+            atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
+        else:
+            atomic_write(path, lambda tmp: df.to_parquet(tmp, index=False, compression="zstd"))
         return path
 
 
-PARQUET = "drops.parquet"
-DIGEST_KEY = b"solvers.records_sha1"  # in drops.parquet's schema metadata: the records it was made from
+VIEW_FORMATS = ("csv", "parquet")  # the flat table report --format writes
 
 
-def records_digest(root: Path) -> str:
-    """SHA-1 over every record's name and bytes: the tabular cache is valid only for exactly these records
-    (a removed, added or rewritten record changes it; an mtime can be older than the cache after a copy,
-    a checkout or a retry's rm)."""
-    h = hashlib.sha1()
-    for p in sorted((Path(root) / "drops").glob("*.json")):
-        h.update(p.name.encode() + b"\0")
-        h.update(p.read_bytes())
-        h.update(b"\0")
-    return h.hexdigest()
+VIEW = "view.json"  # {"source": <the viewed store, relative to this one>, "seeds": [first, last]}
 
 
-def _write_parquet(df, path: Path, digest: str) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+@dataclass(frozen=True)
+class SeedView:
+    """Another store's drops of seeds first..last, read as a store of their own (no copy of them)."""
+    source: Path
+    first: int
+    last: int
 
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    pq.write_table(table.replace_schema_metadata({**(table.schema.metadata or {}), DIGEST_KEY: digest.encode()}), path)
+    def holds(self, rec: dict) -> bool:
+        seed = rec.get("seed")
+        return isinstance(seed, int) and self.first <= seed <= self.last
+
+    def of(self, held: "compact.Compacted") -> "compact.Compacted":
+        keys = [k for k, r in held.records.items() if self.holds(r)]
+        return compact.Compacted({k: held.records[k] for k in keys}, {k: held.mtimes[k] for k in keys},
+                                 {k: held.npz_bytes[k] for k in keys})
 
 
-def _parquet_digest(path: Path) -> str | None:
-    import pyarrow.parquet as pq
-
-    try:
-        meta = pq.read_schema(path).metadata or {}
-    except Exception:  # an unreadable cache is only a stale one: the records are the store
+def read_view(root: Path) -> SeedView | None:
+    path = Path(root) / VIEW
+    if not path.exists():
         return None
-    value = meta.get(DIGEST_KEY)
-    return value.decode() if value else None
+    try:
+        d = json.loads(path.read_text())
+        first, last = (int(x) for x in d["seeds"])
+        source = (Path(root) / d["source"]).resolve()
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        raise InputError(f"{path} is unreadable ({exc}); it must hold "
+                         '{"source": "<store>", "seeds": [first, last]}') from None
+    if not is_store(source) or read_view(source):
+        raise InputError(f"{path} views {source}, which is not a results store of its own")
+    return SeedView(source, first, last)
 
 
-def have_parquet() -> bool:
-    import importlib.util
+def is_store(path) -> bool:
+    """Whether path holds a results store: per-drop records (drops/), compacted ones (records.parquet), or a
+    seed view of another store (view.json)."""
+    root = Path(path)
+    return (root / "drops").is_dir() or (root / compact.RECORDS).is_file() or (root / VIEW).is_file()
 
-    return importlib.util.find_spec("pyarrow") is not None
+
+def require_store(path) -> Path:
+    """path as a store's root, or an InputError saying it is not one."""
+    root = Path(path)
+    if not is_store(root):
+        raise InputError(f"{root} is not a results store (no drops/ folder, no {compact.RECORDS}, no {VIEW})")
+    return root
 
 
 def _write_npz(path: Path, arrays: dict) -> Path:
@@ -273,143 +357,22 @@ def load_store(path) -> "pd.DataFrame":
     ended and the detector's outcome; the list fields (z_path: [t, z] pairs every 10 tau; fragment_sizes)
     as Python lists; each detector variant's outcome as variants/<name>/<field> columns.
 
-    Reads drops.parquet where it was made from exactly the records on disk (records_digest), else the
-    records themselves."""
-    import pandas as pd
-
-    root = Path(path)
-    if not (root / "drops").is_dir():
-        raise InputError(f"{root} is not a results store (no drops/ folder)")
-    parquet = root / PARQUET
-    fresh = parquet.exists() and have_parquet() and _parquet_digest(parquet) == records_digest(root)
-    df = pd.read_parquet(parquet) if fresh else Store(root).frame()
+    Reads the compacted records (records.parquet, checked against its own count and checksum) and any
+    per-drop records beside them."""
+    root = require_store(path)
+    df = Store(root).frame()
     if df.empty:
         return df
     df["h_over_d"] = df["h_over_d"].astype(float)
     for col in [c for c in df.columns if c == "z_path" or c.endswith("fragment_sizes")]:
-        df[col] = [None if v is None or (isinstance(v, float) and math.isnan(v)) else _as_list(v) for v in df[col]]
+        df[col] = [v if isinstance(v, list) else None if v is None or (isinstance(v, float) and math.isnan(v))
+                   else _as_list(v) for v in df[col]]  # a record's lists are lists already: no deep walk
     return df
 
 
 def _as_list(v):
     """A list field as Python lists (parquet gives nested numpy arrays, the records lists)."""
     return [_as_list(x) if hasattr(x, "__len__") else x.item() if hasattr(x, "item") else x for x in v]
-
-
-def store_status(path) -> str:
-    """The status command's text: counts by outcome and h/D, live claims, quarantined records, settings."""
-    root = Path(path)
-    if not (root / "drops").is_dir():
-        raise InputError(f"{root} is not a results store (no drops/ folder)")
-    stored = [json.loads(p.read_text()) for p in sorted((root / "drops").glob("*.json")) if _readable(p)]
-    claim_files = sorted((root / "drops").glob(".*.claim"))
-    claims = [p for p in claim_files if claim_alive(_claim_token(p))]
-    stale = [p for p in claim_files if p not in claims]
-    unreadable = [p.name for p in sorted((root / "drops").glob("*.json")) if not _readable(p)]
-    set_aside = sorted((root / "corrupt").glob("*.json")) if (root / "corrupt").is_dir() else []
-    corrupt = [p.name for p in set_aside if not _readable(root / "drops" / p.name)]  # not yet recomputed
-    redone = [p.name for p in set_aside if p.name not in corrupt]
-    lines = [f"store {root}: {len(stored)} drops finished, {len(claims)} in flight (live claims), "
-             f"{len(corrupt) + len(unreadable)} unreadable or set aside"]
-    by_h: dict = {}
-    for r in stored:
-        c = by_h.setdefault(float(r.get("h_over_d", math.nan)), {"broke": 0, "unbroken": 0, "failed": 0, "error": 0})
-        if r.get("reason") == RERUN_REASON:
-            c["error"] += 1
-        elif r.get("status", 0) < 0:
-            c["failed"] += 1
-        elif r.get("broke"):
-            c["broke"] += 1
-        else:
-            c["unbroken"] += 1
-    for h in sorted(by_h, reverse=True):
-        c = by_h[h]
-        lines.append(f"  h/D {h:g}: {sum(c.values())} drops: {c['broke']} broke, {c['unbroken']} unbroken by T_k, "
-                     f"{c['failed']} failed" + (f", {c['error']} errors (rerun on resume)" if c["error"] else ""))
-    settings = root / SETTINGS_FILE
-    fixed = json.loads(settings.read_text()) if settings.exists() else (setting_of(stored[0]) if stored else {})
-    if fixed:
-        lines.append("settings: " + ", ".join(f"{k} {v}" for k, v in sorted(fixed.items()) if v is not None))
-    if unreadable:
-        lines.append("unreadable: " + ", ".join(unreadable) + " (the next run sets them aside in corrupt/ and "
-                     "recomputes them)")
-    if corrupt:
-        lines.append("set aside in corrupt/: " + ", ".join(corrupt) + " (run the same command again to recompute them)")
-    if redone:
-        lines.append(f"{len(redone)} record(s) in corrupt/ recomputed since: the copies there can be deleted")
-    if stale:
-        lines.append(f"{len(stale)} stale claim(s) (no live owner: taken over by the next run; or delete "
-                     f"{root / 'drops'}/.*.claim while no run is using the store)")
-    return "\n".join(lines)
-
-
-def _readable(path: Path) -> bool:
-    try:
-        json.loads(path.read_text())
-        return True
-    except (OSError, ValueError):
-        return False
-
-
-def _claim_token(path: Path) -> str | None:
-    try:
-        return path.read_text().strip()
-    except OSError:
-        return None
-
-
-def _boot_id() -> str:
-    try:
-        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()
-    except OSError:
-        return "-"
-
-
-def _start_time(pid: int) -> str:
-    """The process's start in clock ticks since boot (/proc/<pid>/stat field 22): with the pid and the boot it
-    names one process, where a pid alone is reused; "-" where /proc cannot say."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return "-"
-    return stat.rsplit(")", 1)[1].split()[19]  # after the command name, which may hold spaces
-
-
-def owner_token(pid: int | None = None) -> str:
-    """"pid start boot": what a claim file holds, proof of one process on one boot."""
-    pid = os.getpid() if pid is None else pid
-    return f"{pid} {_start_time(pid)} {_boot_id()}"
-
-
-def claim_alive(token: str | None) -> bool:
-    """Whether a claim's owner is provably running: its pid alive with the same start time on this boot.  A
-    bare pid (an older claim, or one typed by hand) proves nothing and is stale."""
-    parts = (token or "").split()
-    if len(parts) != 3 or not parts[0].isdigit():
-        return False
-    pid = int(parts[0])
-    return _alive(pid) and owner_token(pid) == token
-
-
-def _writer_pid(name: str) -> int | None:
-    """The pid in a temporary name .<file>.<pid>.tmp[.npz]."""
-    parts = name.split(".")
-    for i in range(len(parts) - 1, 0, -1):
-        if parts[i] == "tmp" and parts[i - 1].isdigit():
-            return int(parts[i - 1])
-    return None
-
-
-def _alive(pid: int | None) -> bool:
-    if pid is None:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _jsonable(v):
@@ -423,114 +386,3 @@ def _jsonable(v):
     except ImportError:
         pass
     raise TypeError(f"not JSON serializable: {type(v)}")
-
-
-SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
-                   "precision", "max_nfev", "backend", "size", "exclusion")
-# the wall model is a setting per h/D, not per store: free space has none, and `auto` picks one per distance;
-# what a store must not do is hold two models at one h/D
-PER_H_SETTING = "model"
-SETTINGS_FILE = "settings.json"  # the store's one setting, written once, atomically, before its first drop
-
-
-def setting_of(settings: dict) -> dict:
-    """The part of a drop's settings that must be equal across one store (all but h/D and seed)."""
-    return {k: settings.get(k) for k in sorted(settings) if k in SETTING_COLUMNS or k.startswith("detector_")}
-
-
-# a setting as the command line spells it (a record's field names are not what a user typed)
-SETTING_FLAGS = {"n_particles": "--n-particles", "t_max": "--t-max", "method": "--method", "rtol": "--rtol",
-                 "atol": "--atol", "dt": "--dt", "precision": "--precision", "sensitivity": "--sensitivity",
-                 "backend": "--backend", "size": "--size", "exclusion": "--start", "max_nfev": "--max-nfev"}
-
-
-def _setting_words(k: str, v) -> str:
-    if k == "exclusion":  # the start's exclusion distance: the user chose --start, not a number
-        return "uniform" if not v else f"hard ({float(v):.4g} D apart)"
-    if k == "size" and v is None:
-        return "point"
-    return str(v)
-
-
-def _refuse_if_different(root, old: dict, new: dict, what: str) -> None:
-    diff = [f"{SETTING_FLAGS.get(k, k)} ({_setting_words(k, old.get(k))} in the store, {_setting_words(k, new.get(k))} "
-            "asked)" for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-    if diff:
-        raise InputError(f"the store at {root} {what}: {'; '.join(diff)}; give this run its own store (--out, or "
-                         "--root for a study)")
-
-
-def wall_model_conflict(held: dict, asked: dict | None = None) -> str | None:
-    """Why drops with these wall rungs ({h/D: rung}, the store's and a run's) cannot share a store, or None.
-    A store holds one wall model, as it holds one precision: the same rung at every wall distance, or the
-    rung --model auto picks at each (free space has no wall, and holds every model's drops)."""
-    from ..ladder import auto_model
-
-    both = {h: m for h, m in {**held, **(asked or {})}.items() if math.isfinite(h)}
-    if len(set(both.values())) <= 1 or all(m == auto_model(h) for h, m in both.items()):
-        return None
-    have = ", ".join(f"{m} at h/D {h:g}" for h, m in sorted(held.items()) if math.isfinite(h)) or "none"
-    ask = ", ".join(f"{m} at h/D {h:g}" for h, m in sorted((asked or {}).items()) if math.isfinite(h))
-    return (f"holds drops with wall models {have}" + (f" and this run asks {ask}" if ask else "")
-            + ": a store holds one wall model (one rung at every distance, or --model auto's choice at each)")
-
-
-def refuse_new_settings(store, specs) -> None:
-    """Before a run: refuse specs whose setting differs from what the store holds (one line).
-
-    The store's setting is written once, as its first act (SETTINGS_FILE, made with O_EXCL): of two runs
-    started together on a fresh store with different settings, one writes it and the other is refused
-    here, before either has computed a drop.  A store older than the file gets it from its records."""
-    if not specs:
-        return
-    new = json.loads(json.dumps(setting_of(specs[0].settings()), default=str))
-    models = {float(s.scene.h_over_d): s.settings().get(PER_H_SETTING, "blake") for s in specs}
-    held: dict = {}
-    for rec in store.records():  # drops already stored (a store older than the settings file, too)
-        _refuse_if_different(store.root, setting_of(rec.settings), new, "holds drops with other settings")
-        h = float(rec.h_over_d)
-        held[h] = rec.settings.get(PER_H_SETTING, "blake")
-        if h in models and held[h] != models[h]:
-            raise InputError(f"the store at {store.root} holds drops at h/D = {h:g} with model "
-                             f"{held[h]}, and this run asks {models[h]} there; give this run its own --out")
-    conflict = wall_model_conflict(held, models)
-    if conflict:
-        raise InputError(f"the store at {store.root} {conflict}; give this run its own --out")
-    path = store.root / SETTINGS_FILE
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w") as fh:
-            json.dump(new, fh, indent=1, sort_keys=True)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.link(tmp, path)  # atomic and exclusive: the file appears whole, and only once
-    except FileExistsError:
-        try:
-            old = json.loads(path.read_text())
-        except (OSError, ValueError):
-            raise InputError(f"{path} is unreadable: remove it to let the store's records decide") from None
-        _refuse_if_different(store.root, old, new, "is set up for other settings")
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def refuse_mixed_settings(df, root) -> None:
-    """One store, one setting (h/D and seed aside): pooling drops run differently would mix their statistics."""
-    cols = [c for c in df.columns if c in SETTING_COLUMNS or c.startswith("detector_")]
-    differing = []
-    for c in cols:
-        values = {("absent" if (isinstance(v, float) and math.isnan(v)) or v is None else v) for v in df[c]}
-        if len(values) > 1:
-            differing.append(f"{c} ({', '.join(sorted(map(str, values)))})")
-    if PER_H_SETTING in df.columns:
-        per_h = df.assign(_m=df[PER_H_SETTING].where(df[PER_H_SETTING].notna(), "blake")).groupby("h_over_d")["_m"]
-        for h, n in per_h.nunique().items():
-            if n > 1:
-                differing.append(f"{PER_H_SETTING} at h/D {h} ({', '.join(sorted(per_h.get_group(h).unique()))})")
-        if not differing:
-            conflict = wall_model_conflict({float(h): g.iloc[0] for h, g in per_h})
-            if conflict:
-                differing.append(conflict.removeprefix("holds drops with "))
-    if differing:
-        raise InputError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
-                         "give each setting its own --out")

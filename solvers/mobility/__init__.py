@@ -16,16 +16,17 @@ from __future__ import annotations
 
 import importlib
 import math
+from enum import StrEnum
 
 from ..validation import InputError, InputTypeError, positive_int
 from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
 from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, SIZES, WALL_MODELS, FiniteSize, PointForces,
                      check_size, check_wall_model, radius_for, v0_in_d_per_tau)
-from .precision import PRECISIONS, check_precision
+from .precision import PRECISIONS, Precision, check_precision
 
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
-           "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "BACKENDS", "check_backend",
+           "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "Precision", "BACKENDS", "Backend", "check_backend",
            "check_precision", "check_wall_model", "NEAR"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
@@ -37,12 +38,19 @@ def drop_scale(n: int) -> float:
     return -5.0 / (32.0 * n)
 
 
-def check_backend(backend: str, here: bool = True) -> str:
-    """The backend name if it is registered (and, with `here`, usable on this machine), else an InputError
+class Backend(StrEnum):
+    """Where the velocity sums run.  A str, so a record and a key spell it as before ("cpu", "cuda")."""
+    CPU = "cpu"
+    CUDA = "cuda"
+
+
+def check_backend(backend, here: bool = True) -> Backend:
+    """The backend if it is registered (and, with `here`, usable on this machine), else an InputError
     saying why (no GPU, ...)."""
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
-    if backend == "cuda" and here:
+    backend = Backend(backend)
+    if backend == Backend.CUDA and here:
         from .cuda import cuda_module
 
         cuda_module()

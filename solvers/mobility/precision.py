@@ -12,17 +12,27 @@ at ~30 % more time; the hi/lo split costs ~10 % (results/kernel_benchmark.md).
 """
 from __future__ import annotations
 
+from enum import StrEnum
+
 import numpy as np
 
 from ..validation import InputError
 
-PRECISIONS = ("float64", "mixed")
+
+class Precision(StrEnum):
+    """A kernel arithmetic.  A str, so a record and a key spell it as before ("float64", "mixed")."""
+    FLOAT64 = "float64"
+    MIXED = "mixed"
 
 
-def check_precision(precision: str) -> str:
-    if precision not in PRECISIONS:
-        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
-    return precision
+PRECISIONS = tuple(p.value for p in Precision)
+
+
+def check_precision(precision) -> Precision:
+    try:
+        return Precision(precision)
+    except ValueError:
+        raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}") from None
 
 
 class Layout:

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .. import finite_size as study
+from ..ensemble.store import is_store
 from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from . import censored
 from .markdown import h_key, km_interval, markdown_table, num
@@ -48,7 +49,7 @@ def frames(n: int, root: Path) -> dict:
     v0 = v0_in_d_per_tau(radius_for("I", n), n)
     out = {}
     for cell, path in cell_paths(n, root).items():
-        if not (Path(path) / "drops").is_dir():
+        if not is_store(path):
             return {}
         df = Store(path).frame()
         if df.empty:

@@ -8,7 +8,6 @@ paper's values enter only as the thing compared against.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -187,7 +186,7 @@ def migration(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def migration_all_particles(df: pd.DataFrame, drops_dir: Path) -> pd.DataFrame:
+def migration_all_particles(df: pd.DataFrame, store) -> pd.DataFrame:
     """Per finite h/D, over the broken drops that stored their positions at T (the `onset` snapshot): the
     body centroid's height at T beside the centroid of all particles, and the share of the body's drift
     from the wall that comes from which particles count as body (the wall side sheds its tail, so the
@@ -201,13 +200,10 @@ def migration_all_particles(df: pd.DataFrame, drops_dir: Path) -> pd.DataFrame:
             continue
         body, every = [], []
         for _, r in g.iterrows():
-            name = r.get("snapshots_file")
-            if not isinstance(name, str) or not (Path(drops_dir) / name).exists():
+            arrays = store.position_arrays(r["key"], r.get("snapshots_file"))
+            if not arrays or "onset" not in arrays:
                 continue
-            with np.load(Path(drops_dir) / name) as z:
-                if "onset" not in z.files:
-                    continue
-                every.append(float(z["onset"][:, 2].mean()))
+            every.append(float(arrays["onset"][:, 2].mean()))  # float32, as stored
             body.append(float(r["z_at_time"]))
         if len(body) < 2:
             continue

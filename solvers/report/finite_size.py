@@ -35,6 +35,7 @@ import pandas as pd
 from scipy import stats
 
 from .. import finite_size as study
+from ..ensemble.store import is_store
 from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from .cells import cell_row
 from .ladder import paired
@@ -59,7 +60,7 @@ def _frames(root: Path) -> dict:
     for ph in study.SPHERE_PHASES + tuple(p for p in study.BALANCED_PHASES if p.size != POINT_SIZE):
         path = ph.path(root)
         ref_path = study.POINT_STORES[ph.n_particles]
-        if not (path / "drops").is_dir() or not (ref_path / "drops").is_dir():
+        if not is_store(path) or not is_store(ref_path):
             continue
         cell = Store(path).frame()
         if cell.empty:

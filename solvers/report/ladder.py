@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from .. import ladder_study as study
+from ..ensemble.store import is_store
 from .cells import UNRECORDED_CPU, cell_row, cost_cpu
 from .comparison import broken
 from . import equivalence as eq
@@ -52,7 +53,7 @@ def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.RE
     out = {}
     for rung in rungs:
         path = study.store_path(rung, root)
-        if (path / "drops").is_dir():
+        if is_store(path):
             df = cut(Store(path).frame())
             if not df.empty:
                 out[rung] = df

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..ensemble.store import refuse_mixed_settings
+from ..ensemble.store_settings import refuse_mixed_settings
 from ..mobility.models import POINT_SIZE
 from ..validation import InputError
 from .figures import report_figures
@@ -49,7 +49,7 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     extra = comparison_tables(df, t4, t3)
     from .comparison import migration_all_particles
 
-    extra["migration_all"] = migration_all_particles(df, store.drops)
+    extra["migration_all"] = migration_all_particles(df, store)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
     settings["precision"] = precision if isinstance(precision, str) else "float64"
@@ -101,13 +101,13 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     atomic_write(out_dir / "tables.md", lambda tmp: tmp.write_text("\n".join(md)))
     wall = float(df["wall_seconds"].sum())
     # each drop's end: its finished_unix, or its record file's time for stores written before that field
-    mtime = {p.stem: p.stat().st_mtime for p in store.drops.glob("*.json")}
+    mtime = store.record_times()
     ends = [float(r["finished_unix"]) if "finished_unix" in r and pd.notna(r["finished_unix"]) else mtime[r["key"]]
             for _, r in df.iterrows()]
     starts = [e - float(w) for e, w in zip(ends, df["wall_seconds"])]
     elapsed = (max(ends) - min(starts)) if ends else None
     nfev = int(pd.to_numeric(df["nfev"], errors="coerce").fillna(0).sum()) if "nfev" in df else None
-    npz = [p.stat().st_size for p in store.drops.glob("*.npz")]
+    npz = store.snapshot_file_sizes()
     write_json(out_dir / "report.json", {"drops": len(df), "drop_wall_seconds_sum": wall,
                                          "elapsed_seconds_first_start_to_last_end": elapsed,
                                          "nfev_sum": nfev,
