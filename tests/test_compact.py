@@ -32,29 +32,36 @@ def _specs(seeds, first=0):
                       snapshot_seeds=0, trajectory_seeds=(0,), first_seed=first)
 
 
+def _fake(key, seed, h, rng, snapshots=False, trajectory=False):
+    """A finished record as a run writes it (no integration: these tests are about the files)."""
+    from solvers.ensemble import DropRecord
+
+    rec = DropRecord.from_json({
+        "key": key, "status": 1, "reason": "observer", "broke": snapshots, "h_over_d": h, "seed": seed,
+        "n_particles": 40, "n_fragments": 2 if snapshots else 1, "time": 10.0 if snapshots else None,
+        "length": 4.0 if snapshots else None, "t_final": 20.0, "nfev": 100 + seed})
+    if snapshots:
+        rec.snapshots = {label: (t, rng.normal(size=(40, 3)).astype(np.float32))
+                         for label, t in (("before", 0.0), ("onset", 10.0), ("split", 12.0), ("confirmed", 14.0))}
+    if trajectory:
+        rec.trajectory = (np.arange(5.0), rng.normal(size=(5, 40, 3)).astype(np.float32))
+    return rec
+
+
 @pytest.fixture(scope="module")
 def loose_store(tmp_path_factory):
+    """Four drops at two distances: one kept its snapshots, one its movie trajectory."""
     root = tmp_path_factory.mktemp("loose")
-    run_ensemble(_specs(2), Store(root), InProcess(), progress=False)
+    rng = np.random.default_rng(20261221)
+    store = Store(root)
+    for i, (seed, h) in enumerate([(0, math.inf), (1, math.inf), (0, 2.0), (1, 2.0)]):
+        store.write(_fake(f"N40_h{h:g}_seed{seed}_fake", seed, h, rng, snapshots=i == 2, trajectory=i == 0))
     return root
 
 
 def _copy(src, dst):
     shutil.copytree(src, dst)
     return dst
-
-
-def _with_snapshots(root):
-    """A broken drop's record with its four snapshots (tiny drops do not break, so none keeps them)."""
-    from solvers.ensemble import DropRecord
-
-    rng = np.random.default_rng(20261221)
-    rec = DropRecord.from_json({
-        "key": "N40_h2_seed9_fake", "status": 1, "reason": "observer", "broke": True, "h_over_d": 2.0, "seed": 9,
-        "n_particles": 40, "n_fragments": 2, "time": 10.0, "length": 4.0, "t_final": 14.0})
-    rec.snapshots = {label: (t, rng.normal(size=(40, 3)).astype(np.float32))
-                     for label, t in (("before", 0.0), ("onset", 10.0), ("split", 12.0), ("confirmed", 14.0))}
-    Store(root).write(rec)
 
 
 def _positions(store):
@@ -66,12 +73,11 @@ def _positions(store):
 
 def test_compacted_store_reads_the_same_records_frame_and_positions(loose_store, tmp_path):
     root = _copy(loose_store, tmp_path / "s")
-    _with_snapshots(root)
     before = Store(root)
     stored, frame, positions = before.stored(), load_store(root), _positions(before)
     assert any(a is not None for a, _ in positions.values()) and any(t is not None for _, t in positions.values())
     done = Store(root).compact()
-    assert done == {"compacted": 5, "total": 5}
+    assert done == {"compacted": 4, "total": 4}
     assert not (root / "drops").exists()  # every per-drop file folded in and removed
     assert (root / compact.RECORDS).exists() and (root / compact.SNAPSHOTS).exists()
     after = Store(root)
@@ -87,8 +93,10 @@ def test_compacted_store_reads_the_same_records_frame_and_positions(loose_store,
             assert all(np.array_equal(x, y) for x, y in zip(traj, old_traj))
 
 
-def test_compacted_store_resumes_beside_its_parquet_and_compacts_again(loose_store, tmp_path):
-    root = _copy(loose_store, tmp_path / "s")
+@pytest.mark.slow
+def test_compacted_store_resumes_beside_its_parquet_and_compacts_again(tmp_path):
+    root = tmp_path / "s"
+    run_ensemble(_specs(2), Store(root), InProcess(), progress=False)
     Store(root).compact()
     counts = run_ensemble(_specs(3), Store(root), InProcess(), progress=False)  # seeds 0, 1 held: only seed 2 runs
     assert counts["already"] == 4 and counts["ran"] == 2
@@ -116,6 +124,7 @@ def test_a_damaged_records_file_is_refused(loose_store, tmp_path):
     table = pq.read_table(root / compact.RECORDS)
     texts = table.column("record").to_pylist()
     texts[0] = texts[0].replace('"seed":0', '"seed":7')  # an edit that keeps the file valid Parquet
+    assert texts[0] != table.column("record").to_pylist()[0]
     edited = table.set_column(table.schema.get_field_index("record"), "record", pa.array(texts, pa.string()))
     pq.write_table(edited.replace_schema_metadata(table.schema.metadata), root / compact.RECORDS)
     with pytest.raises(InputError, match="does not match its own count and checksum"):
@@ -153,8 +162,10 @@ def test_a_read_back_that_differs_removes_nothing(loose_store, tmp_path, monkeyp
     assert not [p for p in root.iterdir() if p.name.startswith(".")]  # no temporary file left
 
 
-def test_compact_command_and_report_on_a_compacted_store(loose_store, tmp_path, capsys):
-    root = _copy(loose_store, tmp_path / "s")
+@pytest.mark.slow
+def test_compact_command_and_report_on_a_compacted_store(tmp_path, capsys):
+    root = tmp_path / "s"
+    run_ensemble(_specs(2), Store(root), InProcess(), progress=False)
     assert main(["compact", str(root)]) == 0
     assert "4 per-drop record(s) folded in" in capsys.readouterr().out
     assert main(["status", str(root)]) == 0
@@ -175,7 +186,9 @@ def test_a_seed_view_reads_its_seeds_of_another_store_and_writes_nothing(loose_s
     assert sorted(load_store(view)["seed"]) == [1, 1]
     assert Store(view).snapshot_file_sizes() == []  # seed 0 kept the trajectories, and is not in the view
     with pytest.raises(InputError, match="seed view"):
-        run_ensemble(_specs(1), Store(view), InProcess(), progress=False)
+        Store(view).write(_fake("x", 1, 2.0, np.random.default_rng(0)))
+    with pytest.raises(InputError, match="seed view"):
+        Store(view).claim("x")
     with pytest.raises(InputError, match="seed view"):
         Store(view).compact()
     assert main(["status", str(view)]) == 0 and "2 drops finished" in capsys.readouterr().out
