@@ -32,18 +32,22 @@ def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
     return name
 
 
+UNRECORDED_ARITHMETIC = "unrecorded"  # a record older than its cpu and target fields
+
+
+def native_on(cpu: str) -> str:
+    """The name of a CPU's own arithmetic (no store target)."""
+    return f"{NATIVE_TARGET} on {cpu}"
+
+
 def arithmetic() -> str:
     """The arithmetic this process computes in, named as DropRecord.arithmetic names a drop's."""
-    from .ensemble.record import native_on
-
     return TARGET if TARGET != NATIVE_TARGET else native_on(cpu_model())
 
 
 def can_remake(record) -> bool:
     """Whether this process may remake a DropRecord bit for bit: it computes in the record's arithmetic, or
     the record is older than the fields that name one (then only a try tells)."""
-    from .ensemble.record import UNRECORDED_ARITHMETIC
-
     return record.arithmetic in (UNRECORDED_ARITHMETIC, arithmetic())
 
 

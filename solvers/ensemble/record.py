@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from .._jit import NATIVE_TARGET
+from ..provenance import UNRECORDED_ARITHMETIC, native_on
 from ..breakup import DetectorParameters, Outcome
 
 RECORD_VERSION = 1
@@ -35,12 +36,6 @@ VOLATILE_FIELDS = ("code", "trajectory_file", "wall_seconds", "cpu_seconds", "th
                    "integrate_seconds")
 # what a record of an older store lacks, and what that meant (the code then did not measure it)
 FIELDS_ADDED = {"z_at_time": None, "fragment_sizes": None, "z_path": None}
-UNRECORDED_ARITHMETIC = "unrecorded"  # a record older than its cpu and target fields
-
-
-def native_on(cpu: str) -> str:
-    """The name of a CPU's own arithmetic (no store target)."""
-    return f"{NATIVE_TARGET} on {cpu}"
 
 
 def _is_setting(name: str) -> bool:

@@ -11,7 +11,8 @@
     write.py       write_report: all of it into a store's directory
     paper.py       the paper's tables as typed from its source (data/*.csv)
 """
-from .tables import comparison_tables, fits, sensitivity, table3, table4, variant_frames
+from .beyond import comparison_tables
+from .tables import fits, sensitivity, table3, table4, variant_frames
 from .write import write_report
 
 __all__ = ["write_report", "table3", "table4", "fits", "sensitivity", "variant_frames", "comparison_tables"]

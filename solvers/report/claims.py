@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pandas as pd
 from scipy import stats
+from statsmodels.stats.multitest import multipletests
 
 from . import comparison
 from .comparison import broken
@@ -22,6 +23,7 @@ from .markdown import h_key as _h_key
 from .markdown import num
 from .statistics import inv_h as _inv_h
 from .statistics import logrank_omnibus, logrank_trend, seed_carry_over, survival_frame
+from .tables import table4
 
 BLOCK = 30  # drops per block: the paper's ensemble size
 ALPHA = 0.05
@@ -29,7 +31,6 @@ ALPHA = 0.05
 
 def blocks(df: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
     """Table IV's mean L and ln T per h/D for each complete block of `size` seeds (seeds size*b .. size*b+size-1)."""
-    from .tables import table4
 
     rows = []
     for b in range(int(df["seed"].max()) // size + 1):
@@ -123,12 +124,11 @@ def _block_sd_permutation_p(x: np.ndarray, labels: np.ndarray) -> float:
 
 
 def _wls(x, y, sigma, degree):
-    """Weighted polynomial least squares: coefficients (highest first), their errors (unscaled), chi2, dof."""
-    x, y, w = np.asarray(x, float), np.asarray(y, float), 1.0 / np.asarray(sigma, float)
-    A = np.vander(x, degree + 1) * w[:, None]
-    coef, *_ = np.linalg.lstsq(A, y * w, rcond=None)
-    cov = np.linalg.inv(A.T @ A)
-    chi2 = float(np.sum((A @ coef - y * w) ** 2))
+    """Weighted polynomial least squares (np.polyfit, weights 1/sigma, unscaled covariance): coefficients
+    (highest first), their errors, chi2, dof."""
+    x, y, sigma = np.asarray(x, float), np.asarray(y, float), np.asarray(sigma, float)
+    coef, cov = np.polyfit(x, y, degree, w=1.0 / sigma, cov="unscaled")
+    chi2 = float(np.sum(((np.polyval(coef, x) - y) / sigma) ** 2))
     return coef, np.sqrt(np.diag(cov)), chi2, len(x) - degree - 1
 
 
@@ -374,17 +374,13 @@ MULTIPLICITY = "Holm"  # the one rule over the claims table: Holm's step-down, f
 
 
 def holm(p) -> np.ndarray:
-    """Holm-adjusted p-values (Holm 1979): the k-th smallest of m times (m - k + 1), made monotone, capped
-    at 1; NaN stays NaN and does not count toward m."""
+    """Holm-adjusted p-values (Holm 1979, statsmodels' multipletests); NaN stays NaN and does not count
+    toward m."""
     p = np.asarray(p, float)
     out = np.full(len(p), np.nan)
-    ok = np.flatnonzero(np.isfinite(p))
-    m = len(ok)
-    order = ok[np.argsort(p[ok])]
-    running = 0.0
-    for k, i in enumerate(order):
-        running = max(running, (m - k) * p[i])
-        out[i] = min(running, 1.0)
+    ok = np.isfinite(p)
+    if ok.any():
+        out[ok] = multipletests(p[ok], method="holm")[1]
     return out
 
 

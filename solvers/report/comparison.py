@@ -15,6 +15,7 @@ from scipy import stats
 
 from . import paper
 from .markdown import h_key as _h_key
+from .tables import table4
 
 ALONG_WALL_DEG = 30.0  # a line of centres within this angle of the wall plane counts as "along the wall"
 # The angle is atan2(|dz|, |dy|) of the horizontal projection of the centre line.  For a centre line
@@ -92,7 +93,6 @@ def lean(t4: pd.DataFrame) -> dict:
 
 def lean_by_detector(df: pd.DataFrame, variant_tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
     """The pooled lean for the main detector and for each variant (variant_tables: name -> Table IV)."""
-    from .tables import table4
 
     out = [{"detector": "main", **lean(table4(df))}]
     out += [{"detector": name, **lean(t)} for name, t in variant_tables.items()]

@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import stats
+from statsmodels.stats.proportion import confint_proportions_2indep
 
 MARGIN_LENGTH = 0.08
 MARGIN_TIME = 0.12
@@ -57,9 +59,11 @@ def within(lo: float, hi: float, margin: float) -> bool:
 
 
 def failed_difference_bound(failed: int, n: int, ref_failed: int, ref_n: int, z: float = TOST_Z) -> float:
-    """One-sided upper bound of p_cell - p_ref (Agresti-Caffo: one failure and one success added to each)."""
-    p1, p2 = (failed + 1) / (n + 2), (ref_failed + 1) / (ref_n + 2)
-    return (p1 - p2) + z * math.sqrt(p1 * (1 - p1) / (n + 2) + p2 * (1 - p2) / (ref_n + 2))
+    """One-sided upper bound of p_cell - p_ref (Agresti-Caffo: one failure and one success added to each;
+    statsmodels' confint_proportions_2indep, whose two-sided interval at 2 (1 - Phi(z)) has this upper end)."""
+    _, hi = confint_proportions_2indep(failed, n, ref_failed, ref_n, method="agresti-caffo", compare="diff",
+                                       alpha=2 * stats.norm.sf(z))
+    return float(hi)
 
 
 def equivalence_columns(L, rL, T, rT, failed: int, n: int, ref_failed: int, ref_n: int) -> dict:

@@ -14,6 +14,9 @@ import warnings
 import numpy as np
 import pandas as pd
 from scipy import stats
+from statsmodels.duration.survfunc import CumIncidenceRight, survdiff
+
+from .tables import table4
 
 
 def inv_h(h) -> float:
@@ -135,28 +138,13 @@ def logrank_trend(sf: pd.DataFrame) -> dict:
 
 
 def logrank_omnibus(sf: pd.DataFrame) -> dict:
-    """The k-group log-rank test (no ordering of the h/D groups): chi2 with k - 1 dof, and its p."""
-    groups = sorted(sf["h_over_d"].unique(), key=lambda h: -float(h))
-    k = len(groups)
+    """The k-group log-rank test (no ordering of the h/D groups): chi2 with k - 1 dof, and its p
+    (statsmodels' survdiff; held against the hand-written test it replaced, reference/statistics_by_hand.py)."""
+    k = sf["h_over_d"].nunique()
     if k < 2:
         return {"chi2": float("nan"), "dof": 0, "p": float("nan")}
-    g = np.searchsorted(np.array([-float(h) for h in groups]), -sf["h_over_d"].astype(float).to_numpy())
-    t, e = sf["t"].to_numpy(float), sf["event"].to_numpy(bool)
-    u = np.zeros(k)
-    v = np.zeros((k, k))
-    for tt in np.unique(t[e]):
-        risk = t >= tt
-        n = risk.sum()
-        d = np.sum((t == tt) & e)
-        n_g = np.bincount(g[risk], minlength=k).astype(float)
-        d_g = np.bincount(g[(t == tt) & e], minlength=k).astype(float)
-        u += d_g - d * n_g / n
-        if n > 1:
-            f = d * (n - d) / (n - 1) / n
-            v += f * (np.diag(n_g) - np.outer(n_g, n_g) / n)
-    uu, vv = u[:-1], v[:-1, :-1]  # one group is redundant
-    chi2 = float(uu @ np.linalg.solve(vv, uu))
-    return {"chi2": chi2, "dof": k - 1, "p": float(stats.chi2.sf(chi2, k - 1))}
+    chi2, p = survdiff(sf["t"].to_numpy(float), sf["event"].to_numpy(int), sf["h_over_d"].astype(float).to_numpy())
+    return {"chi2": float(chi2), "dof": k - 1, "p": float(p)}
 
 
 def logrank_p(a: pd.DataFrame, b: pd.DataFrame, h: float) -> float:
@@ -168,7 +156,6 @@ def logrank_p(a: pd.DataFrame, b: pd.DataFrame, h: float) -> float:
 def compare_settings(frames: dict, baseline: str, hs) -> pd.DataFrame:
     """Table IV of each labelled frame (N = 700, seeds below 30) at the h/D in hs, with its shifts from the
     baseline's rows in combined errors, a log-rank p against the baseline, and the evaluations per drop."""
-    from .tables import table4
 
     tables = []
     for label, df in frames.items():
@@ -271,14 +258,13 @@ def restricted_mean(times, events, horizon: float) -> tuple[float, float]:
 
 def cumulative_incidence(times, causes, cause, at: float) -> float:
     """Aalen-Johansen cumulative incidence of `cause` by time `at`, the other causes competing (a drop that
-    fails cannot break afterwards) and cause 0 censored: sum over event times of S(t-) d_cause / n."""
+    fails cannot break afterwards) and cause 0 censored (statsmodels' CumIncidenceRight)."""
     t = np.asarray(times, float)
-    c = np.asarray(causes)
-    s, cif = 1.0, 0.0
-    for u in np.unique(t[(c != 0) & (t <= at)]):
-        n = int(np.sum(t >= u))
-        d_all = int(np.sum((t == u) & (c != 0)))
-        d_k = int(np.sum((t == u) & (c == cause)))
-        cif += s * d_k / n
-        s *= 1.0 - d_all / n
-    return cif
+    c = np.asarray(causes, int)
+    if not np.any((c == cause) & (t <= at)):
+        return 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):  # its variance, which we do not use, divides by 0
+        ci = CumIncidenceRight(t, c)                       # where every drop at risk ends at one time
+    curve = ci.cinc[int(cause) - 1]
+    steps = np.searchsorted(ci.times, at, side="right")  # the curve as it stands at `at`
+    return float(curve[steps - 1]) if steps else 0.0

@@ -14,7 +14,8 @@ from ..validation import InputError
 from .figures import report_figures
 from .markdown import markdown_table as _markdown
 from .markdown import SIGMA_CAVEAT, protocol_differences, readme_markers, seed_coverage, summary_markdown, update_readme
-from .tables import comparison_tables, fits, sensitivity, table3, table4
+from .beyond import comparison_tables
+from .tables import fits, sensitivity, table3, table4
 
 
 def _left_out_note(df: pd.DataFrame) -> list[str]:
