@@ -1,0 +1,250 @@
+"""Fragments: the close pairs of a snapshot from a cell grid, their connected components, the nearest-neighbour scale."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+from .bending import _amplitude_of, body_centroid
+
+
+@kernel()
+def _root(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]  # path halving
+        i = parent[i]
+    return i
+
+
+@kernel()
+def component_labels(pairs, labels):
+    """Connected components of the graph with edges `pairs` (k, 2) on len(labels) nodes; returns their count.
+
+    Union-find with the smaller index as root, then components numbered in
+    order of their smallest member: the numbering SciPy's connected_components
+    gives, so fragment order among equal sizes is unchanged.  (It replaced a
+    sparse matrix and csgraph, whose set-up cost 0.25 ms per snapshot.)
+    """
+    n = labels.shape[0]
+    parent = np.arange(n)
+    for k in range(pairs.shape[0]):
+        a = _root(parent, pairs[k, 0])
+        b = _root(parent, pairs[k, 1])
+        if a < b:
+            parent[b] = a
+        elif b < a:
+            parent[a] = b
+    count = 0
+    for i in range(n):
+        r = _root(parent, i)
+        if r == i:
+            labels[i] = count
+            count += 1
+        else:
+            labels[i] = labels[r]
+    return count
+
+
+@kernel(fastmath=False)
+def nearest_sq(xs, ys, zs, out):
+    """out[k] = squared distance from point k to its nearest other point; xs sorted ascending.
+
+    A sweep along the sorted axis: the scan in each direction stops once the
+    axial gap alone exceeds the best distance so far, so the result is exact.
+    No fast-math contraction here: the sums of squares round as SciPy's
+    kd-tree rounds them, which keeps the link length bit-identical.
+    """
+    n = xs.shape[0]
+    for k in range(n):
+        best = np.inf
+        for step in (1, -1):
+            j = k + step
+            while 0 <= j < n:
+                dx = xs[j] - xs[k]
+                if dx * dx > best:
+                    break
+                dy = ys[j] - ys[k]
+                dz = zs[j] - zs[k]
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 < best:
+                    best = d2
+                j += step
+        out[k] = best
+
+
+# The 13 neighbour cells "after" a cell in (x, y, z) order: each pair of adjacent cells is visited once.
+_HALF_SHELL = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+                        if (a, b, c) > (0, 0, 0)], dtype=np.int64)
+CELL_SLACK = 1e-9  # cells a little wider than the link, so rounding in the cell index never parts a pair
+
+
+@kernel(fastmath=False)
+def close_pairs_grid(xs, ys, zs, order, r2, shell, pairs, d2):
+    """Original indices of the pairs closer than sqrt(r2) (d^2 <= r2) into pairs, and each pair's d^2 into d2;
+    their count, -1 if pairs is full.
+
+    By cells of the link's width: a particle is compared only with those in its own and the 26 adjacent
+    cells, not with the whole slab of the drop within a link along x as the sweep before it did
+    (reference/pair_sweep.py, the same pairs with d^2 rounded the same, tests/test_breakup.py).  The order
+    of the pairs is the cells'; no caller depends on it (the labels are numbered by smallest member).
+    The pairs within a shorter link are exactly those of this list whose d2 is within its r2:
+    SnapshotGeometry filters one search at the widest link instead of searching again for each.
+    """
+    n = xs.shape[0]
+    width = math.sqrt(r2) * (1.0 + CELL_SLACK)
+    x0, y0, z0 = xs.min(), ys.min(), zs.min()
+    ny = int((ys.max() - y0) / width) + 3  # one empty cell each side: a neighbour's key never wraps
+    nz = int((zs.max() - z0) / width) + 3
+    keys = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        ix = int((xs[k] - x0) / width) + 1
+        iy = int((ys[k] - y0) / width) + 1
+        iz = int((zs[k] - z0) / width) + 1
+        keys[k] = (ix * ny + iy) * nz + iz
+    by_cell = np.argsort(keys, kind="mergesort")
+    sorted_keys = keys[by_cell]
+    m = 0
+    start = 0
+    while start < n:
+        key = sorted_keys[start]
+        stop = start
+        while stop < n and sorted_keys[stop] == key:
+            stop += 1
+        for s in range(-1, shell.shape[0]):
+            if s < 0:
+                lo, hi = start, stop  # the cell itself: each pair once
+            else:
+                other = key + (shell[s, 0] * ny + shell[s, 1]) * nz + shell[s, 2]
+                lo = np.searchsorted(sorted_keys, other)
+                hi = lo
+                while hi < n and sorted_keys[hi] == other:
+                    hi += 1
+                if lo == hi:
+                    continue
+            for p in range(start, stop):
+                a = by_cell[p]
+                for q in range(lo if s >= 0 else p + 1, hi):
+                    b = by_cell[q]
+                    dx = xs[b] - xs[a]
+                    dy = ys[b] - ys[a]
+                    dz = zs[b] - zs[a]
+                    dd = dx * dx + dy * dy + dz * dz
+                    if dd <= r2:
+                        if m == pairs.shape[0]:
+                            return -1
+                        pairs[m, 0] = order[a]
+                        pairs[m, 1] = order[b]
+                        d2[m] = dd
+                        m += 1
+        start = stop
+    return m
+
+
+class SnapshotGeometry:
+    """What the detectors measure on one snapshot, each piece computed once.
+
+    The main detector and its variants (DetectorBank) look at the same
+    positions: the sorted coordinates and the nearest-neighbour scale do not
+    depend on any parameter, the labels depend only on the link, the fragments
+    only on (link, fragment size), and the bending amplitude only on the set of
+    particles in the body (before a split every variant usually has the same
+    body).  Sharing them is exact: a variant sees the numbers it would have
+    computed alone.
+
+    The nearest-neighbour scale comes from a sweep along the gravity axis (the
+    drop and its tail are long in x), not a kd-tree: on the snapshots of six
+    drops it gave link lengths bit-identical to SciPy's cKDTree in 2-5x less
+    time.  The close pairs come from cells of the link's width
+    (close_pairs_grid): the same pairs as a sweep, at a third of its cost from
+    N = 2800 on, where the slab a sweep scans holds many more particles than a
+    link's neighbourhood.
+    widest_link: the longest link any detector will ask for; the pairs are then
+    found once, at that link, and every shorter link's are a filter of them (the
+    same pairs in the same order, so the same labels).
+    """
+
+    def __init__(self, pos: np.ndarray, widest_link: float | None = None):
+        self.pos = pos
+        self.widest_link = widest_link
+        self._pairs = None  # (pairs, d2) at widest_link
+        self.order = np.argsort(pos[:, 0], kind="stable")
+        s = pos[self.order]
+        self.xs, self.ys, self.zs = (np.ascontiguousarray(s[:, k]) for k in range(3))
+        self._d_nn = None
+        self._labels: dict = {}
+        self._fragments: dict = {}
+        self._summaries: dict = {}
+        self._bends: dict = {}
+
+    @property
+    def median_nn(self) -> float:
+        if self._d_nn is None:
+            d2 = np.empty(len(self.pos))
+            nearest_sq(self.xs, self.ys, self.zs, d2)
+            self._d_nn = float(np.median(np.sqrt(d2)))
+        return self._d_nn
+
+    def _close_pairs(self, r2: float) -> tuple[np.ndarray, np.ndarray]:
+        capacity = 8 * len(self.pos)
+        while True:
+            pairs = np.empty((capacity, 2), dtype=np.int64)
+            d2 = np.empty(capacity)
+            m = close_pairs_grid(self.xs, self.ys, self.zs, self.order, r2, _HALF_SHELL, pairs, d2)
+            if m >= 0:
+                return pairs[:m], d2[:m]
+            capacity *= 4  # a dense cluster: more than 8 links per particle
+
+    def labels(self, link: float) -> tuple[np.ndarray, float]:
+        """Single-linkage labels at link x median nearest-neighbour distance, and that length."""
+        if link not in self._labels:
+            length = link * self.median_nn
+            r2 = length * length
+            if self.widest_link is not None and link <= self.widest_link:
+                if self._pairs is None:
+                    wide = self.widest_link * self.median_nn
+                    self._pairs = self._close_pairs(wide * wide)
+                pairs, d2 = self._pairs
+                pairs = pairs if link == self.widest_link else pairs[d2 <= r2]
+            else:
+                pairs, _ = self._close_pairs(r2)
+            labels = np.empty(len(self.pos), dtype=np.int32)
+            component_labels(pairs, labels)
+            self._labels[link] = (labels, length)
+        return self._labels[link]
+
+    def fragments(self, link: float, min_size: int) -> list[np.ndarray]:
+        """Index arrays of the clusters with at least min_size particles, largest first."""
+        key = (link, min_size)
+        if key not in self._fragments:
+            labels, _ = self.labels(link)
+            counts = np.bincount(labels)
+            big = np.flatnonzero(counts >= min_size)
+            big = big[np.argsort(-counts[big], kind="stable")]
+            self._fragments[key] = [np.flatnonzero(labels == c) for c in big]
+        return self._fragments[key]
+
+    def summary(self, link: float, min_size: int) -> tuple[int, int, float, float, float]:
+        """(number of fragments, body size, body centroid x and z, bending amplitude) of the drop body."""
+        key = (link, min_size)
+        if key not in self._summaries:
+            frags = self.fragments(link, min_size)
+            body_idx = np.concatenate(frags) if frags else np.arange(len(self.pos))
+            members = body_idx.tobytes()  # same particles in the same order: the same amplitude
+            cx, cy, cz = body_centroid(self.pos, body_idx)
+            if members not in self._bends:
+                self._bends[members] = _amplitude_of(self.pos, body_idx, cx, cy, cz)
+            self._summaries[key] = (len(frags), len(body_idx), cx, cz, self._bends[members])
+        return self._summaries[key]
+
+
+def clusters(pos: np.ndarray, link: float) -> tuple[np.ndarray, float]:
+    """Single-linkage labels at LINK x median nearest-neighbour distance; returns (labels, length)."""
+    return SnapshotGeometry(pos).labels(link)
+
+
+def fragments(pos: np.ndarray, link: float, min_size: int) -> list[np.ndarray]:
+    """Index arrays of the clusters with at least min_size particles, largest first."""
+    return SnapshotGeometry(pos).fragments(link, min_size)
+
+
