@@ -18,16 +18,15 @@ from pathlib import Path
 
 from .ensemble.spec import AUTO_MODEL, STARTS, UNIFORM_START
 from .ensemble.store import VIEW_FORMATS, is_store
-from .finite_size import STUDY as FINITE_SIZE
-from .ladder_study import LADDER_SEEDS
 from .study import FAST_CELL
 from .limits import MAX_DROPS
 from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
+from .cli_studies import add_study_parsers, compact_stores, legacy_argv, run_study_command
+from .cli_common import (DRAINED,  # noqa: F401  (DRAINED: the exit status tests and users read from here)
+                         PROG, Parser, UsageError, _check_workers, _dir_arg, _readme_file, _status, _writable_dir)
 
-# the name the user typed: the console script or the module
-PROG = "suspension-drops" if os.path.basename(sys.argv[0] or "") == "suspension-drops" else "python -m solvers"
 
 # a preset names no tolerance: its method's default control is the paper's (protocol.py)
 PRESETS = {
@@ -43,30 +42,12 @@ PRESETS = {
 }
 
 
-DRAINED = 75  # exit status of a drained run: its report is written, some drops were not started
-
-
-def _status(counts: dict) -> int:
-    """0 for a run that did every drop it was asked for, DRAINED for one stopped early by SIGUSR1."""
-    per = counts.values() if counts and all(isinstance(v, dict) for v in counts.values()) else [counts]
-    return DRAINED if any(c.get("left") for c in per) else 0
-
-
-class UsageError(Exception):
-    pass
-
-
 class Terminated(KeyboardInterrupt):
     """SIGTERM, handled like Ctrl-C: the drops in flight stop, the finished ones stay in the store."""
 
 
 def _on_sigterm(signum, frame):
     raise Terminated()
-
-
-class Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2, no usage dump
-        raise UsageError(message)
 
 
 def _h_list(text: str) -> list[float]:
@@ -88,17 +69,6 @@ def _h_list(text: str) -> list[float]:
     return out
 
 
-def _names(text: str | None, flag: str, what: str) -> list[str] | None:
-    """A study's comma list of cell names: None (the option left out) for every cell; a list of no names
-    ("," or "") is refused, not read as every cell."""
-    if text is None:
-        return None
-    names = [v.strip() for v in text.split(",") if v.strip()]
-    if not names:
-        raise UsageError(f"{flag}: give at least one {what} (leave the option out for every {what})")
-    return names
-
-
 def _store_input(sp) -> None:
     """The store a command reads (report, movie, pictures, status): positional, or --out as before."""
     sp.add_argument("store", nargs="?", type=_dir_arg, help="the results store directory")
@@ -117,19 +87,6 @@ def _the_store(args) -> Path:
         raise UsageError(f"{given[0]} is not a results store (no drops/ folder and no records.parquet): give a "
                          "directory a run wrote")
     return given[0]
-
-
-def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
-    """The options every study command shares (studies.Study): where its stores go, the workers, report-only,
-    the README block, the progress bar."""
-    sp.add_argument("--root", type=_dir_arg, default=root,
-                    help=f"where the {what} stores and the report go (default: {root})")
-    sp.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    if scheduler:
-        sp.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
-    sp.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
-    sp.add_argument("--readme", type=Path, help="also rewrite the README's generated block on this study")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -204,48 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--format", choices=VIEW_FORMATS, default=None,
                    help="also write every drop as one flat table beside the report: drops.csv or drops.parquet "
                         "(default: none; the store is its records, and load_store reads them)")
-    st = sub.add_parser("study", help="run or extend the statistical work-precision study, then its report",
-                        description="Every cell of the study (solvers/study.py) at h/D = inf and 1, resumable, "
-                                    "then cells.md, verdicts.csv and the chart in --root.")
-    st.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per cell and h/D (default: 300)")
-    st.add_argument("--cells", help="comma list of cell names (default: all; see solvers/study.py)")
-    _study_options(st, Path("results") / "statistics", "cells'", scheduler=True)
-    st.add_argument("--n-particles", type=int, default=PAPER_N, help="particles per drop (default: %d)" % PAPER_N)
-    st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
-    lad = sub.add_parser("ladder", help="run or extend the model-ladder study (cheaper wall models at h/D = 30, 10, 5), "
-                                        "then its report",
-                         description="Each wall rung below full images (solvers/ladder_study.py) at h/D = 30, 10 "
-                                     "and 5, resumable, against full images on the same seeds (results/ensemble_300); "
-                                     "then the verdicts against the margins declared in solvers/ladder_study.py.")
-    lad.add_argument("--seeds", type=int, help="seeds 0..S-1 per rung and h/D (default: the study's %d)"
-                                               % LADDER_SEEDS)
-    lad.add_argument("--rungs", help="comma list of rungs (default: none,drift)")
-    _study_options(lad, Path("results") / "model_ladder", "rungs'")
-    fs = sub.add_parser("finite-size", help="run or extend the finite-size study (RPY spheres, the paper's models I "
-                                            "and II, at h/D = inf and 1.77), then its report",
-                        description="Spheres of the paper's radius rules (solvers/finite_size.py) at N = 700 and "
-                                    "2800, h/D = inf and 1.77, resumable, on the seeds of the point-force stores "
-                                    "they pair with; model I at N = 700 first.")
-    fs.add_argument("--phases", help="comma list of phases (default: every phase, in this order: %s)"
-                                     % ",".join(c.name for c in FINITE_SIZE.cells))
-    fs.add_argument("--seeds", type=int, help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
-    _study_options(fs, Path("results") / "finite_size", "phases'")
-    ln = sub.add_parser("large-n", help="run or extend the particle-number study (N = 1400, 2800, 7100), then its report",
-                        description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
-                                    "its own store under --root; N = 700 comes from --base. Then n_dependence.md, "
-                                    "power laws, the laboratory-frame comparison and the figure in --root.")
-    ln.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/large_n.py)")
-    ln.add_argument("--seeds", type=int, help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
-    _study_options(ln, Path("results") / "large_n", "sizes'", scheduler=True)
-    ln.add_argument("--base",
-                    help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
-    ln.add_argument("--backend", choices=tuple(BACKENDS), default="cpu", help="where the velocity sums run")
-    ln.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
-    ln.add_argument("--rtol", type=float, help="ode113's rtol, atol = 1e-3 rtol (default: the paper's 1e-3 / 1e-6); "
-                                               "give such a run its own --root")
-    ln.add_argument("--sensitivity", action="store_true",
-                    help="also run the detector variants (each drop 60 tau past break-up); give such a run its own "
-                         "--root, and the store target (SUSPENSION_DROPS_TARGET) of the stores it repeats")
+    add_study_parsers(sub)
     mov = sub.add_parser("movie", help="draw a drop breaking up (GIF or MP4) from its stored trajectory",
                          description="One drop of a store that kept its trajectory (tables --trajectory-seeds), "
                                      "drawn frame by frame from the stored positions: the wall, the body's "
@@ -276,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "per-drop file, and only then remove the per-drop files. The store reads, "
                                      "reports and resumes as before; drops run later land as per-drop files "
                                      "until it is compacted again.")
-    cmp.add_argument("stores", nargs="+", type=Path, metavar="STORE", help="results store directories")
+    cmp.add_argument("stores", nargs="+", type=Path, metavar="STORE",
+                     help="results store directories, or a study's root (every store in it)")
     return p
 
 
@@ -292,39 +209,6 @@ def _seed_list(text: str | None) -> list[int]:
     return seeds
 
 
-def _dir_arg(text: str) -> Path:
-    """A directory option's value: never empty (Path("") is the current directory, written into unasked)."""
-    if not text.strip():
-        raise argparse.ArgumentTypeError("give a directory name (an empty one would write into the current "
-                                         "directory)")
-    return Path(text)
-
-
-def _check_workers(workers: int | None) -> None:
-    """--workers for every command that runs drops: positive; more than the cores only shares them (the pool
-    never starts more processes than there are drops to run), so say so."""
-    if workers is None:
-        return
-    if workers < 1:
-        raise UsageError(f"--workers must be a positive integer, got {workers!r}")
-    cores = os.cpu_count() or 1
-    if workers > cores:
-        print(f"{PROG}: note: --workers {workers} is more than this machine's {cores} cores: at most one process per "
-              "drop to run is started, and they share the cores (no faster than --workers "
-              f"{cores})", file=sys.stderr)
-
-
-def _writable_dir(path: Path, option: str) -> None:
-    """--out must be a directory we can write (or creatable): say so in one line, before any work."""
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"{option}: {path} is a file, not a directory")
-    probe = path if path.exists() else next((q for q in path.parents if q.exists()), Path("."))
-    if not probe.is_dir():  # --out file/sub: a file stands where a directory would have to be made
-        raise UsageError(f"{option}: {probe} is a file, so {path} cannot be made a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise UsageError(f"{option}: {probe} is not writable; choose another directory")
-
-
 MAX_PICTURES = 24  # drops drawn in one picture: more is not a picture anyone can read
 PICTURE_FORMATS = (".png", ".pdf", ".svg", ".jpg")
 
@@ -335,12 +219,6 @@ def _picture_name(name: str) -> None:
         raise UsageError(f"--name must be a plain file name inside --out (no directories), got {name!r}")
     if Path(name).suffix.lower() not in PICTURE_FORMATS:
         raise UsageError(f"--name must end in one of {', '.join(PICTURE_FORMATS)}, got {name!r}")
-
-
-def _readme_file(path: Path | None) -> None:
-    """--readme names an existing README whose generated block is rewritten: refuse anything else up front."""
-    if path is not None and not path.is_file():
-        raise UsageError(f"--readme: {path} is not a file")
 
 
 def _flag(option: str) -> str:
@@ -443,7 +321,7 @@ def _main(argv=None) -> int:
     argv = _negative_values(sys.argv[1:] if argv is None else list(argv))
     command = PROG + " " + " ".join(shlex.quote(a) for a in argv)
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser().parse_args(legacy_argv(argv))  # the command as typed stays in the provenance
         from .ensemble.store import Store
         from .report import write_report
 
@@ -461,123 +339,7 @@ def _main(argv=None) -> int:
             _say_missing(report, args.out)
             return 0
         if args.command == "study":
-            from . import study
-
-            if args.scheduler and args.workers is not None:
-                raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
-            cells = study.STUDY.named(_names(args.cells, "--cells", "cell name"))
-            if args.seeds < 1:
-                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
-            _writable_dir(args.root, "--root")
-            _readme_file(args.readme)
-            reference = study.BY_NAME[study.REFERENCE]
-            if reference not in cells and not is_store(reference.path(args.root)):
-                raise UsageError(f"--cells: every cell is compared with the reference cell {study.REFERENCE}, which "
-                                 f"has no drops under {args.root}; add it to --cells")
-            if not args.report_only:
-                from .ensemble import DaskExecutor, LocalExecutor, counts_line
-
-                executor = (DaskExecutor(args.scheduler) if args.scheduler
-                            else LocalExecutor(args.workers, target=study.TARGET))
-                counts = study.STUDY.run(executor, cells, args.seeds, args.root, progress=not args.no_progress,
-                                         n_particles=args.n_particles, t_max=args.t_max)
-                for name, c in counts.items():
-                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
-                for cell in cells:
-                    if cell.name not in counts:
-                        print(f"{cell.name}: read from {cell.path(args.root)}, a committed store outside --root, "
-                              "never written", file=sys.stderr)
-            study.report(args.seeds, args.root, command, cells, readme=args.readme)
-            print(f"study report written to {args.root}")
-            return 0 if args.report_only else _status(counts)
-        if args.command == "ladder":
-            from . import ladder_study
-
-            rungs = ladder_study.STUDY.named(_names(args.rungs, "--rungs", "rung"))
-            args.seeds = ladder_study.LADDER_SEEDS if args.seeds is None else args.seeds
-            if args.seeds < 1:
-                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
-            _writable_dir(args.root, "--root")
-            _readme_file(args.readme)
-            if not args.report_only:
-                from .ensemble import LocalExecutor, counts_line
-
-                counts = ladder_study.STUDY.run(LocalExecutor(args.workers, target=ladder_study.TARGET), rungs,
-                                                args.seeds, args.root, progress=not args.no_progress)
-                for name, c in counts.items():
-                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
-            from .report import ladder as ladder_report
-
-            ladder_report.report(args.seeds, args.root, command, readme=args.readme)
-            print(f"model-ladder report written to {args.root}")
-            return 0 if args.report_only else _status(counts)
-        if args.command == "finite-size":
-            from . import finite_size
-
-            phases = finite_size.STUDY.named(_names(args.phases, "--phases", "phase"))
-            if args.seeds is not None and args.seeds < 1:
-                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
-            _writable_dir(args.root, "--root")
-            _readme_file(args.readme)
-            counts = {}
-            if not args.report_only:
-                from .ensemble import LocalExecutor, counts_line
-
-                counts = finite_size.STUDY.run(LocalExecutor(args.workers, target=finite_size.TARGET), phases,
-                                               args.seeds, args.root, progress=not args.no_progress)
-                for name, c in counts.items():
-                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
-            from .report import finite_size as finite_size_report
-
-            finite_size_report.report(args.root, command, readme=args.readme)
-            print(f"finite-size report written to {args.root}")
-            return 0 if args.report_only else _status(counts)
-        if args.command == "large-n":
-            from . import large_n
-
-            sizes = list(large_n.SIZES)
-            if args.n:
-                try:
-                    wanted = [int(v) for v in args.n.split(",")]
-                except ValueError:
-                    raise UsageError(f"--n: {args.n!r} is not a comma list of integers") from None
-                if len(set(wanted)) < len(wanted):
-                    print(f"note: --n: {args.n} repeats a size; each is run once", file=sys.stderr)
-                    wanted = list(dict.fromkeys(wanted))
-                if any(n < 2 for n in wanted):
-                    raise UsageError(f"--n: every N must be at least 2, got {args.n}")
-                if args.seeds is None and any(n not in large_n.BY_N for n in wanted):
-                    raise UsageError(f"--n: {args.n} names a size without a planned seed count; give --seeds")
-                sizes = [large_n.BY_N.get(n, large_n.Size(n, args.seeds or 1)) for n in wanted]
-            if args.seeds is not None and args.seeds < 1:
-                raise UsageError(f"--seeds must be a positive integer, got {args.seeds}")
-            if not (math.isfinite(args.t_max) and args.t_max > 0):
-                raise UsageError(f"--t-max must be a positive finite number, got {args.t_max!r}")
-            _writable_dir(args.root, "--root")
-            _readme_file(args.readme)
-            base = (large_n.BASE_STORE if args.base is None else None if args.base == "none" else Path(args.base))
-            if base is not None and not is_store(base):
-                raise UsageError(f"--base: {base} is not a results store (no drops/ folder); give the store holding "
-                                 "N = 700 at these distances, or 'none'")
-            if args.scheduler and args.workers is not None:
-                raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
-            if not args.report_only:
-                from .ensemble import DaskExecutor, LocalExecutor, counts_line
-
-                executor = (DaskExecutor(args.scheduler) if args.scheduler
-                            else LocalExecutor(args.workers, target=large_n.STUDY.target))
-                counts = large_n.STUDY.run(executor, sizes, args.seeds, args.root, progress=not args.no_progress,
-                                           t_max=args.t_max, backend=args.backend, rtol=args.rtol,
-                                           sensitivity=args.sensitivity)
-                for name, c in counts.items():
-                    print(f"{name}: {counts_line(c)}", file=sys.stderr)
-            # the report covers every planned size the root holds, not only the ones this call ran
-            reported = list(large_n.SIZES) + [s for s in sizes if s.n_particles not in large_n.BY_N]
-            large_n.report(reported, args.root, command, base, readme=args.readme)
-            if args.rtol is not None and Path(args.root).resolve() != large_n.ROOT.resolve():
-                large_n.tolerance_report(sizes, args.root, command)  # against the paper's tolerance
-            print(f"particle-number report written to {args.root}")
-            return 0 if args.report_only else _status(counts)
+            return run_study_command(args, command)
         if args.command == "movie":
             from .report.movie import FORMATS, draw_movie, pick_drop
 
@@ -591,14 +353,7 @@ def _main(argv=None) -> int:
             print(f"movie written to {draw_movie(store, rec, args.out / args.name, args.fps)}")
             return 0
         if args.command == "compact":
-            for root in args.stores:
-                if not is_store(root):
-                    raise UsageError(f"{root} is not a results store (no drops/ folder and no records.parquet)")
-            for root in args.stores:
-                done = Store(root).compact()
-                print(f"{root}: {done['compacted']} per-drop record(s) folded in; {done['total']} drops in "
-                      "records.parquet")
-            return 0
+            return compact_stores(args.stores)
         if args.command == "status":
             from .ensemble.status import store_status
 

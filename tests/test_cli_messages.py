@@ -79,12 +79,18 @@ def test_a_scheduler_with_no_worker_says_so_and_keeps_waiting(capsys):
 
 
 def test_every_option_has_help_and_the_methods_are_listed():
+    import argparse
+
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    for name, p in sub.choices.items():
+    todo = list(sub.choices.items())
+    while todo:  # the study command's studies are parsers of their own: walk them too
+        name, p = todo.pop()
         for action in p._actions:
             if action.dest != "help":
                 assert action.help, f"{name} {action.option_strings} has no help"
+            if isinstance(action, argparse._SubParsersAction):
+                todo += [(f"{name} {k}", v) for k, v in action.choices.items()]
     text = sub.choices["tables"].format_help()
     for word in ("ode113", "vode-adams", "lsoda", "abm4", "dop853", "default: 700", "default: 0.001"):
         assert word in text, word

@@ -195,3 +195,15 @@ def test_a_seed_view_reads_its_seeds_of_another_store_and_writes_nothing(loose_s
     (view / "view.json").write_text(json.dumps({"source": "../nowhere", "seeds": [0, 1]}))
     with pytest.raises(InputError, match="not a results store"):
         Store(view)
+
+
+def test_compacting_a_study_root_compacts_each_store_and_leaves_one_in_flight(loose_store, tmp_path, capsys):
+    root = tmp_path / "study"
+    done, busy = _copy(loose_store, root / "a"), _copy(loose_store, root / "b")
+    (busy / "drops" / ".k.claim").write_text(owner_token())
+    assert main(["compact", str(root)]) == 0
+    captured = capsys.readouterr()
+    assert f"{done}: 4 per-drop record(s) folded in" in captured.out
+    assert f"{busy}: left as it is" in captured.err and "in flight" in captured.err
+    assert not (done / "drops").exists() and len(list((busy / "drops").glob("*.json"))) == 4
+    assert main(["compact", str(busy)]) == 2  # named directly, a store in flight is refused

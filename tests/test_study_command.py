@@ -1,0 +1,74 @@
+"""Issue 40.2: one study command, `study NAME ACTION`, for every study of the registry; the old spellings
+still read as before, so the committed reports' commands keep working."""
+from __future__ import annotations
+
+import math
+import shutil
+
+import pytest
+
+from solvers.__main__ import main
+from solvers.cli_studies import ACTIONS, STUDIES, legacy_argv
+from solvers.ensemble import Store, make_specs, run_drop, run_ensemble
+from solvers import Tolerance
+from solvers.ensemble.claims import owner_token
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["ladder", "--report-only", "--readme", "R.md"], ["study", "ladder", "report", "--readme", "R.md"]),
+    (["finite-size", "--phases", "I_N700"], ["study", "finite-size", "run", "--phases", "I_N700"]),
+    (["large-n", "--n", "1400", "--report-only"], ["study", "large-n", "report", "--n", "1400"]),
+    (["study", "--report-only"], ["study", "work-precision", "report"]),
+    (["study"], ["study", "work-precision", "run"]),
+    (["study", "ladder", "status"], ["study", "ladder", "status"]),
+    (["study", "--help"], ["study", "--help"]),
+    (["tables", "--preset", "smoke"], ["tables", "--preset", "smoke"]),
+])
+def test_the_old_spellings_read_as_the_new_command(argv, expected):
+    assert legacy_argv(argv) == expected
+
+
+def test_every_study_takes_every_action(capsys):
+    for name in STUDIES:
+        for action in ACTIONS:
+            with pytest.raises(SystemExit) as exc:
+                main(["study", name, action, "--help"])
+            assert exc.value.code == 0
+    assert "finite-size" in capsys.readouterr().out
+
+
+def test_a_study_name_or_action_not_in_the_registry_is_one_line(capsys):
+    assert main(["study", "nothing", "run"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "invalid choice: 'nothing'" in err[0] and "finite-size" in err[0]
+    assert main(["study", "ladder", "rerun"]) == 2
+    assert "invalid choice: 'rerun'" in capsys.readouterr().err
+
+
+class InProcess:
+    def run(self, specs, on_done):
+        for s in specs:
+            on_done(run_drop(s))
+
+
+def test_status_and_compact_of_a_studys_root(tmp_path, capsys):
+    """The ladder's rung stores under a fresh root: status names each; compact folds each finished one and
+    leaves the one in flight."""
+    root = tmp_path / "ladder"
+    ladder = STUDIES["ladder"]
+    rungs = ladder.writable(ladder.cells, root)
+    assert len(rungs) >= 2
+    specs = make_specs(30, [math.inf], 1, "ode113", Tolerance(1e-3, 1e-6), 4.0, snapshot_seeds=0)
+    for rung in rungs:
+        run_ensemble(specs, Store(rung.path(root)), InProcess(), progress=False)
+    busy = rungs[-1].path(root)
+    (busy / "drops" / ".k.claim").write_text(owner_token())
+    assert main(["study", "ladder", "status", "--root", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert all(f"{r.name}: 1 drops finished" in out for r in rungs) and "1 in flight" in out
+    assert main(["study", "ladder", "compact", "--root", str(root)]) == 0
+    captured = capsys.readouterr()
+    assert f"{busy}: left as it is" in captured.err
+    assert all(not (r.path(root) / "drops").exists() for r in rungs[:-1])
+    shutil.rmtree(root)
+    assert main(["study", "ladder", "compact", "--root", str(root)]) == 2  # nothing there to compact
