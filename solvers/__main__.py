@@ -17,15 +17,23 @@ import traceback
 from pathlib import Path
 
 from .ensemble.spec import AUTO_MODEL, STARTS, UNIFORM_START
-from .ensemble.store import VIEW_FORMATS, is_store
-from .study import FAST_CELL
-from .limits import MAX_DROPS
+from .ensemble.store import Store, VIEW_FORMATS, is_store
+from .study import BY_NAME, FAST_CELL
+from .limits import MAX_DROPS, check_run
 from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .validation import InputError
 from .cli_studies import add_study_parsers, compact_stores, legacy_argv, run_study_command
 from .cli_common import (DRAINED,  # noqa: F401  (DRAINED: the exit status tests and users read from here)
                          PROG, Parser, UsageError, _check_workers, _dir_arg, _readme_file, _status, _writable_dir)
+from .ensemble import DaskExecutor, LocalExecutor, SNAPSHOT_SEEDS, counts_line, make_specs, run_ensemble
+from .integrators import METHODS
+from .report import write_report
+from .ensemble.store_settings import refuse_new_settings
+from .breakup import MIN_VALID_N
+from .report.movie import FORMATS, draw_movie, pick_drop
+from .ensemble.status import store_status
+from .report.pictures import draw, pick
 
 
 # a preset names no tolerance: its method's default control is the paper's (protocol.py)
@@ -90,9 +98,6 @@ def _the_store(args) -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .ensemble import SNAPSHOT_SEEDS
-    from .integrators import METHODS
-
     smoke = PRESETS["smoke"]
     p = Parser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
@@ -231,7 +236,6 @@ def _settings(args) -> dict:
     s.setdefault("model", DEFAULT_WALL_MODEL)
     cell = None
     if "cell" in s:  # a preset that names a study cell takes its method, tolerance and precision
-        from .study import BY_NAME
 
         cell = BY_NAME[s.pop("cell")]
         s["method"], s["precision"] = cell.method, cell.precision
@@ -239,8 +243,6 @@ def _settings(args) -> dict:
         v = getattr(args, name)
         if v is not None:
             s[name] = v
-    from .integrators import METHODS
-
     if s["method"] not in METHODS:
         raise UsageError(f"--method must be one of {', '.join(METHODS)}; got {s['method']!r}")
     # the one rule (Method.control_from), spelt as flags; its InputError is the user's to fix (exit 2)
@@ -259,8 +261,6 @@ def _settings(args) -> dict:
     if args.scheduler and args.workers is not None:
         raise UsageError("--workers sets local processes and is not used with --scheduler: give the Dask workers "
                          "their processes where they start (dask worker ADDRESS --nworkers K --nthreads 1)")
-    from .limits import check_run
-
     check_run(s["n_particles"], s["t_max"], s["control"], s["seeds"] * len(s["h_values"]), args.allow_large,
               _flag)
     return s
@@ -322,8 +322,6 @@ def _main(argv=None) -> int:
     command = PROG + " " + " ".join(shlex.quote(a) for a in argv)
     try:
         args = build_parser().parse_args(legacy_argv(argv))  # the command as typed stays in the provenance
-        from .ensemble.store import Store
-        from .report import write_report
 
         if args.command in ("report", "movie", "status", "pictures"):
             args.out = _the_store(args)
@@ -341,8 +339,6 @@ def _main(argv=None) -> int:
         if args.command == "study":
             return run_study_command(args, command)
         if args.command == "movie":
-            from .report.movie import FORMATS, draw_movie, pick_drop
-
             if not args.name or Path(args.name).name != args.name or Path(args.name).suffix.lower() not in FORMATS:
                 raise UsageError(f"--name must be a plain file name ending in {' or '.join(FORMATS)}, got {args.name!r}")
             if not 1 <= args.fps <= 60:
@@ -355,13 +351,9 @@ def _main(argv=None) -> int:
         if args.command == "compact":
             return compact_stores(args.stores)
         if args.command == "status":
-            from .ensemble.status import store_status
-
             print(store_status(args.out))
             return 0
         if args.command == "pictures":
-            from .report.pictures import draw, pick
-
             if not 1 <= args.count <= MAX_PICTURES:
                 raise UsageError(f"--count must be between 1 and {MAX_PICTURES} (drops in one picture), got {args.count}")
             if args.fragments < 2:
@@ -384,7 +376,6 @@ def _main(argv=None) -> int:
             print(f"pictures written to {draw(store, chosen, args.out, command, args.name)}")
             return 0
         s = _settings(args)
-        from .ensemble import DaskExecutor, LocalExecutor, counts_line, make_specs, run_ensemble
 
         out = args.out or Path("runs") / args.preset
         _writable_dir(out, "--out")
@@ -395,7 +386,6 @@ def _main(argv=None) -> int:
                            **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
         executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
         store = Store(out)
-        from .ensemble.store_settings import refuse_new_settings
 
         refuse_new_settings(store, specs)
         done = store.finished_keys()
@@ -404,7 +394,6 @@ def _main(argv=None) -> int:
             print(f"note: --trajectory-seeds {','.join(map(str, kept_none))}: those drops are already in the store and "
                   "are not rerun, so they keep no trajectory (delete their records, drops/<key>.json, to recompute "
                   "them with one)", file=sys.stderr)
-        from .breakup import MIN_VALID_N
 
         if s["n_particles"] < MIN_VALID_N:
             print(f"note: the break-up detector is valid for N >= {MIN_VALID_N}; at N = {s['n_particles']} "

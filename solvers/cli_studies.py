@@ -20,6 +20,10 @@ from .ladder_study import LADDER_SEEDS
 from .mobility import BACKENDS
 from .protocol import PAPER_N, PAPER_T_MAX
 from .validation import InputError
+from .ensemble.status import store_status
+from .report import ladder as ladder_report
+from .report import finite_size as finite_size_report
+from .ensemble import DaskExecutor, LocalExecutor, counts_line
 
 ACTIONS = ("run", "report", "status", "compact")
 # NAME -> the Study whose cells it runs (studies.Study), and the command's old spelling
@@ -115,8 +119,6 @@ def run_study_command(args, command: str) -> int:
 
 def study_status(the_study, root: Path) -> str:
     """One line per cell: where its store is and what it holds (status's first line), or that it has none."""
-    from .ensemble.status import store_status
-
     lines = [f"study {the_study.name} under {root}:"]
     writable = {c.name for c in the_study.writable(the_study.cells, root)}
     for cell in the_study.cells:
@@ -165,8 +167,6 @@ def _work_precision(args, command: str, report_only: bool) -> int:
         raise UsageError(f"--cells: every cell is compared with the reference cell {study.REFERENCE}, which "
                          f"has no drops under {args.root}; add it to --cells")
     if not report_only:
-        from .ensemble import DaskExecutor, LocalExecutor, counts_line
-
         executor = (DaskExecutor(args.scheduler) if args.scheduler
                     else LocalExecutor(args.workers, target=study.TARGET))
         counts = study.STUDY.run(executor, cells, args.seeds, args.root, progress=not args.no_progress,
@@ -190,14 +190,10 @@ def _ladder(args, command: str, report_only: bool) -> int:
     _writable_dir(args.root, "--root")
     _readme_file(args.readme)
     if not report_only:
-        from .ensemble import LocalExecutor, counts_line
-
         counts = ladder_study.STUDY.run(LocalExecutor(args.workers, target=ladder_study.TARGET), rungs,
                                         args.seeds, args.root, progress=not args.no_progress)
         for name, c in counts.items():
             print(f"{name}: {counts_line(c)}", file=sys.stderr)
-    from .report import ladder as ladder_report
-
     ladder_report.report(args.seeds, args.root, command, readme=args.readme)
     print(f"model-ladder report written to {args.root}")
     return 0 if report_only else _status(counts)
@@ -211,14 +207,10 @@ def _finite_size(args, command: str, report_only: bool) -> int:
     _readme_file(args.readme)
     counts = {}
     if not report_only:
-        from .ensemble import LocalExecutor, counts_line
-
         counts = finite_size.STUDY.run(LocalExecutor(args.workers, target=finite_size.TARGET), phases,
                                        args.seeds, args.root, progress=not args.no_progress)
         for name, c in counts.items():
             print(f"{name}: {counts_line(c)}", file=sys.stderr)
-    from .report import finite_size as finite_size_report
-
     finite_size_report.report(args.root, command, readme=args.readme)
     print(f"finite-size report written to {args.root}")
     return 0 if report_only else _status(counts)
@@ -252,8 +244,6 @@ def _large_n(args, command: str, report_only: bool) -> int:
     if args.scheduler and args.workers is not None:
         raise UsageError("--workers is not used with --scheduler: give the Dask workers their processes")
     if not report_only:
-        from .ensemble import DaskExecutor, LocalExecutor, counts_line
-
         executor = (DaskExecutor(args.scheduler) if args.scheduler
                     else LocalExecutor(args.workers, target=large_n.STUDY.target))
         counts = large_n.STUDY.run(executor, sizes, args.seeds, args.root, progress=not args.no_progress,

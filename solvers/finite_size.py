@@ -24,6 +24,7 @@ from .paths import committed
 from .protocol import PAPER_T_MAX
 from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
 from .studies import ROUND as STUDY_ROUND
+from .ensemble import make_specs
 
 TARGET = STORE_TARGET  # as every study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "finite_size"
@@ -55,8 +56,6 @@ class Phase:
         return Path(root) / self.name
 
     def specs(self, seeds: int | None = None, t_max: float = PAPER_T_MAX) -> list:
-        from .ensemble import make_specs
-
         seeds = SEEDS[self.n_particles] if seeds is None else seeds
         return make_specs(self.n_particles, list(H_VALUES), seeds, PROTOCOL_METHOD, CONTROL, t_max, precision=PRECISION,
                           snapshot_seeds=0, size=self.size, start=self.start)

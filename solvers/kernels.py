@@ -13,7 +13,7 @@ import numpy as np
 
 from .mobility import BACKENDS, PRECISIONS, POINT_FORCES, drop_scale, geometry_for, make_kernel
 from .mobility.cpu import free_space_sum, wall_sum  # noqa: F401  (tests read their assembly)
-from .validation import InputError, positions_array
+from .validation import InputError, positions_array, positive_finite
 
 __all__ = ["velocities", "point_force_velocities", "drop_scale", "VelocityKernel", "PRECISIONS", "BACKENDS"]
 
@@ -53,8 +53,6 @@ def point_force_velocities(positions, force, eta: float = 1.0, wall: bool = True
     so a parallel force is rotated onto -x, summed by the fast kernel and
     rotated back.
     """
-    from .validation import positive_finite
-
     wall = bool(wall)
     pos = positions_array(positions, wall)
     eta = positive_finite(eta, "eta")

@@ -27,6 +27,7 @@ from .paths import committed
 from .protocol import PAPER_N, PAPER_T_MAX
 from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
 from .studies import ROUND as STUDY_ROUND
+from .ensemble import make_specs
 
 TARGET = STORE_TARGET  # as the work-precision study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "model_ladder"
@@ -63,8 +64,6 @@ class Rung:
 
     def specs(self, seeds: int | None = None, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX,
               h_values=LADDER_H) -> list:
-        from .ensemble import make_specs
-
         return make_specs(n_particles, list(h_values), LADDER_SEEDS if seeds is None else seeds, PROTOCOL_METHOD, CONTROL,
                           t_max, precision=PRECISION, snapshot_seeds=0, model=self.name)
 

@@ -20,8 +20,16 @@ import pandas as pd
 
 from .ensemble.store import is_store
 from .paths import committed, shown
-from .protocol import PAPER_N, PAPER_T_MAX
+from .protocol import EXPERIMENT_H, PAPER_N, PAPER_T_MAX
 from .studies import Study
+from .ensemble import Store, make_specs
+from .provenance import markdown_footer
+from .report import n_dependence as nd
+from .report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
+from .report.markdown import h_key, markdown_table, update_readme
+from .validation import InputError
+from .report import orientation
+from .integrators import Tolerance
 
 LARGE_N_H = (math.inf, 1.77)  # no wall, and the experiments' h = 2 mm
 ROOT = Path("results") / "large_n"
@@ -47,9 +55,6 @@ class Size:
         tolerance with atol = 1e-3 rtol, as the work-precision study's cells do; sensitivity also runs the
         detector variants (issue 31's detector check at large N: the same seeds again, in the arithmetic that
         made them, so that the main detector's outcome is the stored one)."""
-        from .ensemble import make_specs
-        from .integrators import Tolerance
-
         control = Tolerance() if rtol is None else Tolerance(rtol, 1e-3 * rtol)
         return make_specs(self.n_particles, list(LARGE_N_H), self.seeds if seeds is None else seeds, "ode113",
                           control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend,
@@ -67,8 +72,6 @@ STUDY = Study("large-n", ROOT, SIZES, round=None, target=None)
 
 def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
     """{N: frame} at the two distances, N = 700 from the base store where it has drops."""
-    from .ensemble import Store
-
     paths = {s.n_particles: s.path(root) for s in sizes}
     if base is not None:
         paths = {PAPER_N: Path(base), **paths}
@@ -89,11 +92,6 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
 def tolerance_report(sizes, root: Path, command: str = "", reference_root: Path = ROOT) -> pd.DataFrame:
     """tolerance_shift.csv/.md in root: the sizes run at another rtol (issue 31) against the paper's
     tolerance in reference_root, on the seeds both hold, against the declared margins."""
-    from .provenance import markdown_footer
-    from .report import n_dependence as nd
-    from .report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
-    from .report.markdown import markdown_table
-
     cell, ref = frames(sizes, root, None), frames(sizes, reference_root, None)
     table = nd.tolerance_shift(cell, ref)
     root = Path(root)
@@ -133,11 +131,6 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
            readme: Path | None = None) -> dict:
     """n_dependence.csv/.md, power_laws.csv, lab_frame.csv, meets_experiments.csv, n_dependence.png and
     survival_by_n.png in root; with readme, also the README's generated block on the N dependence."""
-    from .provenance import markdown_footer
-    from .report import n_dependence as nd
-    from .report.markdown import markdown_table
-    from .validation import InputError
-
     data = frames(sizes, root, base)
     if not data:
         raise InputError(f"no drops at h/D = inf or 1.77 under {root} (or {base}): run python -m solvers large-n")
@@ -147,10 +140,6 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     meet = nd.where_model_meets_experiments(table, lab)
     dip = nd.dip_table(data)
     trends = nd.variant_trends(data)
-    from .protocol import EXPERIMENT_H
-    from .report import orientation
-    from .report.markdown import h_key
-
     near = h_key(float(EXPERIMENT_H))
     orient_trend = orientation.trend(table, near)
     orient_vs = orientation.against_experiment(table, data, near)
@@ -210,8 +199,6 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     nd.figure(table, root, command, lab)
     nd.survival_by_n(data, root, command)
     if readme is not None:
-        from .report.markdown import update_readme
-
         planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
         held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
                             + " drops" for n, df in sorted(data.items()))

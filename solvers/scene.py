@@ -15,6 +15,7 @@ from .protocol import PAPER_T_MAX
 from .mobility import POINT_FORCES, FiniteSize, PointForces
 from .rhs import DropRHS
 from .validation import h_over_d as _check_h, nonnegative_int, positive_finite, positive_int
+from .validation import InputError
 
 # Height given to the centre of a drop with no wall.  Irrelevant to the
 # dynamics (no image terms), it keeps snapshots and pictures comparable.
@@ -50,8 +51,6 @@ MAX_EXCLUSION_FRACTION = 0.3  # random sequential addition jams near 0.38; stop 
 def _sequential_addition(rng, n: int, exclusion: float) -> np.ndarray:
     fraction = n * (exclusion / 2.0) ** 3 / 0.125  # volume fraction of the spheres in the ball of diameter 1
     if fraction > MAX_EXCLUSION_FRACTION:
-        from .validation import InputError
-
         raise InputError(f"{n} spheres of diameter {exclusion:g} D fill {fraction:.2f} of the drop; random sequential "
                          f"addition needs at most {MAX_EXCLUSION_FRACTION:g}")
     kept = np.empty((n, 3))
@@ -85,8 +84,6 @@ class Scene:
         object.__setattr__(self, "t_max", positive_finite(self.t_max, "t_max"))
         e = float(self.exclusion)
         if not (e >= 0.0 and np.isfinite(e)):
-            from .validation import InputError
-
             raise InputError(f"exclusion must be a finite distance >= 0 D; got {self.exclusion!r}")
         object.__setattr__(self, "exclusion", e)
 

@@ -30,6 +30,8 @@ from ._jit import STORE_TARGET
 from .integrators.control import Tolerance
 from .paths import under
 from .validation import InputError
+from .ensemble import run_plan
+from .limits import check_plan
 
 # The paper's protocol as the studies whose cells are not integrator settings run it: ode113 at the paper's
 # rtol 1e-3 / atol 1e-6 in mixed precision (the work-precision study's cell ode113_rtol1e-3_mixed, equivalent
@@ -88,9 +90,6 @@ class Study:
     def run(self, executor, cells=None, seeds: int | None = None, root: Path | None = None, progress: bool = True,
             **spec_kw) -> dict:
         """Run or extend every cell's store as one stream of drops; returns {cell name: counts}."""
-        from .ensemble import run_plan
-        from .limits import check_plan
-
         cells = list(self.cells if cells is None else cells)
         root = self.root if root is None else Path(root)
         plan = self.plan(cells, seeds, root, **spec_kw)

@@ -21,15 +21,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .ensemble.store import is_store
+from .ensemble.store import Store, is_store
 from .paths import committed
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
-from .report.equivalence import margin_words
+from .report.equivalence import MARGIN_LENGTH, MARGIN_TIME, margin_words
 from ._jit import STORE_TARGET
 from .integrators.control import Control, FixedStep, Tolerance
 from .studies import Study
 from .protocol import PAPER_N, PAPER_T_MAX
+from .report.markdown import markdown_table, update_readme
+from .provenance import markdown_footer
+from .report.markdown import markdown_table as _markdown
+from .validation import InputError
+from .report.figures import _plt, save_figure
+from .ensemble import make_specs
 
 # every drop of the study in one arithmetic, whatever host a session is lent, so that any stored drop can
 # be rerun bit for bit (the wall-crossing anatomy replays the failed ones).  The local executor's workers
@@ -83,8 +89,6 @@ class Cell:
 
     def specs(self, seeds: int | None = None, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX,
               h_values=STUDY_H) -> list:
-        from .ensemble import make_specs
-
         return make_specs(n_particles, list(h_values), STUDY_SEEDS if seeds is None else seeds, self.method,
                           self.control, t_max, sensitivity=self.sensitivity, precision=self.precision,
                           snapshot_seeds=0)
@@ -128,8 +132,6 @@ STUDY = Study("study", ROOT, CELLS, STUDY_ROUND, TARGET)
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:
     """Each cell's drops at the study's h/D and seeds (a shared store contributes only those rows)."""
-    from .ensemble.store import Store
-
     out = {}
     for cell in cells:
         path = cell.path(root)
@@ -252,8 +254,6 @@ def _left_sentence(left: dict) -> str:
 def readme_block(table: pd.DataFrame, ver: pd.DataFrame, seeds: int) -> str:
     """The README's generated block on the study: how full each cell is, the verdicts, and each cell's
     shifts from the reference beside its minimum detectable shift and its cost."""
-    from .report.markdown import markdown_table
-
     def pct(v, lo=None, hi=None, half=None):
         if not pd.notna(v):
             return ""
@@ -328,8 +328,6 @@ def verdict_sentences(ver: pd.DataFrame, per_cell: pd.DataFrame) -> str:
 
 
 def _cell_verdict_markdown(per_cell: pd.DataFrame) -> str:
-    from .report.markdown import markdown_table
-
     return markdown_table(per_cell.assign(p=per_cell["p"].map(lambda v: f"{v:.2g}" if pd.notna(v) else ""),
                                           family_adjusted_p=per_cell["family_adjusted_p"].map(lambda v: f"{v:.2g}"))
                           ).rstrip("\n")
@@ -338,10 +336,6 @@ def _cell_verdict_markdown(per_cell: pd.DataFrame) -> str:
 def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme: Path | None = None) -> dict:
     """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root; with readme, also
     its generated block on the study."""
-    from .provenance import markdown_footer
-    from .report.markdown import markdown_table as _markdown
-    from .validation import InputError
-
     data = frames(cells, seeds, root)
     if REFERENCE not in data:
         raise InputError(f"the reference cell {REFERENCE} has no drops under {root}: run python -m solvers study")
@@ -405,8 +399,6 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     _chart(table, root / "statistical_work_precision.png", command)
     _detail_chart(table, root / "statistical_work_precision_detail.png", command)
     if readme is not None:
-        from .report.markdown import update_readme
-
         update_readme(readme, readme_block(table, ver, seeds), *README_MARKERS)
     return {"cells": table, "verdicts": ver}
 
@@ -426,9 +418,6 @@ def _chart(table: pd.DataFrame, path: Path, command: str) -> None:
     the declared margins (the TOST the verdicts use), a filled marker where the cell is equivalent at that
     distance; the failures only where some drop failed.  The detectability bands, every failure panel and
     the one-trajectory contrast are in the detail figure."""
-    from .report.equivalence import MARGIN_LENGTH, MARGIN_TIME
-    from .report.figures import _plt, save_figure
-
     plt = _plt()
 
     hs = list(dict.fromkeys(table["h_over_d"]))

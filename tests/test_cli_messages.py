@@ -47,12 +47,12 @@ def test_scheduler_without_the_dask_extra_names_the_extra(tmp_path, capsys, monk
 
 
 def test_an_internal_failure_exits_1_and_says_it_is_not_the_input(tmp_path, capsys, monkeypatch):
-    import solvers.report as tables
+    import solvers.__main__ as cli
 
     def broken(*a, **k):
         raise KeyError("a defect")
 
-    monkeypatch.setattr(tables, "write_report", broken)
+    monkeypatch.setattr(cli, "write_report", broken)  # the report the command calls fails inside
     (tmp_path / "drops").mkdir()
     assert main(["report", "--out", str(tmp_path)]) == 1
     err = one_line_error(capsys)

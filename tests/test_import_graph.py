@@ -107,3 +107,20 @@ def test_the_graph_reader_sees_both_kinds_of_arrow():
     assert "solvers.ensemble.store" in graph["solvers.ensemble.status"]  # module level, relative
     assert "solvers.ensemble.store_settings" in graph["solvers.ensemble.executors"]  # inside a function
     assert _cycles({"a": {"b"}, "b": {"a"}, "c": set()}) == [["a", "b"]]
+
+
+DEFERRED = {("solvers.mobility", "solvers.mobility.cuda")}  # the CUDA sums need numba-cuda and a GPU
+
+
+def test_own_imports_stand_at_module_level_but_where_a_dependency_is_deferred():
+    """An import of one of the package's own modules inside a function hides an arrow of the graph; with no
+    circle left, the only reason for one is to defer an optional dependency (said beside it)."""
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    inside = set()
+    for module, path in modules.items():
+        for fn in ast.walk(ast.parse(path.read_text())):
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for node in ast.walk(fn):
+                    if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("solvers")):
+                        inside.add((module, _resolve(module, path.name == "__init__.py", node)))
+    assert inside == DEFERRED

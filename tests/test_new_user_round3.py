@@ -294,7 +294,7 @@ def test_a_closed_pipe_is_quiet(tiny_store):
 def test_warnings_are_one_line_notes_and_a_failure_says_how_to_resume(tiny_store, tmp_path, capsys, monkeypatch):
     import warnings
 
-    import solvers.report as report
+    import solvers.__main__ as report  # the command's own binding of write_report
 
     s = copy_of(tiny_store, tmp_path)
 

@@ -28,12 +28,16 @@ def test_values_are_held_typed_and_keyed_as_before():
 
 
 def test_the_command_lines_choices_are_the_registries():
+    import argparse
+
+    def options(parser):
+        return {a.option_strings[0]: a for a in parser._actions if a.option_strings}
+
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices
-    for command in ("tables", "large-n"):
-        by_flag = {a.option_strings[0]: a for a in sub[command]._actions if a.option_strings}
-        assert tuple(by_flag["--backend"].choices) == tuple(BACKENDS)
-    tables = {a.option_strings[0]: a for a in sub["tables"]._actions if a.option_strings}
-    assert tuple(tables["--precision"].choices) == PRECISIONS
+    studies = next(a for a in sub["study"]._actions if isinstance(a, argparse._SubParsersAction)).choices
+    for parser in (sub["tables"], studies["large-n"]):
+        assert tuple(options(parser)["--backend"].choices) == tuple(BACKENDS)
+    assert tuple(options(sub["tables"])["--precision"].choices) == PRECISIONS
 
 
 def _stores():

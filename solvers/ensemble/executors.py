@@ -12,6 +12,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from ..validation import InputError, positive_int
 from .run import run_drop
+from .._jit import TARGET_ENV
+from .store import Store
+from .store_settings import refuse_new_settings
 
 
 def _init_worker(threads: int, parent: int) -> None:
@@ -56,8 +59,6 @@ def _worker_environment(target: str | None):
     """The environment the spawned workers inherit while the pool lives (the pool may spawn a worker at
     any submit), then as it was: TARGET_ENV set to `target` (None: this process's own choice) and
     WORKER_BLAS_THREADS."""
-    from .._jit import TARGET_ENV
-
     wanted = {_BLAS_THREADS_ENV: str(WORKER_BLAS_THREADS)}
     if target is not None:
         wanted[TARGET_ENV] = target
@@ -233,9 +234,6 @@ class DaskExecutor:
 
 def run_into(root, specs, executor=None, progress: bool = True) -> dict:
     """Run specs into the store at root, refusing settings other than those it holds; returns counts."""
-    from .store import Store
-    from .store_settings import refuse_new_settings
-
     store = Store(root)
     refuse_new_settings(store, specs)
     return run_ensemble(specs, store, executor, progress)
@@ -247,9 +245,6 @@ def run_plan(plan, executor=None, progress: bool = True) -> dict:
     whole plan: many stores neither pay a pool start each nor idle a worker at each store's last drop,
     and the caller's order decides what a run cut short leaves behind (the study interleaves its cells
     by rounds of seeds)."""
-    from .store import Store
-    from .store_settings import refuse_new_settings
-
     plan = [(str(root), spec) for root, spec in plan]
     stores = {root: Store(root) for root, _ in plan}
     for root, store in stores.items():

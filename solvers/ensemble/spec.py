@@ -15,11 +15,12 @@ from dataclasses import asdict, dataclass, field
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
 from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, SIZE_RULES, Backend, FiniteSize, PointForces, Precision,
-                        check_backend, check_precision,
+                        check_backend, check_precision, radius_for,
                         check_size, check_wall_model, model_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, nonnegative_int, positive_finite, positive_int
+from ..ladder import auto_model
 
 if TYPE_CHECKING:
     from .record import DropRecord
@@ -71,8 +72,7 @@ class DropSpec:
         if not self.scene.wall:
             object.__setattr__(self, "model", DEFAULT_WALL_MODEL)
         elif self.size != POINT_SIZE:
-            from ..mobility import radius_for
-
+            
             a = radius_for(self.size, self.scene.n_particles)
             if self.scene.h_over_d <= 0.5 + a:  # h/D > 0.5 is the point forces' rule: a sphere needs its radius
                 raise InputError(f"--h-over-d {self.scene.h_over_d:g}: spheres of size rule {self.size} at N = "
@@ -174,8 +174,6 @@ def resolve_model(model: str, h_over_d: float) -> str:
     """The wall rung a drop at h/D runs: `model` itself, or for "auto" the cheapest one the ladder's verdict
     allows there (solvers.ladder.auto_model)."""
     if model == AUTO_MODEL:
-        from ..ladder import auto_model
-
         return auto_model(h_over_d)
     return check_wall_model(model)
 
@@ -186,8 +184,6 @@ AUTO_MODEL = "auto"
 def start_exclusion(start: str, size: str, n_particles: int) -> float:
     """The initial cloud's minimum centre distance: 0 for the paper's uniform points, 2a for hard spheres
     (their own a, or with hard-I / hard-II that of the named rule's spheres, whatever this drop's model)."""
-    from ..mobility import radius_for
-
     if start not in STARTS:
         raise InputError(f"--start must be one of {', '.join(STARTS)}; got {start!r}")
     if start == UNIFORM_START:

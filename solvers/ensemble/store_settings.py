@@ -7,6 +7,7 @@ import math
 import os
 
 from ..validation import InputError
+from ..ladder import auto_model
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
@@ -52,8 +53,6 @@ def wall_model_conflict(held: dict, asked: dict | None = None) -> str | None:
     """Why drops with these wall rungs ({h/D: rung}, the store's and a run's) cannot share a store, or None.
     A store holds one wall model, as it holds one precision: the same rung at every wall distance, or the
     rung --model auto picks at each (free space has no wall, and holds every model's drops)."""
-    from ..ladder import auto_model
-
     both = {h: m for h, m in {**held, **(asked or {})}.items() if math.isfinite(h)}
     if len(set(both.values())) <= 1 or all(m == auto_model(h) for h, m in both.items()):
         return None

@@ -23,6 +23,7 @@ from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
 from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, SIZES, WALL_MODELS, FiniteSize, PointForces,
                      check_size, check_wall_model, radius_for, v0_in_d_per_tau)
 from .precision import PRECISIONS, Precision, check_precision
+from .drift import DriftSum
 
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
@@ -51,7 +52,7 @@ def check_backend(backend, here: bool = True) -> Backend:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     backend = Backend(backend)
     if backend == Backend.CUDA and here:
-        from .cuda import cuda_module
+        from .cuda import cuda_module  # deferred: the CUDA target needs numba-cuda and a GPU
 
         cuda_module()
     return backend
@@ -99,6 +100,4 @@ def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = P
     free = pair_sum(n, "free", precision, scale)
     if images == "none":
         return free
-    from .drift import DriftSum
-
     return DriftSum(free, scale)

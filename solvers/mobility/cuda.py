@@ -38,6 +38,7 @@ from ..validation import InputError
 from . import pairs
 from .pairs import rpy_constants
 from .precision import Layout
+from .cpu import WallLift
 
 TILE = 128  # threads per block = sources per shared-memory tile
 
@@ -184,8 +185,6 @@ class CudaSum:
     backend = "cuda"
 
     def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None):
-        from .cpu import WallLift
-
         self._cuda = cuda_module()
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
         self.layout = Layout(self.n, precision)

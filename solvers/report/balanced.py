@@ -21,12 +21,14 @@ import numpy as np
 import pandas as pd
 
 from .. import finite_size as study
-from ..ensemble.store import is_store
+from ..ensemble.store import Store, is_store
 from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from . import censored
 from .markdown import h_key, km_interval, markdown_table, num
 from .n_dependence import experiments
 from .paper import table as paper_table
+from ..scene import ball_points
+from ..provenance import markdown_footer
 
 UNIFORM, HARD = "uniform", "hard"
 POINT, SPHERES = "point forces", "spheres I"
@@ -44,8 +46,6 @@ def cell_paths(n: int, root: Path) -> dict:
 
 def frames(n: int, root: Path) -> dict:
     """{(start, model): frame} cut to the study's distances and seeds, with L_lab; {} unless all four hold drops."""
-    from ..ensemble.store import Store
-
     v0 = v0_in_d_per_tau(radius_for("I", n), n)
     out = {}
     for cell, path in cell_paths(n, root).items():
@@ -140,8 +140,6 @@ def describe_starts(n: int, seeds: int = STARTS_SAMPLE_SEEDS) -> pd.DataFrame:
     """Uniform against hard clouds (model I's 2a) on the same seeds: count variance over mean in balls of
     SMALL_BALL about interior points, the variance of the count in a half ball (a plane through the centre),
     and the fraction in the outer shell against the uniform expectation."""
-    from ..scene import ball_points
-
     rng = np.random.default_rng(41)
     probes = rng.uniform(-1, 1, (4000, 3))
     probes = probes[np.linalg.norm(probes, axis=1) < 0.5 - SMALL_BALL][:200]  # ball centres wholly inside
@@ -211,8 +209,6 @@ def markdown(cells_t: pd.DataFrame, effects: pd.DataFrame, starts: pd.DataFrame,
 
 def report(root: Path, command: str = "") -> pd.DataFrame:
     """The 2 x 2 at every N whose four cells hold drops, into root; returns the effects table."""
-    from ..provenance import markdown_footer
-
     root = Path(root)
     cells_t, effects, starts, pairing = [], [], [], []
     for n in sorted(study.SEEDS):

@@ -6,8 +6,10 @@ import math
 import numpy as np
 
 from ..breakup import PATH_DT
-from .comparison import ALONG_WALL_NULL, paths
-from .statistics import inv_h
+from .comparison import ALONG_WALL_NULL, broken, paths
+from .statistics import KM_CONFIDENCE, inv_h, kaplan_meier, kaplan_meier_band, survival_frame
+from .markdown import h_key
+from . import paper
 
 
 def save_figure(plt, fig, out_dir, name: str, command: str) -> None:
@@ -90,8 +92,6 @@ def migration_figure(df, out_dir, command):
 
 def survival_curve(ax, g, colour, label: str) -> None:
     """One Kaplan-Meier step curve of a survival_frame's rows (censored at T_k), held flat to the last time."""
-    from .statistics import kaplan_meier
-
     t, s = kaplan_meier(g["t"], g["event"])
     ax.step(np.append(t, g["t"].max()), np.append(s, s[-1]), where="post", color=colour, label=label)
 
@@ -108,9 +108,6 @@ def survival_figure(df, out_dir, command):
     """Kaplan-Meier per h/D as small multiples, each with its 95 % pointwise band, the farthest distance drawn
     thin in every other panel for reference (censored at T_k); one curve per panel, so no shade has to be told
     from another."""
-    from .markdown import h_key
-    from .statistics import KM_CONFIDENCE, kaplan_meier_band, survival_frame
-
     sf = survival_frame(df)
     hs = sorted(set(sf["h_over_d"]), reverse=True)
     if not hs:
@@ -189,8 +186,6 @@ def fits_figure(t4, linearity, paper_fits, out_dir, command):
 
 def lntime_histograms_figure(df, skew, out_dir, command):
     """ln T per h/D on one page, each with the normal of the same mean and SD, and both skewnesses."""
-    from .comparison import broken
-
     b = broken(df)
     hs = sorted(set(b["h_over_d"].astype(float)), reverse=True)
     if len(hs) < 2:
@@ -312,8 +307,6 @@ def report_figures(df, t4, sens, extra, out_dir, command) -> None:
     migration_figure(df, out_dir, command)
     survival_figure(df, out_dir, command)
     if "linearity" in extra:
-        from . import paper
-
         fits_figure(t4, extra["linearity"], paper.table("fits"), out_dir, command)
     if "skewness" in extra:
         lntime_histograms_figure(df, extra["skewness"], out_dir, command)

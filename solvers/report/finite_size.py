@@ -35,15 +35,19 @@ import pandas as pd
 from scipy import stats
 
 from .. import finite_size as study
-from ..ensemble.store import is_store
+from ..ensemble.store import Store, is_store
 from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from .cells import cell_row
 from .ladder import paired
 from .comparison import ALONG_WALL_DEG, EXPERIMENT, broken
 from .equivalence import equivalence_columns, margin_words
-from .markdown import h_key, markdown_table
+from .markdown import h_key, markdown_table, update_readme
 from .n_dependence import _mean_sem, experiments
-from .statistics import lifetimes
+from .statistics import kaplan_meier, lifetimes
+from ..scene import ball_points
+from .figures import save_figure
+from ..provenance import markdown_footer
+from . import balanced
 
 DIRECTION_Z = 1.959963984540054  # two-sided 95 %
 FIGURE_MIN_DROPS = 20  # a cell is drawn once it holds this many drops at a distance
@@ -54,8 +58,6 @@ TOWARD, AWAY, NOT_DETECTABLY = "toward the experiments", "away from the experime
 
 def _frames(root: Path) -> dict:
     """{phase: (spheres frame, point frame)} over the phase's distances and the seeds both hold."""
-    from ..ensemble.store import Store
-
     out = {}
     for ph in study.SPHERE_PHASES + tuple(p for p in study.BALANCED_PHASES if p.size != POINT_SIZE):
         path = ph.path(root)
@@ -114,8 +116,6 @@ def initial_overlap(n_particles: int, radius: float, seeds, exclusion: float = 0
     paper's protocol places the points uniformly at random, with no excluded volume (about 1 - exp(-8 phi)
     at volume fraction phi)."""
     from scipy.spatial import cKDTree
-
-    from ..scene import ball_points
 
     hit = []
     for seed in seeds:
@@ -308,9 +308,6 @@ def figure(root: Path, command: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .figures import save_figure
-    from .statistics import kaplan_meier
-
     frames = _frames(root)
     if not frames:
         return
@@ -354,9 +351,6 @@ def figure(root: Path, command: str) -> None:
 
 
 def report(root: Path, command: str, readme: Path | None = None) -> None:
-    from ..provenance import markdown_footer
-    from .markdown import update_readme
-
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     table, shifts = compare(root)
@@ -365,8 +359,6 @@ def report(root: Path, command: str, readme: Path | None = None) -> None:
     (root / "README.md").write_text(markdown(table, shifts, command) + "\n![finite size](finite_size.png)\n"
                                     + markdown_footer(command))
     figure(root, command)
-    from . import balanced
-
     balanced.report(root, command)  # issue 41's start x model design, where its four cells hold drops
     if readme is not None:
         update_readme(readme, block(table, shifts, root), *README_MARKERS)

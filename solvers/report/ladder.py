@@ -25,12 +25,14 @@ import numpy as np
 import pandas as pd
 
 from .. import ladder_study as study
-from ..ensemble.store import is_store
+from ..ensemble.store import Store, is_store
 from .cells import UNRECORDED_CPU, cell_row, cost_cpu
 from .comparison import broken
 from . import equivalence as eq
 from .equivalence import equivalence_columns
-from .markdown import h_key, markdown_table
+from .markdown import h_key, markdown_table, update_readme
+from ..provenance import markdown_footer
+from ..validation import InputError
 
 README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
                   "<!-- ladder:end -->")
@@ -41,8 +43,6 @@ NOT_JUDGED = "not judged: cell still filling"
 
 def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.REFERENCE_STORE):
     """{rung: frame} of each rung's drops and the reference's frame, both cut to the ladder's h/D and seeds."""
-    from ..ensemble.store import Store
-
     def cut(df):
         if df.empty:
             return df
@@ -249,13 +249,9 @@ def block(table: pd.DataFrame, seeds: int, root: Path) -> str:
 
 
 def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None) -> pd.DataFrame:
-    from ..provenance import markdown_footer
-    from .markdown import update_readme
-
     root = Path(root)
     table = compare(seeds, root)
     if table.empty:  # say so: "report written" over nothing would leave an older ladder.md looking current
-        from ..validation import InputError
 
         raise InputError(f"no model-ladder drops under {root} (nor the reference's at these seeds): nothing to "
                          f"report; run python -m solvers ladder --root {root}")

@@ -13,6 +13,7 @@ import pandas as pd
 
 from ..mobility.models import DEFAULT_WALL_MODEL, POINT_SIZE
 from ..validation import InputError
+from ..protocol import PAPER_ATOL, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 
 
 def h_key(h) -> str:
@@ -107,8 +108,6 @@ SIGMA_CAVEAT = "\u2020"  # marks each sigma column of a run not at the paper's s
 
 def protocol_differences(settings: dict) -> list[str]:
     """How a store's settings differ from the paper's protocol (empty: it is the paper's)."""
-    from ..protocol import PAPER_ATOL, PAPER_N, PAPER_RTOL, PAPER_T_MAX
-
     paper = {"n_particles": PAPER_N, "t_max": PAPER_T_MAX, "method": "ode113", "rtol": PAPER_RTOL,
              "atol": PAPER_ATOL, **PAPER_DEFAULTS}
     out = []

@@ -37,10 +37,13 @@ from scipy import stats
 from . import paper
 from .comparison import ALONG_WALL_DEG, broken
 from .comparison import EXPERIMENT as ALONG_WALL_EXPERIMENT
-from .figures import save_figure
-from .markdown import h_key, km_interval
-from .statistics import km_quantile, km_times, lifetimes
+from .figures import _plt, save_figure, survival_axes, survival_curve
+from .markdown import h_key, km_interval, markdown_table
+from .statistics import km_quantile, km_times, lifetimes, survival_frame
 from ..mobility import radius_for, v0_in_d_per_tau
+from .equivalence import equivalence_columns
+from .ladder import paired
+from .tables import variant_frames
 
 LAB_SIZES = ("I", "II")  # the paper's radius rules, each giving V0 at N
 # How the experiments' Table II averages T.  The paper's text (Sec. IV, after its Fig. of the T statistics):
@@ -181,9 +184,6 @@ def tolerance_shift(cell: dict[int, pd.DataFrame], reference: dict[int, pd.DataF
     (L - V0 T)/D and of the geometric-mean T from the reference on the seeds both hold, with 90 % intervals
     and the two one-sided tests against the margins declared in equivalence.py; the failures; the log-rank
     p; and the per-seed correlation (the seeds start from the same clouds)."""
-    from .equivalence import equivalence_columns
-    from .ladder import paired
-
     rows = []
     for n_particles, c_all in sorted(cell.items()):
         if n_particles not in reference:
@@ -242,8 +242,6 @@ def variant_trends(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
     and step between successive sizes: the change of mean ln T and of mean (L - V0 T)/D over broken drops,
     with its standard error (the sizes are independent samples) and z, and the Kaplan-Meier median of T at
     both ends.  A size enters a variant's rows only where its drops ran with the variants (sensitivity)."""
-    from .tables import variant_frames
-
     per_variant: dict[str, dict[int, pd.DataFrame]] = {}
     for n_particles, df in frames.items():
         per_variant.setdefault(MAIN_DETECTOR, {})[n_particles] = df
@@ -526,8 +524,6 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
         "h at T / D": [pm(r["h_at_T"], r["h_at_T_err"], ".2f") for _, r in table.iterrows()],
         "split − T (median)": table["split_after_T_median"],
         "nfev per τ": table["nfev_per_tau_median"]})
-    from .markdown import markdown_table
-
     lines = [f"Held: {held}. `results/large_n/n_dependence.md` has every column with its error.", "",
              markdown_table(rows).rstrip("\n"), ""]
     for _, r in laws.iterrows():
@@ -584,9 +580,6 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
 def survival_by_n(frames: dict[int, pd.DataFrame], out_dir, command: str) -> None:
     """Kaplan-Meier survival of the drops against t, one curve per N, one panel per h/D
     (survival_by_n.png): the censoring at T_k and the shift of T with N in one picture."""
-    from .figures import _plt, survival_axes, survival_curve
-    from .statistics import survival_frame
-
     plt = _plt()
     sfs = {n: survival_frame(df) for n, df in sorted(frames.items())}
     hs = sorted({h for sf in sfs.values() for h in sf["h_over_d"]}, reverse=True)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..breakup import fragments
+from ..breakup import BreakupDetector, fragments
 from ..ensemble.record import DropRecord
 from ..validation import InputError
 
@@ -40,8 +40,6 @@ def pick(records: list[DropRecord], count: int, min_fragments: int = 2) -> list[
 
 def stored_views(store, records: list[DropRecord]) -> list[tuple[DropRecord, list]]:
     """For each record its stored (t, positions) at T - 100, T, split, confirmation; refuses a drop without."""
-    from ..breakup import BreakupDetector
-
     rows = []
     for rec in records:
         shots = store.snapshots(rec)

@@ -15,12 +15,12 @@ from .figures import report_figures
 from .markdown import markdown_table as _markdown
 from .markdown import SIGMA_CAVEAT, protocol_differences, readme_markers, seed_coverage, summary_markdown, update_readme
 from .beyond import comparison_tables
-from .tables import fits, sensitivity, table3, table4
+from .tables import broken_then_failed, fits, sensitivity, table3, table4
+from ..provenance import markdown_footer, write_json
+from .comparison import migration_all_particles
 
 
 def _left_out_note(df: pd.DataFrame) -> list[str]:
-    from .tables import broken_then_failed
-
     lines = broken_then_failed(df)
     if not lines:
         return []
@@ -30,8 +30,6 @@ def _left_out_note(df: pd.DataFrame) -> list[str]:
 
 def write_report(store, out_dir: Path, command: str, readme: Path | None = None) -> dict:
     """Write table3/table4/fits as CSV and Markdown, and the figures, into out_dir."""
-    from ..provenance import markdown_footer, write_json
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     df = store.frame()
@@ -48,8 +46,6 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     ft = fits(df, t4)
     sens = sensitivity(df)
     extra = comparison_tables(df, t4, t3)
-    from .comparison import migration_all_particles
-
     extra["migration_all"] = migration_all_particles(df, store)
     settings = df.iloc[0][["n_particles", "method", "rtol", "atol", "dt", "t_max"]].to_dict()
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
