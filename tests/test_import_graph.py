@@ -5,6 +5,7 @@ floor up."""
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "solvers"
@@ -26,6 +27,7 @@ def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
+@functools.lru_cache(maxsize=1)
 def imports() -> dict[str, set[str]]:
     """{module: the solvers modules it imports}, every import statement counted wherever it stands."""
     modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}

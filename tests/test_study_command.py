@@ -51,6 +51,7 @@ class InProcess:
             on_done(run_drop(s))
 
 
+@pytest.mark.slow
 def test_status_and_compact_of_a_studys_root(tmp_path, capsys):
     """The ladder's rung stores under a fresh root: status names each; compact folds each finished one and
     leaves the one in flight."""
