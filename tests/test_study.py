@@ -4,6 +4,7 @@ from __future__ import annotations
 import pytest
 
 from solvers import study
+from solvers.report import work_precision_figures
 from solvers.__main__ import main
 
 CELLS = "ode113_rtol1e-5_float64,ode113_rtol1e-2_mixed,abm4_dt0.2_mixed,ode113_rtol1e-3_float64"
@@ -117,8 +118,8 @@ def test_the_trajectory_contrast_reads_the_study_methods_and_is_skipped_without_
             for m, s in (("ode113", 0), ("dop853", 0), ("abm4", -1))]
     path = tmp_path / "work_precision.json"
     path.write_text(json.dumps({"rows": rows}))
-    assert list(study._trajectory_rows(path)["method"]) == ["ode113"]  # not the reference method, not a failure
-    assert study._trajectory_rows(tmp_path / "absent.json").empty
+    assert list(work_precision_figures._trajectory_rows(path)["method"]) == ["ode113"]  # not the reference method, not a failure
+    assert work_precision_figures._trajectory_rows(tmp_path / "absent.json").empty
     assert study.BY_NAME["abm4_dt0.2_mixed"].label == "dt 0.2" and study.BY_NAME[study.REFERENCE].label == "rtol 1e-05"
 
 
