@@ -25,6 +25,8 @@ from .studies import Study
 from .ensemble import Store, make_specs
 from .provenance import markdown_footer
 from .report import n_dependence as nd
+from .report import n_dependence_page as page
+from .report import tolerance_shift
 from .report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
 from .report.markdown import h_key, markdown_table, update_readme
 from .validation import InputError
@@ -93,7 +95,7 @@ def tolerance_report(sizes, root: Path, command: str = "", reference_root: Path 
     """tolerance_shift.csv/.md in root: the sizes run at another rtol (issue 31) against the paper's
     tolerance in reference_root, on the seeds both hold, against the declared margins."""
     cell, ref = frames(sizes, root, None), frames(sizes, reference_root, None)
-    table = nd.tolerance_shift(cell, ref)
+    table = tolerance_shift.tolerance_shift(cell, ref)
     root = Path(root)
     table.to_csv(root / "tolerance_shift.csv", index=False)
     planned = {s.n_particles: s.seeds for s in sizes}
@@ -147,7 +149,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     # a root of reruns with the variants (large-n --sensitivity) is checked against the stored drops it repeats
     rerun = {n: df for n, df in data.items()
              if n != PAPER_N and "sensitivity" in df and df["sensitivity"].fillna(False).astype(bool).any()}
-    reruns = (nd.rerun_matches(rerun, frames(sizes, ROOT, None))
+    reruns = (tolerance_shift.rerun_matches(rerun, frames(sizes, ROOT, None))
               if rerun and Path(root).resolve() != ROOT.resolve() else pd.DataFrame())
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -196,12 +198,12 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
              markdown_table(reruns), ""] if len(reruns) else []),
           markdown_footer(command)]
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
-    nd.figure(table, root, command, lab)
-    nd.survival_by_n(data, root, command)
+    page.figure(table, root, command, lab)
+    page.survival_by_n(data, root, command)
     if readme is not None:
         planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
         held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
                             + " drops" for n, df in sorted(data.items()))
-        update_readme(readme, nd.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line,
-                      *nd.README_MARKERS)
+        update_readme(readme, page.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line,
+                      *page.README_MARKERS)
     return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet, "t_quantiles": dip}

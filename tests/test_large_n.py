@@ -9,6 +9,7 @@ import pytest
 
 from solvers.__main__ import main
 from solvers.report import n_dependence as nd
+from solvers.report import tolerance_shift
 from solvers.report import paper
 
 SEED = 20261213
@@ -247,21 +248,21 @@ def test_the_tolerance_shift_is_judged_on_the_seeds_both_hold():
     ref = synthetic(2800, rng, drops=60)
     cell = ref[ref["seed"] < 50].copy()  # the same drops on 50 of the reference's 60 seeds ...
     cell["time"] *= 1.02  # ... 2 % later
-    t = nd.tolerance_shift({2800: cell}, {2800: ref})
+    t = tolerance_shift.tolerance_shift({2800: cell}, {2800: ref})
     assert list(t["seeds"]) == [50, 50] and len(t) == 2
     assert np.allclose(t["T_shift"], 0.02, atol=1e-12)  # exactly: the reference is cut to the cell's seeds
     assert np.allclose(t["L_shift"], 0.0, atol=1e-12)
     assert t["L_equivalent"].all() and t["T_equivalent"].all()  # within +-8 % and +-12 %
     assert not t["failures_within_margin"].any()  # 50 a side cannot show a 2-point failure margin
     assert (t["rho_lnT"] > 0.99).all()  # the same clouds, the same times
-    assert nd.tolerance_shift({1400: cell}, {2800: ref}).empty  # no reference at that N: nothing compared
+    assert tolerance_shift.tolerance_shift({1400: cell}, {2800: ref}).empty  # no reference at that N: nothing compared
 
 
 def test_a_rerun_is_checked_against_the_stored_outcomes():
     rng = np.random.default_rng(SEED)
     stored = synthetic(1400, rng)
     rerun = stored[stored["seed"] < 10].copy()
-    assert nd.rerun_matches({1400: rerun}, {1400: stored}).iloc[0][["shared_drops", "identical"]].tolist() == [20, 20]
+    assert tolerance_shift.rerun_matches({1400: rerun}, {1400: stored}).iloc[0][["shared_drops", "identical"]].tolist() == [20, 20]
     rerun.loc[rerun.index[3], "time"] += 2.0  # one outcome moved: named
-    r = nd.rerun_matches({1400: rerun}, {1400: stored}).iloc[0]
+    r = tolerance_shift.rerun_matches({1400: rerun}, {1400: stored}).iloc[0]
     assert r["identical"] == 19 and r["differing"] == f"h/D inf seed {int(rerun.iloc[3]['seed'])}"
