@@ -11,7 +11,7 @@ import pytest
 from reference import statistics_by_hand as by_hand
 from solvers import load_store
 from solvers.paths import committed
-from solvers.report import claims
+from solvers.report import claims, claims_table
 from solvers.report import statistics as st
 from solvers.report.equivalence import TOST_Z, failed_difference_bound
 
@@ -62,8 +62,8 @@ def test_holm_is_multipletests_and_leaves_nan_out():
     rng = np.random.default_rng(20261221)
     p = rng.uniform(0, 0.2, 40)
     p[[3, 17]] = np.nan
-    assert np.allclose(claims.holm(p), by_hand.holm(p), rtol=REL, equal_nan=True)
-    assert np.isnan(claims.holm(p)[[3, 17]]).all()
+    assert np.allclose(claims_table.holm(p), by_hand.holm(p), rtol=REL, equal_nan=True)
+    assert np.isnan(claims_table.holm(p)[[3, 17]]).all()
 
 
 def test_weighted_fit_is_polyfits(ensemble):

@@ -8,6 +8,7 @@ import pandas as pd
 
 from ..breakup import VARIANTS
 from . import claims, comparison
+from .claims_table import claims_table
 from .markdown import h_key as _h_key
 from .statistics import cumulative_incidence, km_times, lifetimes, restricted_mean
 from .tables import table3, table4, variant_frames
@@ -56,7 +57,7 @@ def comparison_tables(df: pd.DataFrame, t4: pd.DataFrame, t3: pd.DataFrame | Non
     lt = claims.lntime_vs_length(df)
     orient, trends, mig = comparison.orientation(df), comparison.orientation_trends(df), comparison.migration(df)
     return {
-        "claims": claims.claims_table(df, t4, orient, trends, mig),
+        "claims": claims_table(df, t4, orient, trends, mig),
         "linearity": claims.linearity(t4),
         "lntime_vs_length": lt,
         "spread": claims.spread(df),
