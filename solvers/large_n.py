@@ -18,11 +18,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from .ensemble.store import is_store
+from .ensemble.store import cut_frame
 from .paths import committed, shown
 from .protocol import EXPERIMENT_H, PAPER_N, PAPER_T_MAX
 from .studies import Study
-from .ensemble import Store, make_specs
+from .ensemble import make_specs
 from .provenance import markdown_footer
 from .report import n_dependence as nd
 from .report import n_dependence_page as page
@@ -77,18 +77,8 @@ def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
     paths = {s.n_particles: s.path(root) for s in sizes}
     if base is not None:
         paths = {PAPER_N: Path(base), **paths}
-    out = {}
-    for n, path in paths.items():
-        if not is_store(path):
-            continue
-        df = Store(path).frame()
-        if df.empty:
-            continue
-        df["h_over_d"] = df["h_over_d"].astype(float)
-        df = df[df["h_over_d"].isin(list(LARGE_N_H)) & (df["n_particles"] == n)]
-        if not df.empty:
-            out[n] = df
-    return out
+    out = {n: cut_frame(path, LARGE_N_H, n_particles=n) for n, path in paths.items()}
+    return {n: df for n, df in out.items() if not df.empty}
 
 
 def tolerance_report(sizes, root: Path, command: str = "", reference_root: Path = ROOT) -> pd.DataFrame:

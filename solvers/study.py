@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .ensemble.store import Store, is_store
+from .ensemble.store import cut_frame
 from .provenance import markdown_footer
 from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
@@ -50,19 +50,8 @@ def fastest_equivalent(verdicts: pd.DataFrame, cells_table: pd.DataFrame) -> str
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:
     """Each cell's drops at the study's h/D and seeds (a shared store contributes only those rows)."""
-    out = {}
-    for cell in cells:
-        path = cell.path(root)
-        if not is_store(path):
-            continue
-        df = Store(path).frame()
-        if df.empty:
-            continue
-        df["h_over_d"] = df["h_over_d"].astype(float)
-        df = df[df["h_over_d"].isin(list(h_values)) & (df["seed"] < seeds)]
-        if not df.empty:
-            out[cell.name] = df
-    return out
+    out = {c.name: cut_frame(c.path(root), h_values, seeds) for c in cells}
+    return {name: df for name, df in out.items() if not df.empty}
 
 
 def complete(table: pd.DataFrame, seeds: int) -> pd.Series:

@@ -352,6 +352,27 @@ def atomic_write(path: Path, write, suffix: str = ".tmp") -> None:
         tmp.unlink(missing_ok=True)
 
 
+def cut_frame(path, h_values=None, seeds: int | None = None, n_particles: int | None = None) -> "pd.DataFrame":
+    """The one reader of a study's cell: the store's drops (Store.frame, h_over_d as float) at these h/D, with
+    seeds below `seeds` and of N = n_particles where given; an empty frame where path holds none."""
+    import pandas as pd
+
+    if not is_store(path):
+        return pd.DataFrame()
+    df = Store(path).frame()
+    if df.empty:
+        return df
+    df["h_over_d"] = df["h_over_d"].astype(float)
+    keep = pd.Series(True, index=df.index)
+    if h_values is not None:
+        keep &= df["h_over_d"].isin(list(h_values))
+    if seeds is not None:
+        keep &= df["seed"] < seeds
+    if n_particles is not None:
+        keep &= df["n_particles"] == n_particles
+    return df if keep.all() else df[keep]
+
+
 def load_store(path) -> "pd.DataFrame":
     """Every drop of the store at `path` as a pandas DataFrame, one row per drop: its settings, how the run
     ended and the detector's outcome; the list fields (z_path: [t, z] pairs every 10 tau; fragment_sizes)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .. import finite_size as study
-from ..ensemble.store import Store, is_store
+from ..ensemble.store import cut_frame
 from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from . import censored
 from .markdown import h_key, km_interval, markdown_table, num
@@ -49,15 +49,10 @@ def frames(n: int, root: Path) -> dict:
     v0 = v0_in_d_per_tau(radius_for("I", n), n)
     out = {}
     for cell, path in cell_paths(n, root).items():
-        if not is_store(path):
+        df = cut_frame(path, study.H_VALUES, study.SEEDS[n])
+        if df.empty:  # no drops at the study's distances and seeds: as good as absent
             return {}
-        df = Store(path).frame()
-        if df.empty:
-            return {}
-        df["h_over_d"] = df["h_over_d"].astype(float)
-        df = df[df["h_over_d"].isin(list(study.H_VALUES)) & (df["seed"] < study.SEEDS[n])].copy()
-        df["L_lab"] = df["length"].astype(float) + v0 * df["time"].astype(float)
-        out[cell] = df
+        out[cell] = df.assign(L_lab=df["length"].astype(float) + v0 * df["time"].astype(float))
     return out
 
 

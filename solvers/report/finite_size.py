@@ -35,7 +35,7 @@ import pandas as pd
 from scipy import stats
 
 from .. import finite_size as study
-from ..ensemble.store import Store, is_store
+from ..ensemble.store import cut_frame, is_store
 from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from .cells import cell_row
 from .ladder import paired
@@ -60,18 +60,10 @@ def _frames(root: Path) -> dict:
     """{phase: (spheres frame, point frame)} over the phase's distances and the seeds both hold."""
     out = {}
     for ph in study.SPHERE_PHASES + tuple(p for p in study.BALANCED_PHASES if p.size != POINT_SIZE):
-        path = ph.path(root)
-        ref_path = study.POINT_STORES[ph.n_particles]
-        if not is_store(path) or not is_store(ref_path):
-            continue
-        cell = Store(path).frame()
-        if cell.empty:
-            continue
-        ref = Store(ref_path).frame()
-        for df in (cell, ref):
-            df["h_over_d"] = df["h_over_d"].astype(float)
-        ref = ref[ref["h_over_d"].isin(list(study.H_VALUES)) & (ref["seed"] < study.SEEDS[ph.n_particles])]
-        out[ph] = (cell, ref)
+        cell = cut_frame(ph.path(root))
+        ref = cut_frame(study.POINT_STORES[ph.n_particles], study.H_VALUES, study.SEEDS[ph.n_particles])
+        if not cell.empty and is_store(study.POINT_STORES[ph.n_particles]):
+            out[ph] = (cell, ref)
     return out
 
 

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from .. import ladder_study as study
-from ..ensemble.store import Store, is_store
+from ..ensemble.store import cut_frame
 from .cells import UNRECORDED_CPU, cell_row, cost_cpu
 from .comparison import broken
 from . import equivalence as eq
@@ -43,21 +43,8 @@ NOT_JUDGED = "not judged: cell still filling"
 
 def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.REFERENCE_STORE):
     """{rung: frame} of each rung's drops and the reference's frame, both cut to the ladder's h/D and seeds."""
-    def cut(df):
-        if df.empty:
-            return df
-        df = df.copy()
-        df["h_over_d"] = df["h_over_d"].astype(float)
-        return df[df["h_over_d"].isin(list(study.LADDER_H)) & (df["seed"] < seeds)]
-
-    out = {}
-    for rung in rungs:
-        path = study.store_path(rung, root)
-        if is_store(path):
-            df = cut(Store(path).frame())
-            if not df.empty:
-                out[rung] = df
-    return out, cut(Store(reference).frame())
+    out = {rung: cut_frame(study.store_path(rung, root), study.LADDER_H, seeds) for rung in rungs}
+    return {r: df for r, df in out.items() if not df.empty}, cut_frame(reference, study.LADDER_H, seeds)
 
 
 def paired(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
