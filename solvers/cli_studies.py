@@ -44,6 +44,12 @@ def legacy_argv(argv: list[str]) -> list[str]:
     return ["study", LEGACY[argv[0]], action, *[a for a in rest if a != "--report-only"]]
 
 
+def _common(sp, name: str, what: str, scheduler: bool = False) -> None:
+    """What every study's parser has: the action, and the options every study shares, its root its Study's."""
+    _action(sp)
+    _study_options(sp, STUDIES[name].root, what, scheduler=scheduler)
+
+
 def _action(sp) -> None:
     sp.add_argument("action", choices=ACTIONS,
                     help="run: run or extend the stores, then the report; report: the report alone; status: what "
@@ -61,8 +67,7 @@ def add_study_parsers(sub) -> None:
                                     "then cells.md, verdicts.csv and the chart in --root.")
     st.add_argument("--seeds", type=int, default=300, help="seeds 0..S-1 per cell and h/D (default: 300)")
     st.add_argument("--cells", help="comma list of cell names (default: all; see solvers/study.py)")
-    _action(st)
-    _study_options(st, Path("results") / "statistics", "cells'", scheduler=True)
+    _common(st, "work-precision", "cells'", scheduler=True)
     st.add_argument("--n-particles", type=int, default=PAPER_N, help="particles per drop (default: %d)" % PAPER_N)
     st.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     lad = names.add_parser("ladder", help="the model-ladder study (cheaper wall models at h/D = 30, 10, 5)",
@@ -72,8 +77,7 @@ def add_study_parsers(sub) -> None:
     lad.add_argument("--seeds", type=int, help="seeds 0..S-1 per rung and h/D (default: the study's %d)"
                                                % LADDER_SEEDS)
     lad.add_argument("--rungs", help="comma list of rungs (default: none,drift)")
-    _action(lad)
-    _study_options(lad, Path("results") / "model_ladder", "rungs'")
+    _common(lad, "ladder", "rungs'")
     fs = names.add_parser("finite-size", help="the finite-size study (RPY spheres, the paper's models I and II)",
                         description="Spheres of the paper's radius rules (solvers/finite_size.py) at N = 700 and "
                                     "2800, h/D = inf and 1.77, resumable, on the seeds of the point-force stores "
@@ -81,16 +85,14 @@ def add_study_parsers(sub) -> None:
     fs.add_argument("--phases", help="comma list of phases (default: every phase, in this order: %s)"
                                      % ",".join(c.name for c in FINITE_SIZE.cells))
     fs.add_argument("--seeds", type=int, help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
-    _action(fs)
-    _study_options(fs, Path("results") / "finite_size", "phases'")
+    _common(fs, "finite-size", "phases'")
     ln = names.add_parser("large-n", help="the particle-number study (N = 1400, 2800, 7100)",
                         description="The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in "
                                     "its own store under --root; N = 700 comes from --base. Then n_dependence.md, "
                                     "power laws, the laboratory-frame comparison and the figure in --root.")
     ln.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/large_n.py)")
     ln.add_argument("--seeds", type=int, help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
-    _action(ln)
-    _study_options(ln, Path("results") / "large_n", "sizes'", scheduler=True)
+    _common(ln, "large-n", "sizes'", scheduler=True)
     ln.add_argument("--base",
                     help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
     ln.add_argument("--backend", choices=tuple(BACKENDS), default="cpu", help="where the velocity sums run")
