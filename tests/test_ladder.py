@@ -112,3 +112,26 @@ def test_auto_runs_the_paper_protocol_drop_for_drop_as_full_images_while_no_rung
     auto = make_specs(700, h, 2, model="auto", sensitivity=True)
     blake = make_specs(700, h, 2, sensitivity=True)
     assert [s.key for s in auto] == [s.key for s in blake]
+
+
+def test_lost_drops_say_whether_the_rung_lost_the_long_lived_drops():
+    """Issue 41.6: the seeds a rung lost are compared in full images with the seeds it kept; where the lost
+    seeds are exactly the long-lived ones the log-rank p is small and their median T the larger."""
+    import numpy as np
+    import pandas as pd
+
+    from solvers.report.ladder import lost_drops
+
+    rng = np.random.default_rng(20261221)
+    n = 60
+    T = np.sort(rng.uniform(100, 1000, n))  # seed k breaks at T[k]: the last 15 seeds live longest
+    ref = pd.DataFrame({"seed": np.arange(n), "h_over_d": 30.0, "status": 1, "broke": True, "time": T,
+                        "t_final": T})
+    cell = ref.assign(status=np.where(np.arange(n) >= n - 15, -1, 1))
+    table = pd.DataFrame([{"rung": "none", "h_over_d": 30.0, "time_shift_pct": -7.0, "failure_bias_time_pct": -6.0}])
+    row = lost_drops(table, {"none": cell}, ref).iloc[0]
+    assert row["failed"] == 15 and row["T_shift_predicted_pct"] == -6.0
+    assert row["km_median_T_full_images_lost_seeds"] > row["km_median_T_full_images_kept_seeds"]
+    assert row["logrank_p_lost_vs_kept"] < 1e-3
+    shuffled = cell.assign(status=rng.permutation(cell["status"].to_numpy()))  # lost at random
+    assert lost_drops(table, {"none": shuffled}, ref).iloc[0]["logrank_p_lost_vs_kept"] > 1e-3

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from .. import ladder_study as study
 from ..ensemble.store import cut_frame
@@ -33,6 +34,7 @@ from .equivalence import equivalence_columns
 from .markdown import h_key, markdown_table, update_readme
 from ..provenance import markdown_footer
 from ..validation import InputError
+from .statistics import km_times, lifetimes
 
 README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
                   "<!-- ladder:end -->")
@@ -235,6 +237,34 @@ def block(table: pd.DataFrame, seeds: int, root: Path) -> str:
     return "\n".join(lines)
 
 
+def lost_drops(table: pd.DataFrame, cells: dict, ref: pd.DataFrame) -> pd.DataFrame:
+    """Is a rung's shift of T the drops it loses?  Per rung and h/D: the measured T shift beside the shift its
+    failures alone would make in full images (failure_bias_time_pct: each failure removes a drop full images
+    have not yet seen break, cells.failure_censoring_shift), and whether the full-image drops on the seeds
+    the rung lost are longer-lived than the others (each group's Kaplan-Meier median T, and the log-rank p).
+    Were the lost drops the long-lived ones, the prediction would match the shift and that p would be small.
+    cells, ref: frames() of the rungs and of full images."""
+    rows = []
+    for _, t in table.iterrows():
+        cell = cells.get(t["rung"])
+        if cell is None:
+            continue
+        h = float(t["h_over_d"])
+        c, r = cell[cell["h_over_d"] == h], ref[ref["h_over_d"] == h]
+        lost = set(c.loc[c["status"] < 0, "seed"])
+        on_lost, on_kept = r[r["seed"].isin(lost)], r[~r["seed"].isin(lost)]
+        row = {"rung": t["rung"], "h_over_d": t["h_over_d"], "drops": len(c), "failed": len(lost),
+               "T_shift_pct": t.get("time_shift_pct"), "T_shift_predicted_pct": t.get("failure_bias_time_pct"),
+               "km_median_T_full_images_lost_seeds": float("nan"), "km_median_T_full_images_kept_seeds": float("nan"),
+               "logrank_p_lost_vs_kept": float("nan")}
+        if len(on_lost) >= 2 and len(on_kept) >= 2:
+            row["km_median_T_full_images_lost_seeds"] = km_times(lifetimes(on_lost))["median"]
+            row["km_median_T_full_images_kept_seeds"] = km_times(lifetimes(on_kept))["median"]
+            row["logrank_p_lost_vs_kept"] = float(stats.logrank(lifetimes(on_lost), lifetimes(on_kept)).pvalue)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None) -> pd.DataFrame:
     root = Path(root)
     table = compare(seeds, root)
@@ -260,6 +290,11 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
              "nfev over full images' median, times the cost per evaluation measured in one run "
              "(velocity_error.md); cpu_seconds_median from this store's own records.", "",
              markdown_table(table[[c for c in cols if c in table]]), "", "![model precision](model_precision.png)", ""]
+    lost = lost_drops(table, *frames(seeds, root))
+    if not lost.empty:
+        lost.to_csv(root / "lost_drops.csv", index=False)
+        lines += ["## Is the shift of T the lost drops?", "", (lost_drops.__doc__ or "").split("\n\n")[0].replace(
+            "\n    ", " "), "", markdown_table(lost), ""]
     (root / "ladder.md").write_text("\n".join(lines) + markdown_footer(command))
     if readme is not None:
         update_readme(readme, text, *README_MARKERS)
