@@ -107,7 +107,7 @@ def add_study_parsers(sub) -> None:
 def run_study_command(args, command: str) -> int:
     """The one handler: status and compact the same for every study, run and report each study's own."""
     if args.action == "status":
-        print(study_status(STUDIES[args.study], args.root))
+        print(study_status(args.study, args.root))
         return 0
     if args.action == "compact":
         cells = STUDIES[args.study].writable(STUDIES[args.study].cells, args.root)
@@ -119,15 +119,18 @@ def run_study_command(args, command: str) -> int:
     return RUNNERS[args.study](args, command, report_only)
 
 
-def study_status(the_study, root: Path) -> str:
-    """One line per cell: where its store is and what it holds (status's first line), or that it has none."""
-    lines = [f"study {the_study.name} under {root}:"]
+def study_status(name: str, root: Path) -> str:
+    """One line per cell: how many of its planned drops its store holds, and its state (status's first line)."""
+    the_study = STUDIES[name]
+    lines = [f"study {name} under {root}:"]
     writable = {c.name for c in the_study.writable(the_study.cells, root)}
     for cell in the_study.cells:
         path = cell.path(root)
         role = "" if cell.name in writable else " (a committed reference, read only)"
-        held = store_status(path).splitlines()[0].split(": ", 1)[1] if is_store(path) else "no drops yet"
-        lines.append(f"  {cell.name}{role}: {held}")
+        planned = {s.key for s in cell.specs()}  # the cell's own seed count, every distance
+        held = len(planned & {r["key"] for r in Store(path).stored()}) if is_store(path) else 0
+        state = store_status(path).splitlines()[0].split(": ", 1)[1] if is_store(path) else "no drops yet"
+        lines.append(f"  {cell.name}{role}: {held} of {len(planned)} planned drops; {state}")
     return "\n".join(lines)
 
 

@@ -66,7 +66,9 @@ def test_status_and_compact_of_a_studys_root(tmp_path, capsys):
     (busy / "drops" / ".k.claim").write_text(owner_token())
     assert main(["study", "ladder", "status", "--root", str(root)]) == 0
     out = capsys.readouterr().out
-    assert all(f"{r.name}: 1 drops finished" in out for r in rungs) and "1 in flight" in out
+    # these tiny drops are not the study's planned ones (N = 30): none of them counts toward the plan
+    assert all(f"{r.name}: 0 of {len(r.specs())} planned drops; 1 drops finished" in out for r in rungs)
+    assert "1 in flight" in out
     assert main(["study", "ladder", "compact", "--root", str(root)]) == 0
     captured = capsys.readouterr()
     assert f"{busy}: left as it is" in captured.err
