@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from solvers.report import paper
-from solvers.report import claims, comparison, statistics
+from solvers.report import claims, claims_table, comparison, statistics
 from solvers.report import table4
 
 RNG_SEED = 20261213
@@ -161,10 +161,10 @@ def test_migration_claim_holds_when_the_drift_grows_toward_the_wall_and_not_with
     df = _wall_frame(rng)
     h = df["h_over_d"].to_numpy(float)
     df["z_at_time"] = h + 2.0 / h + 0.3 * rng.standard_normal(len(df))
-    (claim,) = claims._migration_claims(comparison.migration(df))
+    (claim,) = claims_table._migration_claims(comparison.migration(df))
     assert claim["verdict"] == "holds"
     df["z_at_time"] = h + 0.3 * rng.standard_normal(len(df))
-    (claim,) = claims._migration_claims(comparison.migration(df))
+    (claim,) = claims_table._migration_claims(comparison.migration(df))
     assert claim["verdict"] == "cannot tell"
 
 
@@ -174,13 +174,13 @@ def test_orientation_claims_see_a_trend_and_the_gap_to_the_experiments():
     h = df["h_over_d"].to_numpy(float)
     squeeze = np.minimum(1.0, h / 1.5)  # random from 1.5 D out, pressed toward the wall plane closer in
     df["orientation_deg"] = 90.0 * rng.uniform(size=len(df)) * squeeze
-    out = {c["claim"]: c for c in claims._orientation_claims(comparison.orientation(df),
+    out = {c["claim"]: c for c in claims_table._orientation_claims(comparison.orientation(df),
                                                              comparison.orientation_trends(df))}
     assert out["fragment orientation depends on h"]["verdict"] == "holds"
     (exp,) = [c for c in out if c.startswith("along the wall")]
     assert out[exp]["verdict"].startswith("fails")  # about 0.35 along the wall at 1.77, against 23/25
     df["orientation_deg"] = rng.uniform(0, 90, len(df))
-    out = {c["claim"]: c for c in claims._orientation_claims(comparison.orientation(df),
+    out = {c["claim"]: c for c in claims_table._orientation_claims(comparison.orientation(df),
                                                              comparison.orientation_trends(df))}
     assert out["fragment orientation depends on h"]["verdict"] == "cannot tell"
 
@@ -190,9 +190,9 @@ def test_raw_retention_claim_follows_the_sign_of_the_trend():
     df = frame_like_paper(rng, n=100)
     inv = df["h_over_d"].map(lambda v: 0.0 if not math.isfinite(v) else 1.0 / v)
     df["retained"] = (420 - 60 * inv + 20 * rng.standard_normal(len(df))).round()
-    assert claims._retained_raw(df)["verdict"] == "holds"
+    assert claims_table._retained_raw(df)["verdict"] == "holds"
     df["retained"] = (380 + 60 * inv + 20 * rng.standard_normal(len(df))).round()
-    assert claims._retained_raw(df)["verdict"] == "fails"
+    assert claims_table._retained_raw(df)["verdict"] == "fails"
 
 
 @pytest.mark.slow
@@ -316,7 +316,7 @@ def test_one_multiplicity_rule_over_the_claims_table():
     import numpy as np
     import pandas as pd
 
-    from solvers.report.claims import family_wise, holm
+    from solvers.report.claims_table import family_wise, holm
 
     np.testing.assert_allclose(holm([0.01, 0.04, 0.03, np.nan, 0.005]), [0.03, 0.06, 0.06, np.nan, 0.02])
     t = family_wise(pd.DataFrame({"claim": ["a", "b", "c"], "verdict": ["fails", "holds", "cannot tell"],
