@@ -24,6 +24,7 @@ def ensemble():
     return df, st.survival_frame(df)
 
 
+@pytest.mark.slow  # reads the 3600-drop ensemble
 def test_k_group_logrank_is_survdiffs(ensemble):
     _, sf = ensemble
     ours, ref = st.logrank_omnibus(sf), by_hand.logrank_omnibus(sf)
@@ -31,6 +32,7 @@ def test_k_group_logrank_is_survdiffs(ensemble):
     assert ours["chi2"] == pytest.approx(ref["chi2"], rel=REL) and ours["p"] == pytest.approx(ref["p"], rel=1e-9)
 
 
+@pytest.mark.slow  # reads the 3600-drop ensemble
 def test_aalen_johansen_is_cumincidencerights(ensemble):
     df, _ = ensemble
     for h, g in df.groupby("h_over_d"):
@@ -66,6 +68,7 @@ def test_holm_is_multipletests_and_leaves_nan_out():
     assert np.isnan(claims_table.holm(p)[[3, 17]]).all()
 
 
+@pytest.mark.slow  # reads the 3600-drop ensemble
 def test_weighted_fit_is_polyfits(ensemble):
     df, _ = ensemble
     from solvers.report.tables import table4
@@ -80,6 +83,7 @@ def test_weighted_fit_is_polyfits(ensemble):
         assert ours[2] == pytest.approx(ref[2], rel=1e-9) and ours[3] == ref[3]
 
 
+@pytest.mark.slow  # reads the 3600-drop ensemble
 def test_trend_test_is_the_cox_score_test_but_for_ties(ensemble):
     """With one covariate (D/h) the log-rank trend statistic is the Cox partial likelihood's score test at
     beta = 0: the same score, a variance that differs only in how tied times are counted (the hypergeometric
