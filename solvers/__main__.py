@@ -21,7 +21,7 @@ from .cli_studies import add_study_parsers, compact_stores, legacy_argv, run_stu
 from .cli_tables import (PRESETS, _h_list, _say_missing, _settings, _status,  # noqa: F401  (as tests read them)
                          add_tables_parser, run_tables)
 from .ensemble.status import store_status
-from .ensemble.store import Store, VIEW_FORMATS, is_store
+from .ensemble.store import Store, VIEW_FORMATS, require_store
 from .report import write_report
 from .report.movie import FORMATS, draw_movie, pick_drop
 from .report.pictures import draw, pick
@@ -50,10 +50,7 @@ def _the_store(args) -> Path:
                          f"python -m solvers {args.command} runs/smoke")
     if len(given) > 1:
         raise UsageError(f"{args.command}: two stores given ({given[0]} and --out {given[1]}); give one")
-    if not is_store(given[0]):
-        raise UsageError(f"{given[0]} is not a results store (no drops/ folder and no records.parquet): give a "
-                         "directory a run wrote")
-    return given[0]
+    return require_store(given[0])  # the one "not a store" refusal
 
 
 def build_parser() -> argparse.ArgumentParser:

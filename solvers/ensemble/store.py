@@ -198,12 +198,12 @@ class Store:
 
     def snapshot_file_sizes(self) -> list[int]:
         """The size of every per-drop position file (snapshots and trajectories), compacted ones as they were."""
-        keys = {r["key"] for r in self.stored()}
+        keys = {r["key"] for r in self.stored()}  # a view holds only its seeds' files
         loose = [(p.name.split(".npz")[0].removesuffix(".trajectory"), p) for p in self.drops.glob("*.npz")]
         loose = [(k, p) for k, p in loose if k in keys]
-        sizes = [p.stat().st_size for _, p in loose]
-        sizes += [n for key, ns in self.compacted().npz_bytes.items() if key not in dict(loose) for n in ns]
-        return sizes
+        loose_keys = {k for k, _ in loose}
+        return [p.stat().st_size for _, p in loose] + [
+            n for key, ns in self.compacted().npz_bytes.items() if key not in loose_keys for n in ns]
 
     def _read(self, path: Path) -> dict | None:
         try:
