@@ -68,7 +68,7 @@ def test_a_hard_start_keeps_every_pair_at_least_2a_apart_and_is_in_the_key():
 
     from solvers import Scene
     from solvers.ensemble import DropSpec, make_specs
-    from solvers.mobility import radius_for
+    from solvers.mobility import FiniteSize, radius_for
     from solvers.scene import ball_points
     from solvers.validation import InputError
 
@@ -80,7 +80,7 @@ def test_a_hard_start_keeps_every_pair_at_least_2a_apart_and_is_in_the_key():
     hard = make_specs(700, [1.77], 1, size="I", start="hard")[0]
     soft = make_specs(700, [1.77], 1, size="I")[0]
     assert hard.settings()["exclusion"] == 2 * a and "exclusion" not in soft.settings() and hard.key != soft.key
-    assert DropSpec(Scene(700, 1.77, 0, exclusion=2 * a), size="I").key == hard.key
+    assert DropSpec(Scene(700, 1.77, 0, exclusion=2 * a), model=FiniteSize.of_rule("I", 700)).key == hard.key
     with pytest.raises(InputError, match="needs spheres"):
         make_specs(700, [1.77], 1, start="hard")
     with pytest.raises(InputError, match="random sequential"):

@@ -81,9 +81,9 @@ def test_auto_picks_the_cheapest_rung_the_verdict_allows(monkeypatch):
 def test_the_plan_interleaves_rounds_of_seeds_over_every_cell():
     plan = study.STUDY.plan(None, 50)
     first = plan[: len(study.CELLS) * study.ROUND]
-    assert {(s.model, s.scene.h_over_d) for _, s in first} == {(c.rung, c.h_over_d) for c in study.CELLS}
+    assert {(s.model.images, s.scene.h_over_d) for _, s in first} == {(c.rung, c.h_over_d) for c in study.CELLS}
     assert max(s.scene.seed for _, s in first) == study.ROUND - 1
-    assert all(s.model in study.RUNGS and s.method == "ode113" and s.precision == study.PRECISION for _, s in plan)
+    assert all(s.model.images in study.RUNGS and s.method == "ode113" and s.precision == study.PRECISION for _, s in plan)
 
 
 def test_auto_follows_the_committed_verdict_table():

@@ -130,7 +130,7 @@ def test_a_rung_is_in_the_drop_key_except_full_images_and_free_space():
     none = make_specs(50, [5.0, math.inf], 1, model="none")
     assert none[0].settings()["model"] == "none" and none[0].key != blake[0].key
     assert "model" not in none[1].settings() and none[1].key == blake[1].key  # no wall: one sum, one key
-    assert DropSpec(Scene(50, 5.0, 0), model="drift").mobility_model == PointForces("drift")
+    assert DropSpec(Scene(50, 5.0, 0), model="drift").model == PointForces("drift")
     with pytest.raises(InputError, match="model must be one of"):
         make_specs(50, [5.0], 1, model="mirror")
 
@@ -140,5 +140,5 @@ def test_auto_takes_full_images_until_a_verdict_allows_less():
 
     specs = make_specs(50, [5.0, 30.0, math.inf], 1, model="auto")
     for s in specs:
-        assert s.model == ladder.auto_model(s.scene.h_over_d)
+        assert s.model.images == ladder.auto_model(s.scene.h_over_d)
     assert ladder.auto_model(math.inf) == "blake"

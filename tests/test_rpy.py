@@ -168,12 +168,20 @@ def test_the_paper_radius_rules():
 
 def test_spheres_refuse_a_cheaper_wall_rung_and_bad_radii():
     from solvers import Scene
-    from solvers.ensemble import DropSpec
+    from solvers.ensemble import DropSpec, make_specs
 
     with pytest.raises(InputError, match="every image"):
-        DropSpec(Scene(50, 5.0, 0), model="drift", size="I")
+        make_specs(50, [5.0], 1, model="drift", size="I")
     with pytest.raises(InputError, match="size must be one of"):
-        DropSpec(Scene(50, 5.0, 0), size="III")
+        make_specs(50, [5.0], 1, size="III")
+    with pytest.raises(InputError, match="size rule must be one of"):
+        FiniteSize.of_rule("III", 50)
+    with pytest.raises(InputError, match="sized by one of the paper's rules"):
+        DropSpec(Scene(50, 5.0, 0), model=FiniteSize(0.01))  # a drop's key names a rule: a bare radius has none
+    with pytest.raises(InputError, match="sized by one of the paper's rules"):
+        DropSpec(Scene(50, 5.0, 0), model=FiniteSize(0.01, rule="I"))  # not rule I's radius at N = 50
+    with pytest.raises(InputError, match="model must be a wall rung"):
+        DropSpec(Scene(50, 5.0, 0), model=3)
     for bad in (0.0, -1.0, 0.3, float("nan")):
         with pytest.raises(InputError, match="radius"):
             FiniteSize(bad)
@@ -184,13 +192,13 @@ def test_size_is_in_the_key_only_for_spheres_and_rebuilds_from_the_record():
     from solvers.ensemble import DropSpec, run_drop
 
     point = DropSpec(Scene(30, 1.5, 0, t_max=2.0))
-    sphere = DropSpec(Scene(30, 1.5, 0, t_max=2.0), size="I")
+    sphere = DropSpec(Scene(30, 1.5, 0, t_max=2.0), model=FiniteSize.of_rule("I", 30))
     assert "size" not in point.settings() and sphere.settings()["size"] == "I"
     assert point.key != sphere.key
     rec = run_drop(sphere)
     assert rec.status == 0 and rec.setting("size") == "I"
     assert DropSpec.from_record(rec).key == sphere.key
-    assert DropSpec.from_record(rec).mobility_model == FiniteSize(radius_for("I", 30))
+    assert DropSpec.from_record(rec).model == FiniteSize(radius_for("I", 30), rule="I") and sphere.size == "I"
 
 
 @pytest.mark.parametrize("h", [math.inf, 1.77])

@@ -14,9 +14,9 @@ from dataclasses import asdict, dataclass, field
 
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
-from ..mobility import (DEFAULT_WALL_MODEL, POINT_SIZE, SIZE_RULES, Backend, FiniteSize, PointForces, Precision,
-                        check_backend, check_precision, radius_for,
-                        check_size, check_wall_model, model_for)
+from ..mobility import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, WALL_MODELS, Backend, FiniteSize,
+                        PointForces, Precision, check_backend, check_precision, check_size, check_wall_model,
+                        model_for, radius_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, nonnegative_int, positive_finite, positive_int
@@ -50,12 +50,12 @@ class DropSpec:
     backend: Backend = Backend.CPU  # where the velocity sums run (another rounding: another drop)
     # positions every trajectory_every snapshots (0: none), for movies; like the snapshots not in the key
     trajectory_every: int = field(default=0, compare=False)
-    # the wall rung of the model ladder (mobility.WALL_MODELS); without a wall every rung is the same sum, so
-    # a free-space scene always holds the default, and one drop never has two keys
-    model: str = DEFAULT_WALL_MODEL
-    # point forces, or spheres sized by one of the paper's rules (mobility.SIZES: "I", "II"); RPY pairs then,
-    # and the dynamics depend on the radius even in free space
-    size: str = POINT_SIZE
+    # the model the drop's kernel sums, as a value: point forces with a wall rung (PointForces(images), the
+    # model ladder's; a rung's name given is made one), or spheres of one of the paper's radius rules
+    # (FiniteSize.of_rule(rule, N): RPY pairs, whose dynamics depend on the radius even in free space).
+    # Without a wall every point-force rung is the same sum, so a free-space scene always holds the
+    # default, and one drop never has two keys
+    model: PointForces | FiniteSize = POINT_FORCES
 
     def __post_init__(self):
         get_method(self.method).check(self.control)
@@ -67,23 +67,31 @@ class DropSpec:
         # later in a worker as an error record
         object.__setattr__(self, "precision", check_precision(self.precision))
         object.__setattr__(self, "backend", check_backend(self.backend, here=False))
-        check_wall_model(self.model)
-        check_size(self.size)
-        if not self.scene.wall:
-            object.__setattr__(self, "model", DEFAULT_WALL_MODEL)
-        elif self.size != POINT_SIZE:
-            
-            a = radius_for(self.size, self.scene.n_particles)
-            if self.scene.h_over_d <= 0.5 + a:  # h/D > 0.5 is the point forces' rule: a sphere needs its radius
-                raise InputError(f"--h-over-d {self.scene.h_over_d:g}: spheres of size rule {self.size} at N = "
-                                 f"{self.scene.n_particles} (a = {a:.3g} D) start with a centre within a of the "
-                                 f"wall; give h/D > 0.5 + a/D = {0.5 + a:.4g}")
-        self.mobility_model  # spheres take every image: say so now, not in a worker
+        object.__setattr__(self, "model", self._checked_model(self.model))
+
+    def _checked_model(self, model) -> PointForces | FiniteSize:
+        if isinstance(model, str):
+            return PointForces(check_wall_model(model)) if self.scene.wall else POINT_FORCES
+        if isinstance(model, PointForces):
+            return model if self.scene.wall else POINT_FORCES
+        if not isinstance(model, FiniteSize):
+            raise InputError(f"model must be a wall rung ({', '.join(WALL_MODELS)}), a PointForces or a "
+                             f"FiniteSize; got {model!r}")
+        n = self.scene.n_particles
+        if model.rule is None or model.radius != radius_for(model.rule, n):
+            raise InputError(f"a drop's spheres are sized by one of the paper's rules ({', '.join(SIZE_RULES)}): "
+                             f"give FiniteSize.of_rule(rule, {n}), not {model!r}")
+        if self.scene.wall and self.scene.h_over_d <= 0.5 + model.radius:
+            # h/D > 0.5 is the point forces' rule: a sphere needs its radius
+            raise InputError(f"--h-over-d {self.scene.h_over_d:g}: spheres of size rule {model.rule} at N = "
+                             f"{n} (a = {model.radius:.3g} D) start with a centre within a of the "
+                             f"wall; give h/D > 0.5 + a/D = {0.5 + model.radius:.4g}")
+        return model
 
     @property
-    def mobility_model(self) -> PointForces | FiniteSize:
-        """The model value the drop's kernel sums (mobility.model_for)."""
-        return model_for(self.model, self.size, self.scene.n_particles)
+    def size(self) -> str:
+        """The size rule of the drop's spheres, or "point" for point forces (as its settings spell it)."""
+        return self.model.size
 
     def settings(self) -> dict:
         c = self.control.settings()
@@ -99,10 +107,10 @@ class DropSpec:
             d["max_nfev"] = c["max_nfev"]
         if self.backend != "cpu":  # and absent for the CPU
             d["backend"] = self.backend
-        if self.model != DEFAULT_WALL_MODEL:  # and for full images (every store before the model ladder)
-            d["model"] = self.model
-        if self.size != POINT_SIZE:  # and for point forces
-            d["size"] = self.size
+        if isinstance(self.model, FiniteSize):  # absent for point forces; spheres take every image
+            d["size"] = self.model.rule
+        elif self.model.images != DEFAULT_WALL_MODEL:  # and for full images (every store before the ladder)
+            d["model"] = self.model.images
         if self.scene.exclusion > 0.0:  # and for the paper's uniform initial points
             d["exclusion"] = self.scene.exclusion
         return d
@@ -116,8 +124,9 @@ class DropSpec:
                                                   dt=rec.setting("dt"), max_nfev=rec.setting("max_nfev"))
         spec = cls(scene, method, control, rec.setting("snapshot_dt"), rec.detector_parameters(),
                    bool(rec.setting("sensitivity", False)), rec.setting("precision", "float64"),
-                   backend=rec.setting("backend", "cpu"), model=rec.setting("model", DEFAULT_WALL_MODEL),
-                   size=rec.setting("size", POINT_SIZE))
+                   backend=rec.setting("backend", "cpu"),
+                   model=model_for(rec.setting("model", DEFAULT_WALL_MODEL), rec.setting("size", POINT_SIZE),
+                                   rec.n_particles))
         if spec.key != rec.key:
             raise InputError(f"record {rec.key} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -164,7 +173,8 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
                          f"({first_seed}-{first_seed + n_seeds - 1}); raise --seeds or pick seeds from that range")
     trajectory_every = positive_int(trajectory_every, "trajectory_every")
     return [DropSpec(Scene(n_particles, h, seed, t_max, exclusion), method, control, snapshot_dt, detector, bool(sensitivity),
-                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend, model=rung, size=size,
+                     precision, keep_snapshots=seed < snapshot_seeds, backend=backend,
+                     model=model_for(rung, size, n_particles),
                      trajectory_every=trajectory_every if seed in trajectory_seeds else 0)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
             for seed in range(first_seed, first_seed + n_seeds) for h, rung in zip(h_values, models)]

@@ -65,8 +65,9 @@ def _backend_sum(backend: str):
 
 def model_for(images: str, size: str, n: int):
     """The model value of a drop: point forces with a wall rung, or spheres of the size rule's radius at N."""
-    radius = radius_for(size, n)
-    return PointForces(images) if radius is None else FiniteSize(radius, images)
+    if check_size(size) == POINT_SIZE:
+        return PointForces(images)
+    return FiniteSize(radius_for(size, n), images, rule=size)
 
 
 def _finite_nonzero(value, name: str) -> float:

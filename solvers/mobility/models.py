@@ -84,6 +84,11 @@ class PointForces:
     def __post_init__(self):
         check_wall_model(self.images)
 
+    @property
+    def size(self) -> str:
+        """The size rule's name, as a drop's settings spell it: point forces have none."""
+        return POINT_SIZE
+
 
 @dataclass(frozen=True)
 class FiniteSize:
@@ -92,6 +97,9 @@ class FiniteSize:
 
     radius: float
     images: str = DEFAULT_WALL_MODEL
+    # the paper's rule the radius came from (SIZE_RULES), which a drop's key names; None: a radius of one's own,
+    # for a kernel (a drop needs a rule: DropSpec checks that the radius is the rule's at its N)
+    rule: str | None = None
 
     def __post_init__(self):
         a = float(self.radius)
@@ -100,7 +108,20 @@ class FiniteSize:
         if self.images != DEFAULT_WALL_MODEL:
             raise InputError(f"finite-size spheres sum every image (model {DEFAULT_WALL_MODEL!r}); got "
                              f"{self.images!r}")
+        if self.rule is not None and self.rule not in SIZE_RULES:
+            raise InputError(f"size rule must be one of {', '.join(SIZE_RULES)}; got {self.rule!r}")
         object.__setattr__(self, "radius", a)
+
+    @classmethod
+    def of_rule(cls, rule: str, n: int) -> "FiniteSize":
+        """The spheres of one of the paper's radius rules for a drop of N."""
+        if rule not in SIZE_RULES:
+            raise InputError(f"size rule must be one of {', '.join(SIZE_RULES)}; got {rule!r}")
+        return cls(SIZE_RULES[rule](int(n)), rule=rule)
+
+    @property
+    def size(self) -> str | None:
+        return self.rule
 
 
 POINT_FORCES = PointForces()
