@@ -2,7 +2,7 @@
 
     # in a copy A of the stores, with the code before:  python -m solvers report --out results/<store> ...
     # in a copy B, with the code after: the same commands; then
-    python bench/compare_reports.py A/results B/results protocol_mixed ensemble_300 statistics
+    python bench/compare_reports.py A/results B/results protocol_mixed ensemble_300 statistics [--name NAME]
 
 Every file a report wrote (CSV, Markdown, JSON, PNG; not the drops) must be the same in both copies, but
 for what records when and where it ran: the Markdown footer (command, commit, date, machine) and, in JSON,
@@ -117,8 +117,12 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--against":
         return _main_against(argv)
-    old_root, new_root, *names = argv
     command = "python bench/compare_reports.py " + " ".join(shlex.quote(a) for a in argv)
+    out_name = "refactor_reports"
+    if "--name" in argv:  # the evidence file's name, so that one refactor's evidence does not overwrite another's
+        i = argv.index("--name")
+        out_name, argv = argv[i + 1], argv[:i] + argv[i + 2:]
+    old_root, new_root, *names = argv
     lines = ["# Regenerated reports, before against after the code change", "",
              "| store | files identical | files differing | only after |", "|---|---:|---|---|"]
     bad = 0
@@ -129,7 +133,7 @@ def main(argv=None) -> int:
                      f"{', '.join(r['only_new']) or 'none'} |")
         print(f"{name}: {len(r['same'])} identical, differ: {r['differ']}, only after: {r['only_new']}")
     lines += ["", markdown_footer(command)]
-    (RESULTS / "refactor_reports.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"{out_name}.md").write_text("\n".join(lines) + "\n")
     return 1 if bad else 0
 
 

@@ -28,7 +28,7 @@ from solvers.ensemble import DropRecord  # noqa: E402
 from solvers.ensemble.store import Store  # noqa: E402
 from solvers.provenance import markdown_footer, write_json  # noqa: E402
 from solvers.report.cells import COST_THREADS, UNRECORDED_CPU  # noqa: E402
-from solvers.study import CELLS  # noqa: E402
+from solvers.studies.work_precision import CELLS  # noqa: E402
 
 
 def rows(root: Path, cells=CELLS) -> list[dict]:

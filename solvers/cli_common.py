@@ -41,7 +41,7 @@ def _names(text: str | None, flag: str, what: str) -> list[str] | None:
 
 
 def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
-    """The options every study command shares (studies.Study): where its stores go, the workers, report-only,
+    """The options every study command shares (studies.base.Study): where its stores go, the workers, report-only,
     the README block, the progress bar."""
     sp.add_argument("--root", type=_dir_arg, default=root,
                     help=f"where the {what} stores and the report go (default: {root})")
@@ -51,6 +51,17 @@ def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
     sp.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     sp.add_argument("--readme", type=Path, help="also rewrite the README's generated block on this study")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def positive_int_arg(text: str) -> int:
+    """An argparse type for a count (--seeds): a positive integer, checked once, at parsing."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
 
 
 def _dir_arg(text: str) -> Path:

@@ -18,7 +18,7 @@ from .limits import MAX_DROPS, check_run
 from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, WALL_MODELS
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .report import write_report
-from .study import BY_NAME, FAST_CELL
+from .studies.work_precision.cells import BY_NAME, FAST_CELL
 
 
 # a preset names no tolerance: its method's default control is the paper's (protocol.py)

@@ -1,7 +1,7 @@
 """The model ladder's rule: which wall rung a scene at h/D needs (the `auto` model).
 
 ENOUGH_FROM[rung] is the smallest h/D at which the rung's statistics were shown equivalent to full images
-within the declared margins (report/ladder.py, results/model_ladder/); a rung with no entry is never
+within the declared margins (studies/ladder/report.py, results/model_ladder/); a rung with no entry is never
 chosen.  The entries are written from that verdict, never before it, and a test checks them against the
 committed verdict table.
 """

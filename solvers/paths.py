@@ -2,7 +2,7 @@
 
 A study reads its reference stores (results/ensemble_300, results/large_n/N2800) from here, so a report or a
 run started from another directory reads the same drops; and it never writes to them unless they lie under
-the root it was given (studies.Study.plan)."""
+the root it was given (studies.base.Study.plan)."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -105,7 +105,7 @@ def test_the_unbroken_fraction_against_the_experiments_is_fishers_test():
 
 
 def test_the_balanced_design_compares_only_the_seeds_all_four_cells_hold():
-    from solvers.report import balanced
+    from solvers.studies.finite_size import balanced
 
     def seeded(seeds):
         c = synthetic(0, n=len(seeds))
@@ -118,7 +118,7 @@ def test_the_balanced_design_compares_only_the_seeds_all_four_cells_hold():
 
 
 def test_the_hard_start_is_smoother_than_the_uniform_one_at_the_same_seeds():
-    from solvers.report import balanced
+    from solvers.studies.finite_size import balanced
 
     d = balanced.describe_starts(700, seeds=4).set_index("start")
     small = "count_var_over_mean_r0.15"
@@ -127,7 +127,7 @@ def test_the_hard_start_is_smoother_than_the_uniform_one_at_the_same_seeds():
 
 
 def test_the_pairing_view_finds_the_same_clouds_correlated_and_independent_ones_not():
-    from solvers.report import balanced
+    from solvers.studies.finite_size import balanced
 
     base = synthetic(3, n=60).assign(seed=range(60), h_over_d=1.77, t_max=T_K)
     base["L_lab"] = base["length"]

@@ -207,3 +207,18 @@ def test_compacting_a_study_root_compacts_each_store_and_leaves_one_in_flight(lo
     assert f"{busy}: left as it is" in captured.err and "in flight" in captured.err
     assert not (done / "drops").exists() and len(list((busy / "drops").glob("*.json"))) == 4
     assert main(["compact", str(busy)]) == 2  # named directly, a store in flight is refused
+
+
+def test_the_frame_is_json_normalize_s_on_records_with_nested_and_empty_objects():
+    """record.frame builds its columns by hand for speed: the same frame, columns and order as pandas'
+    json_normalize(sep="/"), with nested objects, an empty one, lists and a field only some records hold."""
+    from solvers.ensemble.record import frame
+
+    stored = [{"key": "b", "h_over_d": 1.0, "seed": 1, "variants": {"gap": {"time": 2.0, "sizes": [3, 4]}, "x": {}},
+               "z_path": [[0.0, 1.0]], "late": None},
+              {"key": "a", "h_over_d": "inf", "seed": 0, "variants": {"gap": {"time": None}}, "only_here": True},
+              {"key": "c", "h_over_d": 1.0, "seed": 0, "variants": {}, "z_path": []}]
+    got = frame(stored)
+    want = pd.json_normalize(stored, sep="/").sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True])
+    pd.testing.assert_frame_equal(got, want.reset_index(drop=True))
+    assert "variants/x" not in got and "variants/gap/sizes" in got

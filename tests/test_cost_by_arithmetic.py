@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 
 import cost_by_arithmetic  # noqa: E402
 from solvers._jit import STORE_TARGET  # noqa: E402
-from solvers.study import BY_NAME  # noqa: E402
+from solvers.studies.work_precision import BY_NAME  # noqa: E402
 
 CELL = "vode-adams_rtol1e-2_mixed"
 STORED = Path(__file__).resolve().parent.parent / "results" / "statistics" / CELL

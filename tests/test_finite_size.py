@@ -1,14 +1,14 @@
-"""The finite-size study's plan and report (solvers/finite_size.py, solvers/report/finite_size.py)."""
+"""The finite-size study's plan and report (solvers/studies/finite_size/)."""
 from __future__ import annotations
 
 import math
 
 import pytest
 
-from solvers import finite_size as study
+from solvers.studies import finite_size as study
 from solvers.__main__ import main
-from solvers.report import finite_size as report
-from solvers.studies import Study
+from solvers.studies.finite_size import report
+from solvers.studies.base import Study
 
 
 def test_model_i_fills_before_model_ii_and_n_700_before_2800():
@@ -53,7 +53,7 @@ def test_the_direction_rule():
 
 
 def test_a_study_without_rounds_runs_each_cell_whole():
-    from solvers.large_n import SIZES
+    from solvers.studies.large_n import SIZES
 
     plan = Study("x", study.ROOT, SIZES, round=None).plan(seeds=2)
     names = [p.name for p, _ in plan]

@@ -8,8 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from solvers import ladder, ladder_study as study
-from solvers.report import equivalence, ladder as report
+from solvers import ladder
+from solvers.studies import ladder as study
+from solvers.report import equivalence
+from solvers.studies.ladder import report
 
 RNG = 20261217
 
@@ -120,7 +122,7 @@ def test_lost_drops_say_whether_the_rung_lost_the_long_lived_drops():
     import numpy as np
     import pandas as pd
 
-    from solvers.report.ladder import lost_drops
+    from solvers.studies.ladder.report import lost_drops
 
     rng = np.random.default_rng(20261221)
     n = 60

@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from solvers.__main__ import main
-from solvers.report import n_dependence as nd
-from solvers.report import tolerance_shift
+from solvers.studies.large_n import n_dependence as nd
+from solvers.studies.large_n import tolerance_shift
 from solvers.report import paper
 
 SEED = 20261213
@@ -236,7 +236,7 @@ def test_variant_trends_report_each_variants_step_between_sizes():
 
 
 def test_the_sizes_can_run_with_the_detector_variants():
-    from solvers import large_n
+    from solvers.studies import large_n
 
     specs = large_n.BY_N[1400].specs(seeds=1, sensitivity=True)
     assert len(specs) == 2 and all(s.sensitivity for s in specs)

@@ -30,7 +30,7 @@ def test_the_fresh_machine_commands_start_from_python3():
 
 # 9. an empty list of phases is refused, as --cells and --rungs are, and the help names every phase
 def test_finite_size_refuses_an_empty_phase_list_and_its_help_names_every_phase(capsys, tmp_path):
-    from solvers import finite_size
+    from solvers.studies import finite_size
 
     refused(capsys, ["finite-size", "--phases", ",", "--root", str(tmp_path / "r")], "--phases")
     with pytest.raises(SystemExit):
@@ -41,7 +41,7 @@ def test_finite_size_refuses_an_empty_phase_list_and_its_help_names_every_phase(
 
 # 1. a study reads its committed reference read-only, wherever it is run from, and writes only under --root
 def test_a_study_never_plans_a_committed_store_and_refuses_a_missing_reference(capsys, tmp_path, monkeypatch):
-    from solvers import study
+    from solvers.studies import work_precision as study
 
     monkeypatch.chdir(tmp_path)
     shared = study.BY_NAME["ode113_rtol1e-3_mixed"]
@@ -57,7 +57,7 @@ def test_a_study_never_plans_a_committed_store_and_refuses_a_missing_reference(c
 def test_the_finite_size_report_does_not_depend_on_the_current_directory(tmp_path, monkeypatch, capsys):
     import shutil
 
-    from solvers import finite_size
+    from solvers.studies import finite_size
 
     root = tmp_path / "fs"
     shutil.copytree(ROOT / "results" / "finite_size" / "I_N700", root / "I_N700")

@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-from solvers import study
-from solvers.report import work_precision_figures
+from solvers.studies import work_precision as wp
+from solvers.studies.work_precision import report as study
+from solvers.studies.work_precision import figures as work_precision_figures
 from solvers.__main__ import main
 
 CELLS = "ode113_rtol1e-5_float64,ode113_rtol1e-2_mixed,abm4_dt0.2_mixed,ode113_rtol1e-3_float64"
@@ -94,8 +95,8 @@ def test_only_complete_cells_get_a_verdict():
 
 def test_the_plan_interleaves_the_cells_by_rounds_of_seeds_and_fills_the_fixed_step_cells_last(tmp_path):
     cells = [study.BY_NAME[n] for n in CELLS.split(",")]
-    seeds = study.STUDY_ROUND + 3  # a full round and a short one
-    plan = [(str(r), s) for r, s in study.STUDY.plan(cells, seeds, tmp_path, n_particles=40, t_max=60.0)]
+    seeds = wp.STUDY_ROUND + 3  # a full round and a short one
+    plan = [(str(r), s) for r, s in wp.STUDY.plan(cells, seeds, tmp_path, n_particles=40, t_max=60.0)]
     per_cell = {str(c.path(tmp_path)): c.specs(seeds, n_particles=40, t_max=60.0) for c in cells}
     assert sorted((r, s.key) for r, s in plan) == sorted((r, s.key) for r, ss in per_cell.items() for s in ss)
     fixed = [c.fixed_step for c in cells]
@@ -103,12 +104,12 @@ def test_the_plan_interleaves_the_cells_by_rounds_of_seeds_and_fills_the_fixed_s
     stage = [str(study.BY_NAME["abm4_dt0.2_mixed"].path(tmp_path)) == r for r, _ in plan]
     assert stage == sorted(stage)  # every adaptive drop before any fixed-step one
     adaptive = [(r, s) for (r, s), late in zip(plan, stage) if not late]
-    rounds = [s.scene.seed // study.STUDY_ROUND for _, s in adaptive]
+    rounds = [s.scene.seed // wp.STUDY_ROUND for _, s in adaptive]
     assert rounds == sorted(rounds)  # no drop of round 2 before every drop of round 1
     first_round = [r for (r, s), k in zip(adaptive, rounds) if k == 0]
     order = list(dict.fromkeys(first_round))
     assert order == [str(c.path(tmp_path)) for c in cells if not c.fixed_step]  # the reference first, then registry order
-    assert len(first_round) == 3 * study.STUDY_ROUND * len(study.STUDY_H)
+    assert len(first_round) == 3 * wp.STUDY_ROUND * len(study.STUDY_H)
 
 
 def test_the_trajectory_contrast_reads_the_study_methods_and_is_skipped_without_the_sweep(tmp_path):
@@ -138,7 +139,7 @@ def test_what_is_left_is_costed_from_the_records_and_an_uncosted_row_is_not_gues
 
 
 def test_the_fast_preset_runs_the_cheapest_equivalent_cell_of_the_committed_verdict():
-    """study.FAST_CELL is written from the study's verdict, never before it: it must be what verdicts.csv and
+    """wp.FAST_CELL is written from the study's verdict, never before it: it must be what verdicts.csv and
     cells.csv say, and the fast preset must run exactly that cell's setting."""
     from pathlib import Path
 
@@ -148,9 +149,9 @@ def test_the_fast_preset_runs_the_cheapest_equivalent_cell_of_the_committed_verd
 
     root = Path(__file__).resolve().parent.parent / study.ROOT
     if (root / "verdicts.csv").exists():
-        assert study.fastest_equivalent(pd.read_csv(root / "verdicts.csv"), pd.read_csv(root / "cells.csv")) == study.FAST_CELL
+        assert study.fastest_equivalent(pd.read_csv(root / "verdicts.csv"), pd.read_csv(root / "cells.csv")) == wp.FAST_CELL
     s = _settings(build_parser().parse_args(["tables", "--preset", "fast"]))
-    cell = study.BY_NAME[study.FAST_CELL]
+    cell = study.BY_NAME[wp.FAST_CELL]
     assert (s["method"], s["control"], s["precision"]) == (cell.method, cell.control, cell.precision)
     assert s["model"] == "auto" and s["sensitivity"] is False and s["t_max"] == 3920.0
     paper = _settings(build_parser().parse_args(["tables", "--preset", "paper"]))

@@ -237,10 +237,29 @@ def check_schema(rec: dict) -> None:
 
 
 def frame(stored: list[dict]):
-    """The stored records (as read, any layout) as one DataFrame: far from the wall first, then by seed."""
+    """The stored records (as read, any layout) as one DataFrame: far from the wall first, then by seed.  The
+    columns are pandas.json_normalize(stored, sep="/")'s, in its order (each record's plain fields, then its
+    nested objects flattened to "a/b" names; an empty object gives no column), built without its generic walk,
+    which took a third of load_store (tests/test_compact.py holds the two equal)."""
     import pandas as pd
 
     if not stored:
         return pd.DataFrame()
-    df = pd.json_normalize(stored, sep="/")
+    df = pd.DataFrame([_flat(r) for r in stored])
     return df.sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True]).reset_index(drop=True)
+
+
+def _flat(record: dict) -> dict:
+    out = {k: v for k, v in record.items() if type(v) is not dict}
+    for k, v in record.items():
+        if type(v) is dict:
+            _flat_into(out, k + "/", v)
+    return out
+
+
+def _flat_into(out: dict, prefix: str, nested: dict) -> None:
+    for k, v in nested.items():
+        if type(v) is dict:
+            _flat_into(out, f"{prefix}{k}/", v)
+        else:
+            out[prefix + k] = v

@@ -267,3 +267,23 @@ def indistinguishable(rows: pd.DataFrame | pd.Series, alpha: float = FAMILY_ALPH
     nothing exactly when it does not): the cell is not distinguished from the reference at this power.  A
     weaker statement than equivalence (equivalent, below), which bounds the shifts."""
     return deciding_test(rows)["adjusted_p"] >= alpha
+
+
+def paired(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
+    """Per-seed view over the seeds broken in both: correlation of L and of ln T, and the paired shifts'
+    standard errors against the unpaired ones (a ratio near 1: the pairing buys nothing)."""
+    a = broken(cell).set_index("seed")
+    b = broken(ref).set_index("seed")
+    common = a.index.intersection(b.index)
+    out = {"paired_seeds": len(common)}
+    if len(common) < 8:
+        return out | {"rho_L": float("nan"), "rho_lnT": float("nan"), "paired_se_ratio_L": float("nan"),
+                      "paired_se_ratio_lnT": float("nan")}
+    La, Lb = a.loc[common, "length"].to_numpy(float), b.loc[common, "length"].to_numpy(float)
+    ta, tb = np.log(a.loc[common, "time"].to_numpy(float)), np.log(b.loc[common, "time"].to_numpy(float))
+    out["rho_L"] = float(np.corrcoef(La, Lb)[0, 1])
+    out["rho_lnT"] = float(np.corrcoef(ta, tb)[0, 1])
+    # SE of a paired mean difference over that of two independent means of the same samples
+    out["paired_se_ratio_L"] = float(np.std(La - Lb, ddof=1) / math.hypot(La.std(ddof=1), Lb.std(ddof=1)))
+    out["paired_se_ratio_lnT"] = float(np.std(ta - tb, ddof=1) / math.hypot(ta.std(ddof=1), tb.std(ddof=1)))
+    return out

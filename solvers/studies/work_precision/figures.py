@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..study_cells import BY_NAME, CELLS, REFERENCE, TRAJECTORY_SCENES, TRAJECTORY_WORK_PRECISION
-from .equivalence import MARGIN_LENGTH, MARGIN_TIME
-from .figures import _plt, save_figure
+from .cells import BY_NAME, CELLS, REFERENCE, TRAJECTORY_SCENES, TRAJECTORY_WORK_PRECISION
+from ...report.equivalence import MARGIN_LENGTH, MARGIN_TIME
+from ...report.figures import _plt, save_figure
 
 def _trajectory_rows(path: Path = TRAJECTORY_WORK_PRECISION) -> pd.DataFrame:
     """The trajectory sweep's rows for the study's methods (empty where the sweep has not been published)."""

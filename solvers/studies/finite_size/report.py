@@ -1,4 +1,4 @@
-"""The finite-size study's report (solvers/finite_size.py): spheres against point forces on the same seeds,
+"""The finite-size study's report (its cells: cells.py): spheres against point forces on the same seeds,
 and both against the experiments.
 
 Per phase (size rule, N) and h/D, for the spheres and for the point-force drops of the same seeds:
@@ -34,19 +34,18 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .. import finite_size as study
-from ..ensemble.store import cut_frame, is_store
-from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
-from .cells import cell_row
-from .ladder import paired
-from .comparison import ALONG_WALL_DEG, EXPERIMENT, broken
-from .equivalence import equivalence_columns, margin_words
-from .markdown import h_key, markdown_table, update_readme
-from .n_dependence import _mean_sem, experiments
-from .statistics import kaplan_meier, lifetimes
-from ..scene import ball_points
-from .figures import save_figure
-from ..provenance import markdown_footer
+from . import cells as study
+from ...ensemble.store import cut_frame, is_store
+from ...mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
+from ...report.cells import cell_row, paired
+from ...report.comparison import ALONG_WALL_DEG, EXPERIMENT, broken
+from ...report.equivalence import equivalence_columns, margin_words
+from ...report.markdown import h_key, markdown_table, update_readme
+from ...report.experiments import experiments, mean_sem
+from ...report.statistics import kaplan_meier, lifetimes
+from ...scene import ball_points
+from ...report.figures import save_figure
+from ...provenance import markdown_footer
 from . import balanced
 
 DIRECTION_Z = 1.959963984540054  # two-sided 95 %
@@ -85,11 +84,11 @@ def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
     row = {"drops": len(df), "failed": int((df["status"] < 0).sum()),
            "wall_crossings": int(((df["status"] < 0) & (df["reason"] == "wall_crossing")).sum()),
            "broke": len(b), "censored": len(ok) - len(b)}
-    lnT, lnT_se = _mean_sem(np.log(T))
+    lnT, lnT_se = mean_sem(np.log(T))
     row["T"], row["T_lo"], row["T_hi"] = math.exp(lnT), math.exp(lnT - 1.96 * lnT_se), math.exp(lnT + 1.96 * lnT_se)
-    row["L"], row["L_se"] = _mean_sem(L)
-    row["L_lab"], row["L_lab_se"] = _mean_sem(L + v0 * T)
-    row["kept"], row["kept_se"] = _mean_sem(b["retained"].to_numpy(float) / n_particles)
+    row["L"], row["L_se"] = mean_sem(L)
+    row["L_lab"], row["L_lab_se"] = mean_sem(L + v0 * T)
+    row["kept"], row["kept_se"] = mean_sem(b["retained"].to_numpy(float) / n_particles)
     frags = b["n_fragments"].to_numpy(int)
     k3 = int((frags >= 3).sum())
     row["three_or_more"], row["three_or_more_of"] = k3, len(frags)
@@ -99,7 +98,7 @@ def summary(df: pd.DataFrame, n_particles: int, h: float, v0: float) -> dict:
         kw = int((ang <= ALONG_WALL_DEG).sum())
         row["along_wall"], row["along_wall_of"] = kw, len(ang)
         row["along_wall_lo"], row["along_wall_hi"] = _clopper_pearson(kw, len(ang))
-        row["z_at_T"], row["z_at_T_se"] = _mean_sem(b["z_at_time"].to_numpy(float))
+        row["z_at_T"], row["z_at_T_se"] = mean_sem(b["z_at_time"].to_numpy(float))
     return row
 
 
@@ -126,7 +125,7 @@ def direction(shift: float, se: float, toward_sign: float) -> str:
 
 def _shift(a: pd.Series, b: pd.Series) -> tuple[float, float]:
     """Difference of means of two independent samples and its standard error."""
-    (ma, sa), (mb, sb) = _mean_sem(a), _mean_sem(b)
+    (ma, sa), (mb, sb) = mean_sem(a), mean_sem(b)
     return ma - mb, math.hypot(sa, sb)
 
 
@@ -218,7 +217,7 @@ def _fmt(v, digits=3):
 
 def markdown(table: pd.DataFrame, shifts: pd.DataFrame, command: str) -> str:
     lines = ["# Finite size: RPY spheres against point forces, and both against the experiments", "",
-             f"Written by `{command}` (solvers/report/finite_size.py); stores under this directory, point "
+             f"Written by `{command}` (solvers/studies/finite_size/report.py); stores under this directory, point "
              "forces from results/ensemble_300 (N = 700) and results/large_n/N2800, on the same seeds.", "",
              f"Margins for L and T: {margin_words()}. Direction rule (declared before the data): a shift "
              "whose two-sided 95 % interval excludes zero moves toward or away from the experiments; "
@@ -255,7 +254,7 @@ def block(table: pd.DataFrame, shifts: pd.DataFrame, root: Path) -> str:
              "radius rules against point forces on the same seeds, the paper's protocol otherwise. Laboratory "
              "frame with each model's own V0 (V0/(2 upsilon) = 5/(24 N a/D)); experiments: Table II at 2 mm "
              "(h/D = 1.77) and 100 mm (h/D = inf), 23 of 25 along the wall at 1.77. Shifts: spheres minus point "
-             "forces, 95 % intervals; the words follow the rule declared in solvers/report/finite_size.py before "
+             "forces, 95 % intervals; the words follow the rule declared in solvers/studies/finite_size/report.py before "
              "the data.", "",
              "| phase | h/D | a/D | seeds | spheres overlapping at t = 0 | failed (wall) sph / pt | T sph / pt (exp; sph / pt from it) | "
              "L_lab sph / pt (exp; sph / pt from it) | kept sph / pt | >= 3 frag sph / pt | along wall sph / pt (exp) |",
@@ -342,7 +341,7 @@ def figure(root: Path, command: str) -> None:
     save_figure(plt, fig, root, "finite_size.png", command)
 
 
-def report(root: Path, command: str, readme: Path | None = None) -> None:
+def report(root: Path, command: str, readme: Path | None = None) -> dict:
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     table, shifts = compare(root)
@@ -351,6 +350,8 @@ def report(root: Path, command: str, readme: Path | None = None) -> None:
     (root / "README.md").write_text(markdown(table, shifts, command) + "\n![finite size](finite_size.png)\n"
                                     + markdown_footer(command))
     figure(root, command)
-    balanced.report(root, command)  # issue 41's start x model design, where its four cells hold drops
+    effects = balanced.report(root, command)  # issue 41's start x model design, where its four cells hold drops
+    page = block(table, shifts, root)
     if readme is not None:
-        update_readme(readme, block(table, shifts, root), *README_MARKERS)
+        update_readme(readme, page, *README_MARKERS)
+    return {"models": table, "shifts": shifts, "balanced_effects": effects, "page": page}

@@ -18,19 +18,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from .ensemble.store import cut_frame
-from .provenance import markdown_footer
-from .report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
+from ...ensemble.store import cut_frame
+from ...provenance import markdown_footer
+from ...report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
-from .report.equivalence import margin_words
-from .report.markdown import markdown_table, update_readme
-from .report.markdown import markdown_table as _markdown
-from .report.work_precision_figures import _chart, _detail_chart
-# the registry, read from here by every user of the study (its cells, reference, the fast preset's cell)
-from .study_cells import (BY_NAME, CELLS, FAST_CELL, PAPER_CELL, REFERENCE, ROOT,  # noqa: F401
-                          STUDY, STUDY_H, STUDY_ROUND, STUDY_SEEDS, TARGET, TRAJECTORY_SCENES,
-                          TRAJECTORY_WORK_PRECISION, Cell)
-from .validation import InputError
+from ...report.equivalence import margin_words
+from ...report.markdown import markdown_table, update_readme
+from ...report.markdown import markdown_table as _markdown
+from .figures import _chart, _detail_chart
+from .cells import BY_NAME, CELLS, PAPER_CELL, REFERENCE, ROOT, STUDY_H
+from ...validation import InputError
 
 FAMILY_SIZE = len(VERDICT_TESTS) * len(STUDY_H)  # the tests one verdict weighs together (every h/D)
 
@@ -245,7 +242,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     its generated block on the study."""
     data = frames(cells, seeds, root)
     if REFERENCE not in data:
-        raise InputError(f"the reference cell {REFERENCE} has no drops under {root}: run python -m solvers study")
+        raise InputError(f"the reference cell {REFERENCE} has no drops under {root}: run python -m solvers study work-precision run")
     ref = data[REFERENCE]
     for name, df in list(data.items()):  # only drops of the reference's N and T_k are comparable
         data[name] = df[(df["n_particles"] == ref["n_particles"].iloc[0]) & (df["t_max"] == ref["t_max"].iloc[0])]
@@ -305,6 +302,7 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
     _detail_chart(table, root / "statistical_work_precision_detail.png", command)
+    page = readme_block(table, ver, seeds)
     if readme is not None:
-        update_readme(readme, readme_block(table, ver, seeds), *README_MARKERS)
-    return {"cells": table, "verdicts": ver}
+        update_readme(readme, page, *README_MARKERS)
+    return {"cells": table, "verdicts": ver, "page": page}

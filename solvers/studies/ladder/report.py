@@ -1,6 +1,6 @@
 """The model ladder's report: each wall rung against full images on the same seeds, judged by its statistics.
 
-Per rung and h/D (solvers/ladder_study.py declares the cells and the margins):
+Per rung and h/D (cells.py declares the cells, solvers/report/equivalence.py the margins):
 - the shifts of mean (L - V0 T)/D and of the geometric mean T from full images, with their 90 % intervals,
   and the two one-sided tests (TOST) against the declared margins and against the strict ones;
 - the log-rank test on the censored break-up times and the drops lost to failures (Fisher, and the
@@ -21,20 +21,19 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .. import ladder_study as study
-from ..ensemble.store import cut_frame
-from .cells import UNRECORDED_CPU, cell_row, cost_cpu
-from .comparison import broken
-from . import equivalence as eq
-from .equivalence import equivalence_columns
-from .markdown import h_key, markdown_table, update_readme
-from ..provenance import markdown_footer
-from ..validation import InputError
-from .statistics import km_times, lifetimes
+from . import cells as study
+from ...ensemble.store import cut_frame
+from ...report.cells import UNRECORDED_CPU, cell_row, cost_cpu, paired
+from ...report.comparison import broken
+from ...report import equivalence as eq
+from ...report.equivalence import equivalence_columns
+from ...report.markdown import h_key, markdown_table, update_readme
+from ...provenance import markdown_footer
+from ...validation import InputError
+from ...report.statistics import km_times, lifetimes
 
 README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
                   "<!-- ladder:end -->")
@@ -47,26 +46,6 @@ def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.RE
     """{rung: frame} of each rung's drops and the reference's frame, both cut to the ladder's h/D and seeds."""
     out = {rung: cut_frame(study.store_path(rung, root), study.LADDER_H, seeds) for rung in rungs}
     return {r: df for r, df in out.items() if not df.empty}, cut_frame(reference, study.LADDER_H, seeds)
-
-
-def paired(cell: pd.DataFrame, ref: pd.DataFrame) -> dict:
-    """Per-seed view over the seeds broken in both: correlation of L and of ln T, and the paired shifts'
-    standard errors against the unpaired ones (a ratio near 1: the pairing buys nothing)."""
-    a = broken(cell).set_index("seed")
-    b = broken(ref).set_index("seed")
-    common = a.index.intersection(b.index)
-    out = {"paired_seeds": len(common)}
-    if len(common) < 8:
-        return out | {"rho_L": float("nan"), "rho_lnT": float("nan"), "paired_se_ratio_L": float("nan"),
-                      "paired_se_ratio_lnT": float("nan")}
-    La, Lb = a.loc[common, "length"].to_numpy(float), b.loc[common, "length"].to_numpy(float)
-    ta, tb = np.log(a.loc[common, "time"].to_numpy(float)), np.log(b.loc[common, "time"].to_numpy(float))
-    out["rho_L"] = float(np.corrcoef(La, Lb)[0, 1])
-    out["rho_lnT"] = float(np.corrcoef(ta, tb)[0, 1])
-    # SE of a paired mean difference over that of two independent means of the same samples
-    out["paired_se_ratio_L"] = float(np.std(La - Lb, ddof=1) / math.hypot(La.std(ddof=1), Lb.std(ddof=1)))
-    out["paired_se_ratio_lnT"] = float(np.std(ta - tb, ddof=1) / math.hypot(ta.std(ddof=1), tb.std(ddof=1)))
-    return out
 
 
 def evaluation_cost_ratio(root: Path, rung: str, precision: str = study.PRECISION) -> float:
@@ -265,13 +244,12 @@ def lost_drops(table: pd.DataFrame, cells: dict, ref: pd.DataFrame) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None) -> pd.DataFrame:
+def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None) -> dict:
     root = Path(root)
     table = compare(seeds, root)
     if table.empty:  # say so: "report written" over nothing would leave an older ladder.md looking current
-
         raise InputError(f"no model-ladder drops under {root} (nor the reference's at these seeds): nothing to "
-                         f"report; run python -m solvers ladder --root {root}")
+                         f"report; run python -m solvers study ladder run --root {root}")
     root.mkdir(parents=True, exist_ok=True)
     table.to_csv(root / "cells.csv", index=False)
     chart(table, root / "model_precision.png")
@@ -298,4 +276,4 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
     (root / "ladder.md").write_text("\n".join(lines) + markdown_footer(command))
     if readme is not None:
         update_readme(readme, text, *README_MARKERS)
-    return table
+    return {"cells": table, "lost_drops": lost, "page": text}

@@ -1,16 +1,17 @@
 """The particle-number study's page: its figures (each statistic against N; survival by N) and its README
-block, from the tables solvers/report/n_dependence.py computes."""
+block, from the tables n_dependence.py computes."""
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .comparison import EXPERIMENT as ALONG_WALL_EXPERIMENT
-from .figures import _plt, save_figure, survival_axes, survival_curve
-from .markdown import h_key, km_interval, markdown_table
-from .n_dependence import EXPERIMENT_T_READING, dip_sentence, experiments, lab_frame
-from .statistics import survival_frame
+from ...report.comparison import EXPERIMENT as ALONG_WALL_EXPERIMENT
+from ...report.figures import _plt, save_figure, survival_axes, survival_curve
+from ...report.markdown import h_key, km_interval, markdown_table
+from ...report.experiments import experiments
+from .n_dependence import EXPERIMENT_T_READING, dip_sentence, lab_frame
+from ...report.statistics import survival_frame
 
 
 def figure(table: pd.DataFrame, out_dir, command: str, lab: pd.DataFrame | None = None) -> None:
@@ -140,7 +141,7 @@ def readme_block(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, mee
                                  f"{r['time']:.0f} as the arithmetic mean ({r['T_minus_experiment_sigma']:+.1f} σ)"
                                  for _, r in at.iterrows()) + ". The paper's text says the experiments' T, too, "
                      f"is exp(mean ln T) (the {EXPERIMENT_T_READING} reading; `EXPERIMENT_T_READING` in "
-                     "`solvers/report/n_dependence.py`).")
+                     "`solvers/studies/large_n/n_dependence.py`).")
     for _, r in meet.iterrows():
         where = ("" if not np.isfinite(r["n_star"]) else
                  f"; the power law equals it at N ≈ {r['n_star']:.3g} (one σ: {r['n_star_lo']:.3g} … "

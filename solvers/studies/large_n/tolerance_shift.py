@@ -5,11 +5,11 @@ from __future__ import annotations
 import pandas as pd
 from scipy import stats
 
-from .comparison import broken
-from .equivalence import equivalence_columns
-from .ladder import paired
-from .markdown import h_key
-from .statistics import lifetimes
+from ...report.comparison import broken
+from ...report.equivalence import equivalence_columns
+from ...report.cells import paired
+from ...report.markdown import h_key
+from ...report.statistics import lifetimes
 
 
 def tolerance_shift(cell: dict[int, pd.DataFrame], reference: dict[int, pd.DataFrame]) -> pd.DataFrame:

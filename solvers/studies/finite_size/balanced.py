@@ -20,15 +20,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import finite_size as study
-from ..ensemble.store import cut_frame
-from ..mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
-from . import censored
-from .markdown import h_key, km_interval, markdown_table, num
-from .n_dependence import experiments
-from .paper import table as paper_table
-from ..scene import ball_points
-from ..provenance import markdown_footer
+from . import cells as study
+from ...ensemble.store import cut_frame
+from ...mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
+from ...report import censored
+from ...report.markdown import h_key, km_interval, markdown_table, num
+from ...report.experiments import experiments
+from ...report.paper import table as paper_table
+from ...scene import ball_points
+from ...provenance import markdown_footer
 
 UNIFORM, HARD = "uniform", "hard"
 POINT, SPHERES = "point forces", "spheres I"

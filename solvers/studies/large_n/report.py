@@ -7,69 +7,27 @@ results/large_n/.  N = 700 is not rerun: its rows are the 300-seed ensemble's
 at the same two distances.  `report` writes n_dependence.csv/.md, the power
 laws, the laboratory-frame comparison with the experiments and the figure.
 
-    python -m solvers large-n [--n 1400,2800] [--seeds S] [--workers 2 | --scheduler ADDR] [--backend cuda]
-    python -m solvers large-n --report-only
+    python -m solvers study large-n run [--n 1400,2800] [--seeds S] [--workers 2 | --scheduler ADDR] [--backend cuda]
+    python -m solvers study large-n report
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-from .ensemble.store import cut_frame
-from .paths import committed, shown
-from .protocol import EXPERIMENT_H, PAPER_N, PAPER_T_MAX
-from .studies import Study
-from .ensemble import make_specs
-from .provenance import markdown_footer
-from .report import n_dependence as nd
-from .report import n_dependence_page as page
-from .report import tolerance_shift
-from .report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
-from .report.markdown import h_key, markdown_table, update_readme
-from .validation import InputError
-from .report import orientation
-from .integrators import Tolerance
-
-LARGE_N_H = (math.inf, 1.77)  # no wall, and the experiments' h = 2 mm
-ROOT = Path("results") / "large_n"
-BASE_STORE = committed("results/ensemble_300")  # N = 700 at these distances: computed once
-SNAPSHOT_SEEDS = 5  # per size, the seeds that keep their positions around the event (pictures at large N)
-
-
-@dataclass(frozen=True)
-class Size:
-    n_particles: int
-    seeds: int  # seeds 0..seeds-1 per h/D on this CPU (issue 14's minimum)
-
-    @property
-    def name(self) -> str:
-        return f"N{self.n_particles}"
-
-    def path(self, root: Path = ROOT) -> Path:
-        return Path(root) / self.name
-
-    def specs(self, seeds: int | None = None, t_max: float = PAPER_T_MAX, backend: str = "cpu",
-              rtol: float | None = None, sensitivity: bool = False) -> list:
-        """The size's drops at the paper's protocol; rtol (issue 31's tolerance check at large N) moves the
-        tolerance with atol = 1e-3 rtol, as the work-precision study's cells do; sensitivity also runs the
-        detector variants (issue 31's detector check at large N: the same seeds again, in the arithmetic that
-        made them, so that the main detector's outcome is the stored one)."""
-        control = Tolerance() if rtol is None else Tolerance(rtol, 1e-3 * rtol)
-        return make_specs(self.n_particles, list(LARGE_N_H), self.seeds if seeds is None else seeds, "ode113",
-                          control, t_max, precision="mixed", snapshot_seeds=SNAPSHOT_SEEDS, backend=backend,
-                          sensitivity=sensitivity)
-
-
-SIZES = (Size(1400, 100), Size(2800, 50), Size(7100, 10))
-BY_N = {s.n_particles: s for s in SIZES}
-
-
-# the sizes in turn, each whole (one size's store complete before the next starts), as one stream of drops;
-# computed in the arithmetic the command runs in (no store target: these stores predate it)
-STUDY = Study("large-n", ROOT, SIZES, round=None, target=None)
+from ...ensemble.store import cut_frame
+from ...paths import shown
+from ...protocol import EXPERIMENT_H, PAPER_N
+from ...provenance import markdown_footer
+from ...report import orientation
+from ...report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
+from ...report.markdown import h_key, markdown_table, update_readme
+from ...validation import InputError
+from . import n_dependence as nd
+from . import page
+from . import tolerance_shift
+from .cells import BASE_STORE, LARGE_N_H, ROOT, SIZES
 
 
 def frames(sizes, root: Path = ROOT, base: Path | None = BASE_STORE) -> dict:
@@ -125,7 +83,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     survival_by_n.png in root; with readme, also the README's generated block on the N dependence."""
     data = frames(sizes, root, base)
     if not data:
-        raise InputError(f"no drops at h/D = inf or 1.77 under {root} (or {base}): run python -m solvers large-n")
+        raise InputError(f"no drops at h/D = inf or 1.77 under {root} (or {base}): run python -m solvers study large-n run")
     table = nd.n_table(data)
     laws = nd.power_laws(table)
     lab = nd.lab_frame(table)
@@ -190,10 +148,11 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     page.figure(table, root, command, lab)
     page.survival_by_n(data, root, command)
+    planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
+    held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
+                        + " drops" for n, df in sorted(data.items()))
+    text = page.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line
     if readme is not None:
-        planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
-        held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
-                            + " drops" for n, df in sorted(data.items()))
-        update_readme(readme, page.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line,
-                      *page.README_MARKERS)
-    return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet, "t_quantiles": dip}
+        update_readme(readme, text, *page.README_MARKERS)
+    return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet, "t_quantiles": dip,
+            "page": text}

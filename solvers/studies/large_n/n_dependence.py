@@ -34,12 +34,12 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from . import paper
-from .comparison import ALONG_WALL_DEG, broken
-from .markdown import h_key
-from .statistics import km_quantile, km_times, lifetimes
-from ..mobility import radius_for, v0_in_d_per_tau
-from .tables import variant_frames
+from ...report.comparison import ALONG_WALL_DEG, broken
+from ...report.markdown import h_key
+from ...report.statistics import km_quantile, km_times, lifetimes
+from ...mobility import radius_for, v0_in_d_per_tau
+from ...report.experiments import experiments, mean_sem
+from ...report.tables import variant_frames
 
 LAB_SIZES = ("I", "II")  # the paper's radius rules, each giving V0 at N
 # How the experiments' Table II averages T.  The paper's text (Sec. IV, after its Fig. of the T statistics):
@@ -52,15 +52,7 @@ EXPERIMENT_T_READING = "geometric"
 def v0_fraction(size: str, n: int) -> float:
     """V0 T/D over T/tau, i.e. V0 in D/tau, at N under the paper's radius rule `size`."""
     return v0_in_d_per_tau(radius_for(size, n), n)
-EXPERIMENT_MM = {1.77: 2, math.inf: 100}  # h/D of the model row -> the experiment's h in mm (100 mm: far)
 
-
-def _mean_sem(x) -> tuple[float, float]:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return float("nan"), float("nan")
-    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
 
 
 def _fraction(k: int, n: int) -> tuple[float, float]:
@@ -80,12 +72,12 @@ def n_table(frames: dict[int, pd.DataFrame]) -> pd.DataFrame:
                                  ("length", b["length"]),
                                  ("retained_fraction", b["retained"].astype(float) / n_particles),
                                  ("h_at_T", b["z_at_time"] if "z_at_time" in b and math.isfinite(h) else [])):
-                row[name], row[f"{name}_err"] = _mean_sem(values)
+                row[name], row[f"{name}_err"] = mean_sem(values)
             # the laboratory length's error per drop, L + f T drop by drop: L and T of one drop are
             # correlated, so the errors of the two means do not add in quadrature (the finite-size block's SE)
             for size in LAB_SIZES:
                 f = v0_fraction(size, int(n_particles))
-                _, row[f"L_lab_{size}_err_per_drop"] = _mean_sem(b["length"].astype(float) + f * b["time"].astype(float))
+                _, row[f"L_lab_{size}_err_per_drop"] = mean_sem(b["length"].astype(float) + f * b["time"].astype(float))
             frags = b["n_fragments"].astype(int).to_numpy()
             # the detector's two clocks: if the bending onset T moved with N while the split did not, the
             # bending criterion (not the dynamics) would be what N changes
@@ -266,19 +258,6 @@ def power_laws(table: pd.DataFrame) -> pd.DataFrame:
         # the particles lost to the tail: a fraction that falls with N, and plausibly as a power of it
         rows.append({"h_over_d": h, "quantity": "lost_fraction",
                      **power_law(g["n_particles"], 1.0 - g["retained_fraction"], g["retained_fraction_err"])})
-    return pd.DataFrame(rows)
-
-
-def experiments() -> pd.DataFrame:
-    """The paper's Table II rows at 2 mm and 100 mm converted to L/D and T/tau (laboratory frame)."""
-    t2 = paper.table("II")
-    rows = []
-    for h, mm in EXPERIMENT_MM.items():
-        r = t2[t2["h_mm"] == mm].iloc[0]
-        rows.append({"h_over_d": h_key(h), "h_mm": mm, "D_mm": float(r["D_mm"]),
-                     "L_over_D": float(r["L_mm"] / r["D_mm"]), "L_over_D_err": float(r["L_mm_err"] / r["D_mm"]),
-                     "T_over_tau": float(r["T_s"] * r["inv_tau_per_s"]),
-                     "T_over_tau_err": float(r["T_s_err"] * r["inv_tau_per_s"])})
     return pd.DataFrame(rows)
 
 

@@ -7,7 +7,7 @@ h/D = inf and 1.77 (the experiments' nearest distance with orientations), the pa
 variants).  Seeds are those of the point-force stores they pair with: results/ensemble_300 (N = 700,
 seeds 0..299) and results/large_n (N = 2800, seeds 0..49).  One store per (size, N) under
 results/finite_size/; the plan runs model I at N = 700 first, then model II at N = 700, then N = 2800, each
-in rounds of seeds over both distances, so a run cut short leaves whole rounds (studies.Study).
+in rounds of seeds over both distances, so a run cut short leaves whole rounds (studies.base.Study).
 
 The margins are the ones every study here uses, declared before any cell of this study ran
 (solvers/report/equivalence.py): "not distinguishable from point forces within the margin" is claimed only
@@ -15,16 +15,14 @@ where a two one-sided test passes them.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
-from ._jit import STORE_TARGET
-from .mobility import POINT_SIZE
-from .paths import committed
-from .protocol import PAPER_T_MAX
-from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
-from .studies import ROUND as STUDY_ROUND
-from .ensemble import make_specs
+from ..._jit import STORE_TARGET
+from ...ensemble.spec import UNIFORM_START
+from ...mobility import POINT_SIZE
+from ...paths import committed
+from ..base import PROTOCOL_CONTROL, PROTOCOL_PRECISION, Cell
+from ..base import ROUND as STUDY_ROUND
 
 TARGET = STORE_TARGET  # as every study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "finite_size"
@@ -37,28 +35,11 @@ PRECISION = PROTOCOL_PRECISION
 CONTROL = PROTOCOL_CONTROL
 
 
-@dataclass(frozen=True)
-class Phase:
-    """One store: a size rule (or point forces) at one N, over H_VALUES; `stage` orders the phases
-    (studies.Study)."""
-
-    size: str
-    n_particles: int
-    stage: int = 0
-    # the paper's uniform points, "hard": no two spheres closer than 2a, or "hard-I": model I's hard clouds
-    start: str = "uniform"
-
-    @property
-    def name(self) -> str:
-        return f"{self.size}_N{self.n_particles}" + ("" if self.start == "uniform" else f"_{self.start}")
-
-    def path(self, root: Path = ROOT) -> Path:
-        return Path(root) / self.name
-
-    def specs(self, seeds: int | None = None, t_max: float = PAPER_T_MAX) -> list:
-        seeds = SEEDS[self.n_particles] if seeds is None else seeds
-        return make_specs(self.n_particles, list(H_VALUES), seeds, PROTOCOL_METHOD, CONTROL, t_max, precision=PRECISION,
-                          snapshot_seeds=0, size=self.size, start=self.start)
+def phase(size: str, n_particles: int, stage: int = 0, start: str = UNIFORM_START) -> Cell:
+    """One store: a size rule (or point forces) at one N, over H_VALUES, from the paper's uniform points, "hard"
+    (no two spheres closer than 2a) or "hard-I" (model I's hard clouds); `stage` orders the phases."""
+    name = f"{size}_N{n_particles}" + ("" if start == UNIFORM_START else f"_{start}")
+    return Cell(name, H_VALUES, SEEDS[n_particles], n_particles=n_particles, size=size, start=start, stage=stage)
 
 
 # the order the issue asks: model I at N = 700, model II at N = 700, then N = 2800, each phase complete
@@ -66,10 +47,9 @@ class Phase:
 # the paper's uniform points leave half of model I's spheres overlapping a neighbour (README "Finite size");
 # then issue 41's balanced 2 x 2 (start {uniform, hard} x model {point, spheres I}): point forces from
 # exactly model I's hard clouds at N = 700, then at N = 2800 both hard cells, interleaved by rounds
-SPHERE_PHASES = tuple(Phase(size, n, k, start) for k, (size, n, start) in enumerate(
+SPHERE_PHASES = tuple(phase(size, n, k, start) for k, (size, n, start) in enumerate(
     (("I", 700, "uniform"), ("II", 700, "uniform"), ("I", 2800, "uniform"), ("II", 2800, "uniform"),
      ("I", 700, "hard"))))
-BALANCED_PHASES = (Phase(POINT_SIZE, 700, 5, "hard-I"), Phase("I", 2800, 6, "hard"),
-                   Phase(POINT_SIZE, 2800, 6, "hard-I"))
+BALANCED_PHASES = (phase(POINT_SIZE, 700, 5, "hard-I"), phase("I", 2800, 6, "hard"),
+                   phase(POINT_SIZE, 2800, 6, "hard-I"))
 PHASES = SPHERE_PHASES + BALANCED_PHASES
-STUDY = Study("finite-size", ROOT, PHASES, ROUND, TARGET)

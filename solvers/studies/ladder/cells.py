@@ -14,20 +14,17 @@ images beyond equivalence.MARGIN_FAILED (a model without images lets a tail part
 its drop: the wall is still there).  The L and T margins were committed with this module (f9acca7) before
 its cells ran; the failure criterion was written after the first 40 drops showed such crossings under
 "none" (8 of 40), before any statistic of L or T was computed, and its size is not fitted to these cells.
-The run order (rounds of ROUND seeds over every rung and h/D) is studies.Study's.
+The run order (rounds of ROUND seeds over every rung and h/D) is studies.base.Study's.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._jit import STORE_TARGET
-from .paths import committed
-from .protocol import PAPER_N, PAPER_T_MAX
-from .studies import PROTOCOL_CONTROL, PROTOCOL_METHOD, PROTOCOL_PRECISION, Study
-from .studies import ROUND as STUDY_ROUND
-from .ensemble import make_specs
+from ..._jit import STORE_TARGET
+from ...paths import committed
+from ..base import PROTOCOL_CONTROL, PROTOCOL_PRECISION, Cell
+from ..base import ROUND as STUDY_ROUND
 
 TARGET = STORE_TARGET  # as the work-precision study: any drop can be rerun bit for bit on an AVX2 host
 ROOT = Path("results") / "model_ladder"
@@ -50,26 +47,13 @@ class LadderCell:
         return f"{self.rung}_h{self.h_over_d:g}"
 
 
+# the report's rows, one per (rung, h/D): not stores (a rung's store holds every h/D)
 CELLS = tuple(LadderCell(r, h) for r in RUNGS for h in LADDER_H)
 
 
-@dataclass(frozen=True)
-class Rung:
-    """One rung's store: its drops at every h/D of the ladder (the study's cell; studies.Study)."""
-
-    name: str
-
-    def path(self, root: Path = ROOT) -> Path:
-        return Path(root) / self.name
-
-    def specs(self, seeds: int | None = None, n_particles: int = PAPER_N, t_max: float = PAPER_T_MAX,
-              h_values=LADDER_H) -> list:
-        return make_specs(n_particles, list(h_values), LADDER_SEEDS if seeds is None else seeds, PROTOCOL_METHOD, CONTROL,
-                          t_max, precision=PRECISION, snapshot_seeds=0, model=self.name)
-
-
-STUDY = Study("ladder", ROOT, tuple(Rung(r) for r in RUNGS), ROUND, TARGET)
+# one store per rung: its drops at every h/D of the ladder
+RUNG_CELLS = tuple(Cell(rung, LADDER_H, LADDER_SEEDS, model=rung) for rung in RUNGS)
 
 
 def store_path(rung: str, root: Path = ROOT) -> Path:
-    return Rung(rung).path(root)
+    return Path(root) / rung

@@ -1,0 +1,37 @@
+"""Finite size (issue 30, and issue 41's balanced 2 x 2): do RPY spheres, at the paper's two radius rules, move
+the statistics toward the experiments, and is it the spheres' size or their start?  Its cells (cells.py), its
+comparison with point forces on paired seeds and its page (report.py), the start x model design
+(balanced.py).
+
+    python -m solvers study finite-size run [--phases NAME,...] [--seeds S] [--workers 2]
+    python -m solvers study finite-size report
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..base import Study
+from . import cli
+from .cells import (BALANCED_PHASES, CONTROL, H_VALUES, PHASES, POINT_STORES, PRECISION, ROOT, ROUND,  # noqa: F401
+                    SEEDS, SIZES, SPHERE_PHASES, TARGET, phase)
+from . import report as _report
+
+
+class FiniteSizeStudy(Study):
+    help = "the finite-size study (RPY spheres, the paper's models I and II)"
+    description = ("Spheres of the paper's radius rules (solvers/studies/finite_size/cells.py) at N = 700 and 2800, "
+                   "h/D = inf and 1.77, resumable, on the seeds of the point-force stores they pair with; model I "
+                   "at N = 700 first.")
+    what = "phases'"
+
+    def report(self, root: Path | None = None, command: str = "", readme: Path | None = None) -> dict:
+        return _report.report(self.root if root is None else Path(root), command, readme=readme)
+
+    def add_arguments(self, parser) -> None:
+        cli.add_arguments(parser, self.cells)
+
+    def command(self, args, line: str, report_only: bool) -> int:
+        return cli.command(self, args, line, report_only)
+
+
+STUDY = FiniteSizeStudy("finite-size", ROOT, PHASES, ROUND, TARGET)

@@ -1,0 +1,62 @@
+"""The statistical work-precision study's cells (issue 12): one setting each, at h/D = inf and 1, in a store of
+its own under results/statistics/ unless another store already holds the same drops.  The registry alone:
+the comparisons and verdicts are in report.py, the charts in figures.py."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..._jit import STORE_TARGET
+from ...integrators.control import Control, FixedStep, Tolerance
+from ..base import Cell
+
+# every drop of the study in one arithmetic, whatever host a session is lent, so that any stored drop can
+# be rerun bit for bit (the wall-crossing anatomy replays the failed ones).  The local executor's workers
+# take it; Dask workers take theirs from their own environment (start them with _jit.TARGET_ENV set).
+TARGET = STORE_TARGET
+STUDY_H = (math.inf, 1.0)
+STUDY_SEEDS = 300
+STUDY_ROUND = 25  # seeds per round of the interleaved run (plan)
+ROOT = Path("results") / "statistics"
+# the single-trajectory work-precision sweep (pytest bench/test_work_precision.py), charted beside the
+# study for contrast: errors of whole D by 50 tau at the paper's tolerance, where the statistics may agree
+TRAJECTORY_WORK_PRECISION = Path("results") / "work_precision.json"
+TRAJECTORY_SCENES = {"inf": "free", "1": "h1"}  # the study's h/D -> that sweep's scene
+PAPER_CELL = "ode113_rtol1e-3_float64"  # the paper's setting (MATLAB ode113 at RelTol 1e-3, double precision)
+
+
+def _cell(name: str, method: str, precision: str, control: Control, **kw) -> Cell:
+    """A cell of the study: one integrator setting at STUDY_H over STUDY_SEEDS.  The fixed-step cells fill after
+    the adaptive ones (stage 1: their own interleaved rounds, once the adaptive cells hold every seed): a drop
+    that does not break runs to T_k at its full step count, so they cost the most per drop, and the adaptive
+    cells answer the questions users ask first (rtol 1e-2, VODE-Adams, mixed precision).  Every cell still
+    gets every seed; only the order changes."""
+    return Cell(name, STUDY_H, STUDY_SEEDS, method=method, control=control, precision=precision,
+                stage=1 if isinstance(control, FixedStep) else 0, **kw)
+
+
+CELLS = (
+    _cell("ode113_rtol1e-5_float64", "ode113", "float64", Tolerance(1e-5, 1e-8)),  # the reference
+    _cell("ode113_rtol1e-4_mixed", "ode113", "mixed", Tolerance(1e-4, 1e-7)),
+    # another store holds these drops (run with the detector variants: the key includes them, the main outcome
+    # does not depend on them)
+    _cell("ode113_rtol1e-3_mixed", "ode113", "mixed", Tolerance(), store="results/ensemble_300", sensitivity=True),
+    _cell("ode113_rtol1e-2_mixed", "ode113", "mixed", Tolerance(1e-2, 1e-5)),
+    _cell(PAPER_CELL, "ode113", "float64", Tolerance()),  # isolates precision
+    _cell("vode-adams_rtol1e-3_mixed", "vode-adams", "mixed", Tolerance()),
+    _cell("vode-adams_rtol1e-2_mixed", "vode-adams", "mixed", Tolerance(1e-2, 1e-5)),
+    _cell("abm4_dt0.1_mixed", "abm4", "mixed", FixedStep(0.1)),
+    _cell("abm4_dt0.2_mixed", "abm4", "mixed", FixedStep(0.2)),
+)
+REFERENCE = CELLS[0].name
+BY_NAME = {c.name: c for c in CELLS}
+# The `fast` preset's setting: the cheapest cell (median evaluations per drop) that the study shows equivalent to the
+# reference within the declared margins.  Written from that verdict, never before it: a test holds it to the
+# committed verdicts.csv and cells.csv (fastest_equivalent).
+FAST_CELL = "ode113_rtol1e-3_mixed"
+
+
+# The run order (the study's Study, in __init__.py): every cell has the round's seeds at both h/D before any
+# cell starts the next round: the study takes many sessions, and a run cut short (or drained) then leaves every
+# cell at about the same power, not the first cells full and the last empty.  Within a round the cells go in
+# registry order, the reference first.
