@@ -15,7 +15,7 @@ from .ensemble.store import Store
 from .ensemble.store_settings import refuse_new_settings
 from .integrators import METHODS
 from .limits import MAX_DROPS, check_run
-from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, WALL_MODELS
+from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, SUMS, WALL_MODELS, Sums
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .report import write_report
 from .studies.work_precision.cells import BY_NAME, FAST_CELL
@@ -148,6 +148,11 @@ def add_tables_parser(sub) -> None:
     t.add_argument("--precision", choices=PRECISIONS, default=None,
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
                         "(default: float64; the fast preset's cell's)")
+    t.add_argument("--sums", choices=SUMS, default=Sums.ORDERED.value,
+                   help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's) or "
+                        "reciprocal (each unordered pair once, both terms from one pass: about half the work; "
+                        "point forces with full images on the CPU; another rounding, so another drop) "
+                        "(default: %(default)s)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
     t.add_argument("--backend", choices=tuple(BACKENDS), default="cpu",
                    help="where the velocity sums run: cpu (Numba, this machine's cores) or cuda (an NVIDIA GPU, "
@@ -187,7 +192,7 @@ def run_tables(args, command: str) -> int:
     specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                        sensitivity=s["sensitivity"], precision=s["precision"], backend=args.backend,
                        check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
-                       model=s["model"], size=args.size, start=args.start,
+                       model=s["model"], size=args.size, start=args.start, sums=args.sums,
                        **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
     executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
     store = Store(out)

@@ -11,20 +11,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mobility import NEAR, POINT_FORCES, FiniteSize, PointForces, geometry_for, make_kernel
+from .mobility import NEAR, POINT_FORCES, FiniteSize, PointForces, Sums, geometry_for, make_kernel
 
 
 class DropRHS:
     """N identical point forces along -x, free space or beside the wall z = 0, in D and tau."""
 
     def __init__(self, n_particles: int, wall: bool, precision: str = "float64", backend: str = "cpu",
-                 model: PointForces | FiniteSize = POINT_FORCES):
+                 model: PointForces | FiniteSize = POINT_FORCES, sums: str = Sums.ORDERED):
         self.n = int(n_particles)
         self.geometry = geometry_for(bool(wall))
         self.model = model
         self.precision = precision
         self.backend = backend
-        self._kernel = make_kernel(self.n, self.geometry, model, precision, backend)
+        self.sums = sums
+        self._kernel = make_kernel(self.n, self.geometry, model, precision, backend, sums=sums)
 
     @property
     def wall(self) -> bool:

@@ -103,8 +103,8 @@ class Scene:
         return self.initial_positions().ravel()
 
     def rhs(self, precision: str = "float64", backend: str = "cpu",
-            model: PointForces | FiniteSize = POINT_FORCES) -> DropRHS:
-        return DropRHS(self.n_particles, self.wall, precision, backend, model)
+            model: PointForces | FiniteSize = POINT_FORCES, sums: str = "ordered") -> DropRHS:
+        return DropRHS(self.n_particles, self.wall, precision, backend, model, sums)
 
     def label(self) -> str:
         h = "inf" if not self.wall else f"{self.h_over_d:g}"

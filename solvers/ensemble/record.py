@@ -28,7 +28,7 @@ RECORD_VERSION = 1
 RERUN_REASON = "error"  # an exception in our code, not an outcome: such a drop is run again on resume
 # the settings fields, in the order DropSpec.settings() writes them (detector_* after sensitivity)
 SETTING_FIELDS = ("n_particles", "h_over_d", "seed", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt",
-                  "sensitivity", "precision", "max_nfev", "backend", "model", "size", "exclusion")
+                  "sensitivity", "precision", "max_nfev", "backend", "model", "size", "exclusion", "sums")
 RUN_FIELDS = ("t_final", "nfev", "nsteps", "nfailed", "integrate_seconds", "failure_time", "failure_particle")
 OUTCOME_FIELDS = tuple(f.name for f in fields(Outcome))
 # fields that say how and when a drop ran, not what it computed: a rerun of the same spec differs only here

@@ -53,7 +53,7 @@ def run_drop(spec: DropSpec, keep_history: bool = False) -> DropRecord:
         samples = np.arange(0.0, scene.t_max + 0.5 * spec.snapshot_dt, spec.snapshot_dt)
         samples = samples[samples <= scene.t_max]
         observer = Trajectory(detector, spec.trajectory_every) if spec.trajectory_every else detector
-        res = integrate(scene.rhs(spec.precision, spec.backend, spec.model), y0, (0.0, scene.t_max), spec.method,
+        res = integrate(scene.rhs(spec.precision, spec.backend, spec.model, spec.sums), y0, (0.0, scene.t_max), spec.method,
                         spec.control, t_eval=samples, observer=observer, keep_samples=False)
         record = DropRecord(
             **head, status=res.status, reason=res.reason, message=res.message,

@@ -15,8 +15,8 @@ from dataclasses import asdict, dataclass, field
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
 from ..mobility import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, WALL_MODELS, Backend, FiniteSize,
-                        PointForces, Precision, check_backend, check_precision, check_size, check_wall_model,
-                        model_for, radius_for)
+                        PointForces, Precision, Sums, check_backend, check_precision, check_size, check_sums,
+                        check_wall_model, model_for, radius_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, nonnegative_int, positive_finite, positive_int
@@ -56,6 +56,9 @@ class DropSpec:
     # Without a wall every point-force rung is the same sum, so a free-space scene always holds the
     # default, and one drop never has two keys
     model: PointForces | FiniteSize = POINT_FORCES
+    # the order the wall sum visits the pairs (mobility.Sums: another rounding, so another drop); in free space
+    # both orders are the same sum, so a free-space scene always holds the default, as the model does
+    sums: Sums = Sums.ORDERED
 
     def __post_init__(self):
         get_method(self.method).check(self.control)
@@ -68,6 +71,10 @@ class DropSpec:
         object.__setattr__(self, "precision", check_precision(self.precision))
         object.__setattr__(self, "backend", check_backend(self.backend, here=False))
         object.__setattr__(self, "model", self._checked_model(self.model))
+        object.__setattr__(self, "sums", check_sums(self.sums) if self.scene.wall else Sums.ORDERED)
+        if self.sums == Sums.RECIPROCAL and (self.model != PointForces() or self.backend != Backend.CPU):
+            raise InputError(f"sums 'reciprocal' is the CPU's wall sum of point forces with every image; got model "
+                             f"{self.model!r} on backend {self.backend}: use sums 'ordered'")
 
     def _checked_model(self, model) -> PointForces | FiniteSize:
         if isinstance(model, str):
@@ -113,6 +120,8 @@ class DropSpec:
             d["model"] = self.model.images
         if self.scene.exclusion > 0.0:  # and for the paper's uniform initial points
             d["exclusion"] = self.scene.exclusion
+        if self.sums != Sums.ORDERED:  # and for the sums every drop before issue 42 was made with
+            d["sums"] = self.sums
         return d
 
     @classmethod
@@ -126,7 +135,7 @@ class DropSpec:
                    bool(rec.setting("sensitivity", False)), rec.setting("precision", "float64"),
                    backend=rec.setting("backend", "cpu"),
                    model=model_for(rec.setting("model", DEFAULT_WALL_MODEL), rec.setting("size", POINT_SIZE),
-                                   rec.n_particles))
+                                   rec.n_particles), sums=rec.setting("sums", Sums.ORDERED))
         if spec.key != rec.key:
             raise InputError(f"record {rec.key} does not rebuild its own spec (got {spec.key})")
         return spec
@@ -147,7 +156,7 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
                precision="float64", snapshot_seeds=SNAPSHOT_SEEDS, backend="cpu",
                model=DEFAULT_WALL_MODEL, check_device: bool = True, trajectory_seeds=(), size=POINT_SIZE,
                start: str = UNIFORM_START,
-               trajectory_every: int = TRAJECTORY_EVERY) -> list[DropSpec]:
+               trajectory_every: int = TRAJECTORY_EVERY, sums: str = Sums.ORDERED) -> list[DropSpec]:
     """Seeds first_seed.. x h_values drops of one setting; control None: the method's default (the paper's
     tolerance for an adaptive method; a fixed-step one has no default and needs a FixedStep)."""
     m = get_method(method)
@@ -174,7 +183,7 @@ def make_specs(n_particles, h_values, n_seeds, method="ode113", control: Control
     trajectory_every = positive_int(trajectory_every, "trajectory_every")
     return [DropSpec(Scene(n_particles, h, seed, t_max, exclusion), method, control, snapshot_dt, detector, bool(sensitivity),
                      precision, keep_snapshots=seed < snapshot_seeds, backend=backend,
-                     model=model_for(rung, size, n_particles),
+                     model=model_for(rung, size, n_particles), sums=sums,
                      trajectory_every=trajectory_every if seed in trajectory_seeds else 0)
             # seed-major: a run cut short leaves whole blocks of seeds over every h/D, not whole h/D rows
             for seed in range(first_seed, first_seed + n_seeds) for h, rung in zip(h_values, models)]

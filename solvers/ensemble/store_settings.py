@@ -17,6 +17,19 @@ SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snap
 
 
 PER_H_SETTING = "model"
+# and so are the wall sum's pair order (mobility.Sums): free space has one sum, so the setting is absent there;
+# what a store must not do is hold two orders beside the wall
+WALL_SETTING = "sums"
+WALL_SETTING_DEFAULT = "ordered"
+
+
+def wall_setting_conflict(values) -> str | None:
+    """Why drops beside the wall with these sums cannot share a store, or None."""
+    held = sorted({WALL_SETTING_DEFAULT if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+                   for v in values})
+    if len(held) <= 1:
+        return None
+    return f"holds drops beside the wall with sums {' and '.join(held)}: a store holds one arithmetic (--sums)"
 
 
 SETTINGS_FILE = "settings.json"  # the store's one setting, written once, atomically, before its first drop
@@ -30,7 +43,8 @@ def setting_of(settings: dict) -> dict:
 # a setting as the command line spells it (a record's field names are not what a user typed)
 SETTING_FLAGS = {"n_particles": "--n-particles", "t_max": "--t-max", "method": "--method", "rtol": "--rtol",
                  "atol": "--atol", "dt": "--dt", "precision": "--precision", "sensitivity": "--sensitivity",
-                 "backend": "--backend", "size": "--size", "exclusion": "--start", "max_nfev": "--max-nfev"}
+                 "backend": "--backend", "size": "--size", "exclusion": "--start", "max_nfev": "--max-nfev",
+                 "sums": "--sums"}
 
 
 def _setting_words(k: str, v) -> str:
@@ -81,7 +95,9 @@ def refuse_new_settings(store, specs) -> None:
         if h in models and held[h] != models[h]:
             raise InputError(f"the store at {store.root} holds drops at h/D = {h:g} with model "
                              f"{held[h]}, and this run asks {models[h]} there; give this run its own --out")
-    conflict = wall_model_conflict(held, models)
+    conflict = wall_model_conflict(held, models) or wall_setting_conflict(
+        [rec.settings.get(WALL_SETTING) for rec in store.records() if math.isfinite(float(rec.h_over_d))]
+        + [s.settings().get(WALL_SETTING) for s in specs if s.scene.wall])
     if conflict:
         raise InputError(f"the store at {store.root} {conflict}; give this run its own --out")
     store.root.mkdir(parents=True, exist_ok=True)
@@ -120,6 +136,10 @@ def refuse_mixed_settings(df, root) -> None:
             conflict = wall_model_conflict({float(h): g.iloc[0] for h, g in per_h})
             if conflict:
                 differing.append(conflict.removeprefix("holds drops with "))
+    if WALL_SETTING in df.columns:
+        conflict = wall_setting_conflict(df.loc[df["h_over_d"].astype(float) < math.inf, WALL_SETTING])
+        if conflict:
+            differing.append(conflict.removeprefix("holds drops beside the wall with "))
     if differing:
         raise InputError(f"the store at {root} holds drops run with different settings: {'; '.join(differing)}; "
                          "give each setting its own --out")

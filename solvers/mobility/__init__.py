@@ -22,13 +22,13 @@ from ..validation import InputError, InputTypeError, positive_int
 from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
 from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, SIZES, WALL_MODELS, FiniteSize, PointForces,
                      check_size, check_wall_model, radius_for, v0_in_d_per_tau)
-from .precision import PRECISIONS, Precision, check_precision
+from .precision import PRECISIONS, SUMS, Precision, Sums, check_precision, check_sums
 from .drift import DriftSum
 
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
            "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "Precision", "BACKENDS", "Backend", "check_backend",
-           "check_precision", "check_wall_model", "NEAR"]
+           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
 BACKENDS = {"cpu": "solvers.mobility.cpu:CpuSum", "cuda": "solvers.mobility.cuda:CudaSum"}
@@ -82,22 +82,28 @@ def _finite_nonzero(value, name: str) -> float:
 
 
 def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = POINT_FORCES,
-                precision: str = "float64", backend: str = "cpu", scale: float | None = None):
+                precision: str = "float64", backend: str = "cpu", scale: float | None = None,
+                sums: str = Sums.ORDERED):
     """A velocity kernel for N point forces or spheres: kernel(positions (N, 3) or flat, out) writes into out,
-    returns it."""
+    returns it.  sums: the order the wall sum visits the pairs (precision.Sums)."""
     n = positive_int(n, "n")  # 2.7 is not silently 2, and 0 is not a ZeroDivisionError
     precision = check_precision(precision)
+    sums = check_sums(sums)
     if not isinstance(model, (PointForces, FiniteSize)):
         raise InputError(f"model must be a PointForces or a FiniteSize, got {model!r}")
     if not isinstance(geometry, (FreeSpace, Wall)):
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
     pair_sum = _backend_sum(backend)
     scale = drop_scale(n) if scale is None else _finite_nonzero(scale, "scale")
+    if sums == Sums.RECIPROCAL and geometry.has_wall and not (
+            isinstance(model, PointForces) and model.images == "blake" and backend == "cpu"):
+        raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
+                         f"got {model!r} on backend {backend!r}: use sums 'ordered'")
     if isinstance(model, FiniteSize):
         return pair_sum(n, "wall" if geometry.has_wall else "free", precision, scale, radius=model.radius)
     images = model.images if geometry.has_wall else "none"
     if images == "blake":
-        return pair_sum(n, "wall", precision, scale)
+        return pair_sum(n, "wall", precision, scale, **({"sums": sums} if sums != Sums.ORDERED else {}))
     free = pair_sum(n, "free", precision, scale)
     if images == "none":
         return free

@@ -2,7 +2,11 @@
 
 In free space G is even in r, so free_space_sum computes each pair once and
 adds it to both particles.  With a wall the image of b seen at a differs from
-that of a seen at b, so wall_sum runs over all ordered pairs.  At a = b the
+that of a seen at b, so wall_sum runs over all ordered pairs; but the full
+Blake tensor (Oseen plus image) is reciprocal, G(a, b) = G(b, a)^T, so
+wall_sum_reciprocal takes each unordered pair once and writes both terms
+(pairs.blake_pair_both_x): the "reciprocal" sums, another rounding than
+wall_sum's "ordered" ones (precision.Sums).  At a = b the
 image expression is exactly the wall self term -3/(4h), so the image loop runs
 over all b and the Oseen loop skips b = a.  The skip is done
 without a branch (r^2 is lifted by 1 and the term multiplied by 0 on the
@@ -15,7 +19,8 @@ import numpy as np
 from numba import prange, uint64
 
 from .._jit import kernel
-from .pairs import damped, free_pair, low_part, pair_diff, row_end, rpy_constants, wall_pair
+from .pairs import (blake_pair_both_x, damped, free_pair, low_part, pair_diff, row_end, rpy_constants,
+                    wall_pair)
 from ..validation import InputError
 from .precision import Layout
 
@@ -135,6 +140,67 @@ def wall_sum(x, xl, y, yl, z, zl, zabs, one, c, w, scale, out):
         out[a, 2] = scale * uz
 
 
+@kernel(inline="always")
+def _wall_row(a, x, xl, y, yl, z, zl, zabs, one, part):
+    """Pairs (a, b > a) beside the wall, point forces: each unordered pair's two terms from one pass
+    (pairs.blake_pair_both_x), b's into part."""
+    n = x.shape[0]
+    xa, xla = x[a], low_part(xl, a)
+    ya, yla = y[a], low_part(yl, a)
+    za, zla = z[a], low_part(zl, a)
+    ha = zabs[a]
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for b in range(uint64(a + 1), uint64(n)):
+        dx = pair_diff(xa, xla, x, xl, b)
+        dy = pair_diff(ya, yla, y, yl, b)
+        dz = pair_diff(za, zla, z, zl, b)
+        gx, gy, gza, gzb = blake_pair_both_x(dx, dy, dz, ha, zabs[b], one)
+        ux += gx
+        uy += gy
+        uz += gza
+        part[0, b] += gx
+        part[1, b] += gy
+        part[2, b] += gzb
+    part[0, a] += ux
+    part[1, a] += uy
+    part[2, a] += uz
+
+
+@kernel(parallel=True)
+def wall_sum_reciprocal(x, xl, y, yl, z, zl, zabs, one, scale, part, out):
+    """out[a] = scale * (sum_{b != a} G_Blake(a, b) . x_hat - 3 / (4 h_a)), wall at z = 0, point forces, each
+    unordered pair computed once (the full Blake tensor is reciprocal: pairs.blake_pair_both_x).
+
+    Arguments as wall_sum's, with part the float64 scratch (CHUNKS, 3, n) of free_space_sum: the same fixed
+    partition of row pairs into chunks, each summed into its own part[c], then the chunks in a fixed order,
+    so that the sum is bit-identical on any number of threads.  Another summation order than wall_sum's,
+    so another rounding: the "reciprocal" sums (mobility.Sums), a drop setting of their own.
+    """
+    n = x.shape[0]
+    half = n // 2
+    for c in prange(CHUNKS):
+        pc = part[c]
+        pc[:] = 0.0
+        for p in range(c, half, CHUNKS):
+            _wall_row(p, x, xl, y, yl, z, zl, zabs, one, pc)
+            _wall_row(n - 1 - p, x, xl, y, yl, z, zl, zabs, one, pc)
+        if n % 2 == 1 and c == CHUNKS - 1:
+            _wall_row(half, x, xl, y, yl, z, zl, zabs, one, pc)
+    for a in prange(n):
+        sx = -0.75 / float(zabs[a])  # the wall self term -3/(4h), the image of a seen at a
+        sy = 0.0
+        sz = 0.0
+        for c in range(CHUNKS):
+            sx += part[c, 0, a]
+            sy += part[c, 1, a]
+            sz += part[c, 2, a]
+        out[a, 0] = scale * sx
+        out[a, 1] = scale * sy
+        out[a, 2] = scale * sz
+
+
 class WallLift:
     """Spheres nearer the wall than a: summed at height a, their rows and columns damped by h/a (Swan &
     Brady's formulas hold for h >= a only; the blob-wall overlap rule of Usabiaga et al. 2016, J. Comput.
@@ -171,11 +237,14 @@ class CpuSum:
 
     backend = "cpu"
 
-    def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None):
+    def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None,
+                 sums: str = "ordered"):
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
         self.layout = Layout(self.n, precision)
         self.one = self.layout.one
-        self.part = np.empty((CHUNKS, 3, self.n)) if pairs == "free" else None
+        # the wall's pairs visited once each (point forces only; make_kernel checks), into the same scratch
+        self.reciprocal = pairs == "wall" and sums == "reciprocal" and radius is None
+        self.part = np.empty((CHUNKS, 3, self.n)) if pairs == "free" or self.reciprocal else None
         self.c = None if radius is None else rpy_constants(radius, type(self.one))
         self.lift = WallLift(self.n, radius, type(self.one)) if radius is not None and pairs == "wall" else None
 
@@ -189,7 +258,9 @@ class CpuSum:
         if self.lift is not None:
             p, w = self.lift(p), self.lift.w
         x, xl, y, yl, z, zl, zabs = self.layout(p)
-        if self.part is None:
+        if self.reciprocal:
+            wall_sum_reciprocal(x, xl, y, yl, z, zl, zabs, self.one, self.scale, self.part, o)
+        elif self.part is None:
             wall_sum(x, xl, y, yl, z, zl, zabs, self.one, self.c, w, self.scale, o)
         else:
             free_space_sum(x, xl, y, yl, z, zl, self.one, self.c, self.scale, self.part, o)

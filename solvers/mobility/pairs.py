@@ -98,6 +98,46 @@ def wall_pair_x(dx, dy, dz, ha, h, same, one):
     return gx + ix, gy + iy, gz + iz
 
 
+@kernel(inline="always")
+def blake_pair_both_x(dx, dy, dz, ha, hb, one):
+    """One unordered pair (a, b) of point forces beside the wall: the velocity at a from b's force and at b
+    from a's, both x-columns of the full Blake tensor (Oseen plus image), from one pass.
+
+    The full tensor is reciprocal, G(a, b) = G(b, a)^T, and with R = (dx, dy, ha + hb) the same for both
+    (it depends on the heights only through their sum), image_x and oseen_x simplify with h - rz = -ha to
+
+        sigma = 6 ha hb / R^5 - 1 / R^3,   kappa = 1 / r^3 + sigma
+        X     = 1/r - 1/R - 2 ha hb / R^3 + dx^2 kappa        (the same for a and b)
+        Y     = dx dy kappa                                   (the same for a and b)
+        Z_a   = dx (dz / r^3 + rz sigma + 2 hb / R^3)
+        Z_b   = dx (dz / r^3 - rz sigma - 2 ha / R^3)
+
+    with (dx, dy, dz) = r_a - r_b.  About half the work of wall_pair_x twice: one 1/r, one 1/R (two square
+    roots, one division) for two terms.  Coincident particles give inf, as before."""
+    rz = ha + hb
+    rxy2 = dx * dx + dy * dy
+    sr = np.sqrt(rxy2 + dz * dz)
+    sR = np.sqrt(rxy2 + rz * rz)
+    q = one / (sr * sR)
+    ir = sR * q
+    iR = sr * q
+    ir3 = ir * ir * ir
+    iR2 = iR * iR
+    iR3 = iR2 * iR
+    hab = ha * hb
+    six_hab = (hab + hab + hab) + (hab + hab + hab)
+    sigma = six_hab * iR3 * iR2 - iR3
+    kappa = ir3 + sigma
+    t = dx * kappa
+    x = ir - iR - (hab + hab) * iR3 + dx * t
+    y = dy * t
+    base = dz * ir3
+    rs = rz * sigma
+    za = dx * (base + rs + (hb + hb) * iR3)
+    zb = dx * (base - rs - (ha + ha) * iR3)
+    return x, y, za, zb
+
+
 # The finite-size constants, one tuple in the pair arithmetic's type (no float literals in the pair code).
 # Built by rpy_constants; the order is the unpacking order below.
 RPY_FIELDS = ("four_a2", "two_thirds_a2", "two_a2", "k_self", "k_lin", "k_quad", "sb_a2", "sb_a4", "sb_2a2",

@@ -35,6 +35,28 @@ def check_precision(precision) -> Precision:
         raise InputError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}") from None
 
 
+class Sums(StrEnum):
+    """How a wall sum visits the pairs: another order of the same terms, so another rounding (a new arithmetic,
+    a drop setting of its own).
+
+    "ordered": every ordered pair (a, b), row by row (cpu.wall_sum): every stored drop before issue 42.
+    "reciprocal": each unordered pair once, its two terms from one pass (the full Blake tensor is reciprocal:
+    pairs.blake_pair_both_x; cpu.wall_sum_reciprocal), point forces on the CPU only.  In free space both are
+    the same sum (free_space_sum already visits each pair once), so a free-space drop is the same drop."""
+    ORDERED = "ordered"
+    RECIPROCAL = "reciprocal"
+
+
+SUMS = tuple(s.value for s in Sums)
+
+
+def check_sums(sums) -> Sums:
+    try:
+        return Sums(sums)
+    except ValueError:
+        raise InputError(f"sums must be one of {', '.join(SUMS)}; got {sums!r}") from None
+
+
 class Layout:
     """Positions (N, 3) -> the coordinate arrays a kernel sums on, in buffers owned here (no allocation per
     call): x, xl, y, yl, z, zl centred on the cloud's mean (lo parts None in float64) and zabs, the heights

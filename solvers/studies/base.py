@@ -71,18 +71,48 @@ class Cell:
     snapshot_seeds: int = 0  # seeds below this keep their positions around the event (pictures)
     t_max: float = PAPER_T_MAX
     backend: str = "cpu"
+    sums: str = "ordered"  # how the wall sum visits the pairs (mobility.Sums)
     stage: int = 0  # the plan fills stage 0 first
     store: str | None = None  # another store holding these drops (relative to the repository root): an input
+    # the store holding this cell's free-space drops (another cell's name under the same root, or a path in the
+    # repository): the same drops, under the same keys, when the two differ only in what free space does not
+    # see (the wall sum's order), so they are computed once; this cell's own store holds its drops at the wall
+    free_from: str | None = None
 
     def path(self, root: Path) -> Path:
         return committed(self.store) if self.store else Path(root) / self.name
+
+    def own_specs(self, seeds: int | None = None, **changes) -> list:
+        """The drops this cell's own store is to hold (its specs less those another cell's store holds)."""
+        specs = self.specs(seeds, **changes)
+        return [s for s in specs if s.scene.wall] if self.free_from else specs
+
+    def frame(self, root: Path, seeds: int | None = None, h_values=None) -> pd.DataFrame:
+        """The cell's drops at h_values (None: its own) with seeds below `seeds` (None: its own count), through
+        the one cell reader; its free-space drops from the free_from cell's store."""
+        h_values = self.h_values if h_values is None else h_values
+        seeds = self.seeds if seeds is None else seeds
+        own = cut_frame(self.path(root), h_values, seeds)
+        if not self.free_from:
+            return own
+        free = cut_frame(self._free_path(root), [h for h in h_values if h == float("inf")], seeds)
+        parts = [df for df in (own, free) if not df.empty]
+        return pd.concat(parts, ignore_index=True) if len(parts) > 1 else (parts[0] if parts else own)
+
+    def _free_path(self, root: Path) -> Path:
+        return committed(self.free_from) if "/" in self.free_from else Path(root) / self.free_from
+
+    def held_keys(self, root: Path) -> set[str]:
+        """The keys of the drops the cell's stores hold."""
+        paths = [self.path(root)] + ([self._free_path(root)] if self.free_from else [])
+        return {r["key"] for path in paths if is_store(path) for r in Store(path).stored()}
 
     def specs(self, seeds: int | None = None, **changes) -> list:
         """The cell's drops at seeds 0..seeds-1 (None: its own count); changes replace its fields for this call."""
         c = replace(self, **changes) if changes else self
         return make_specs(c.n_particles, list(c.h_values), c.seeds if seeds is None else seeds, c.method, c.control,
                           c.t_max, sensitivity=c.sensitivity, precision=c.precision, snapshot_seeds=c.snapshot_seeds,
-                          backend=c.backend, model=c.model, size=c.size, start=c.start)
+                          backend=c.backend, model=c.model, size=c.size, start=c.start, sums=c.sums)
 
     @property
     def fixed_step(self) -> bool:
@@ -127,8 +157,8 @@ class Study:
         root = self.root if root is None else Path(root)
         cells = self.writable(self.cells if cells is None else cells, root)
         out = []
-        for stage in sorted({getattr(c, "stage", 0) for c in cells}):
-            per_cell = [(c.path(root), c.specs(seeds, **spec_kw)) for c in cells if getattr(c, "stage", 0) == stage]
+        for stage in sorted({c.stage for c in cells}):
+            per_cell = [(c.path(root), c.own_specs(seeds, **spec_kw)) for c in cells if c.stage == stage]
             if self.round is None:
                 out += [(path, s) for path, ss in per_cell for s in ss]
                 continue
@@ -156,7 +186,7 @@ class Study:
     def frames(self, root: Path | None = None) -> dict[str, pd.DataFrame]:
         """Each cell's drops at its distances and planned seeds (a shared store gives only those rows)."""
         root = self.root if root is None else Path(root)
-        out = {c.name: cut_frame(c.path(root), c.h_values, c.seeds) for c in self.cells}
+        out = {c.name: c.frame(root) for c in self.cells}
         return {name: df for name, df in out.items() if not df.empty}
 
     def report(self, root: Path | None = None, command: str = "", readme: Path | None = None, **options) -> dict:
@@ -183,7 +213,7 @@ class Study:
             path = cell.path(root)
             role = "" if cell.name in writable else " (a committed reference, read only)"
             planned = {s.key for s in cell.specs()}  # the cell's own seed count, every distance
-            held = len(planned & {r["key"] for r in Store(path).stored()}) if is_store(path) else 0
+            held = len(planned & cell.held_keys(root))
             state = store_status(path).splitlines()[0].split(": ", 1)[1] if is_store(path) else "no drops yet"
             lines.append(f"  {cell.name}{role}: {held} of {len(planned)} planned drops; {state}")
         return "\n".join(lines)

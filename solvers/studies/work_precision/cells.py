@@ -47,6 +47,10 @@ CELLS = (
     _cell("vode-adams_rtol1e-2_mixed", "vode-adams", "mixed", Tolerance(1e-2, 1e-5)),
     _cell("abm4_dt0.1_mixed", "abm4", "mixed", FixedStep(0.1)),
     _cell("abm4_dt0.2_mixed", "abm4", "mixed", FixedStep(0.2)),
+    # the paper's setting in the reciprocal wall sums (issue 42: each unordered pair once, another rounding):
+    # beside the wall a store of its own; in free space the same sum, so the paper setting's drops
+    _cell("ode113_rtol1e-3_float64_reciprocal", "ode113", "float64", Tolerance(), sums="reciprocal",
+          free_from=PAPER_CELL),
 )
 REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}

@@ -18,7 +18,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from ...ensemble.store import cut_frame
 from ...provenance import markdown_footer
 from ...report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
@@ -47,7 +46,7 @@ def fastest_equivalent(verdicts: pd.DataFrame, cells_table: pd.DataFrame) -> str
 
 def frames(cells, seeds: int, root: Path = ROOT, h_values=STUDY_H) -> dict[str, pd.DataFrame]:
     """Each cell's drops at the study's h/D and seeds (a shared store contributes only those rows)."""
-    out = {c.name: cut_frame(c.path(root), h_values, seeds) for c in cells}
+    out = {c.name: c.frame(root, seeds, h_values) for c in cells}
     return {name: df for name, df in out.items() if not df.empty}
 
 
