@@ -4,6 +4,6 @@ from . import kernels
 from .integrators import METHODS, ODE113, FixedStep, Result, Tolerance, integrate
 from .rhs import DropRHS
 from .scene import Scene
-from .ensemble.store import load_store
+from .ensemble.frames import load_store
 
 __all__ = ["kernels", "METHODS", "integrate", "Result", "ODE113", "Tolerance", "FixedStep", "DropRHS", "Scene", "load_store"]

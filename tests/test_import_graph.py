@@ -126,3 +126,12 @@ def test_own_imports_stand_at_module_level_but_where_a_dependency_is_deferred():
                     if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("solvers")):
                         inside.add((module, _resolve(module, path.name == "__init__.py", node)))
     assert inside == DEFERRED
+
+
+MAX_MODULE_LINES = 400  # issue 40: a module longer than this is doing more than one job; split it by job
+
+
+def test_no_module_is_over_the_line_limit():
+    long = {str(p.relative_to(PACKAGE)): n for p in sorted(PACKAGE.rglob("*.py"))
+            if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines: {long}"

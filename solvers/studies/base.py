@@ -19,7 +19,7 @@ integrator, the wall rung, N, the radius rule and the start) and share everythin
 - the arithmetic the drops are computed in (`target`: the store target, so that any drop can be rerun bit
   for bit on an AVX2 host);
 - what a study offers beyond its plan (`Study`'s protocol): `frames(root)`, its drops as one frame per cell
-  through the one cell reader (ensemble.store.cut_frame); `report(root, command, readme)`, its tables,
+  through the one cell reader (ensemble.frames.cut_frame); `report(root, command, readme)`, its tables,
   figures and page written from the stores; `page(root)`, the Markdown its documentation shows (the README
   block is one use of it); `status(root)`, what each cell's store holds of its plan; `compact(root)`.
 """
@@ -36,7 +36,8 @@ from .._jit import STORE_TARGET
 from ..ensemble import make_specs, run_plan
 from ..ensemble.spec import UNIFORM_START
 from ..ensemble.status import store_status
-from ..ensemble.store import Store, cut_frame, is_store
+from ..ensemble.frames import cut_frame
+from ..ensemble.store import Store, is_store
 from ..integrators.control import Control, FixedStep, Tolerance
 from ..limits import check_plan
 from ..mobility import DEFAULT_WALL_MODEL, POINT_SIZE

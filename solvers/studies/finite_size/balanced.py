@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from . import cells as study
-from ...ensemble.store import cut_frame
+from ...ensemble.frames import cut_frame
 from ...mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from ...report import censored
 from ...report.markdown import h_key, km_interval, markdown_table, num

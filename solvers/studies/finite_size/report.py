@@ -35,7 +35,8 @@ import pandas as pd
 from scipy import stats
 
 from . import cells as study
-from ...ensemble.store import cut_frame, is_store
+from ...ensemble.frames import cut_frame
+from ...ensemble.store import is_store
 from ...mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from ...report.cells import cell_row, paired
 from ...report.comparison import ALONG_WALL_DEG, EXPERIMENT, broken

@@ -25,7 +25,7 @@ import pandas as pd
 from scipy import stats
 
 from . import cells as study
-from ...ensemble.store import cut_frame
+from ...ensemble.frames import cut_frame
 from ...report.cells import UNRECORDED_CPU, cell_row, cost_cpu, paired
 from ...report.comparison import broken
 from ...report import equivalence as eq

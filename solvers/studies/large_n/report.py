@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ...ensemble.store import cut_frame
+from ...ensemble.frames import cut_frame
 from ...paths import shown
 from ...protocol import EXPERIMENT_H, PAPER_N
 from ...provenance import markdown_footer
