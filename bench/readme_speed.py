@@ -1,6 +1,6 @@
 """Write the README's speed block from the measured results (no timing of its own).
 
-    python bench/readme_speed.py [--readme README.md]
+    python bench/readme_speed.py [--readme docs/performance.md]
 
 Reads results/kernel_benchmark.json (pytest bench/test_kernels.py),
 results/profile.json (pytest bench/test_profile.py) and the report.json of the
@@ -234,7 +234,7 @@ def _detector_goal_lines(profile_rows) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    ap.add_argument("--readme", type=Path, default=ROOT / "docs" / "performance.md")
     ap.add_argument("--summarize", type=Path, nargs="+", metavar="STORE",
                     help="write timing.json (the drops' CPUs and evaluations) beside each timing run's report.json")
     args = ap.parse_args(argv)

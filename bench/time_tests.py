@@ -1,5 +1,5 @@
 """How long the tests take on this machine: the developer loop (pytest -m "not slow") and, with --full, the
-whole suite CI runs.  Run on an idle machine; writes results/test_time.md and .json and the README's block.
+whole suite CI runs.  Run on an idle machine; writes results/test_time.md and .json and the block in docs/development.md.
 
     python bench/time_tests.py [--full]
 """
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     write_json(ROOT / "results" / "test_time.json", {"runs": rows}, command)
     (ROOT / "results" / "test_time.md").write_text("# How long the tests take\n\n" + block + "\n"
                                                     + markdown_footer(command))
-    update_readme(ROOT / "README.md", block, *MARKERS)
+    update_readme(ROOT / "docs" / "development.md", block, *MARKERS)
     print(block)
     return 0 if all(r["returncode"] == 0 for r in rows.values()) else 1
 

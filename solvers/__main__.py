@@ -18,6 +18,7 @@ from pathlib import Path
 from .cli_common import (DRAINED,  # noqa: F401  (DRAINED: the exit status tests and users read from here)
                          PROG, Parser, UsageError, _check_workers, _dir_arg, _readme_file, _writable_dir)
 from .cli_studies import add_study_parsers, compact_stores, legacy_argv, run_study_command
+from .docs_pages import write_pages
 from .cli_tables import (PRESETS, _h_list, _say_missing, _settings, _status,  # noqa: F401  (as tests read them)
                          add_tables_parser, run_tables)
 from .ensemble.status import store_status
@@ -60,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("report", help="write Tables III-IV and figures from an existing store",
                        description="Rewrite the tables, fits and figures of a store without running any drop.")
     _store_input(r)
-    r.add_argument("--readme", type=Path, help="also rewrite the generated results block of this README")
+    r.add_argument("--readme", type=Path, metavar="PAGE",
+                   help="also rewrite this store's generated blocks in PAGE: its whole block (docs/paper.md) and its Table IV (README.md), where PAGE has them")
     r.add_argument("--format", choices=VIEW_FORMATS, default=None,
                    help="also write every drop as one flat table beside the report: drops.csv or drops.parquet "
                         "(default: none; the store is its records, and load_store reads them)")
@@ -97,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "until it is compacted again.")
     cmp.add_argument("stores", nargs="+", type=Path, metavar="STORE",
                      help="results store directories, or a study's root (every store in it)")
+    sub.add_parser("docs", help="write the documentation's generated pages: docs/cli_reference.md (every command's "
+                                "--help) and docs/results.md (every store under results/, complete or not)")
     return p
 
 
@@ -190,6 +194,10 @@ def _main(argv=None) -> int:
             return 0
         if args.command == "compact":
             return compact_stores(args.stores)
+        if args.command == "docs":
+            for page in write_pages(build_parser()):
+                print(f"written {page}")
+            return 0
         if args.command == "status":
             print(store_status(args.out))
             return 0

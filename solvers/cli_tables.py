@@ -161,14 +161,14 @@ def add_tables_parser(sub) -> None:
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)
     t.add_argument("--model", choices=[*WALL_MODELS, AUTO_MODEL], default=None,
-                   help="the wall model (the model ladder, README 'Which model a scene needs'): blake (full images, "
+                   help="the wall model (the model ladder, docs/model_ladder.md): blake (full images, "
                         "the paper's), drift (the images' field linearised at the body centre), none (no images), "
                         "or auto (the cheapest the ladder's verdict allows at each h/D, solvers/ladder.py; recorded "
                         "per drop) (default: %s; the fast preset: auto)" % DEFAULT_WALL_MODEL)
     t.add_argument("--size", choices=SIZES, default=POINT_SIZE,
                    help="point forces (the paper's model) or finite-size spheres (RPY, beside the wall Swan & Brady) "
                         "of the paper's radius rules: I (N (d/D)^3 = 0.1) or II (d = 25 um in D = 1.13 mm); "
-                        "README 'Finite size' (default: %(default)s)")
+                        "docs/finite_size.md (default: %(default)s)")
     t.add_argument("--start", choices=STARTS, default=UNIFORM_START,
                    help="the initial cloud: uniform (the paper's points, spheres overlapping where they fall) or hard "
                         "(spheres only: no two centres closer than 2a, random sequential addition) "

@@ -118,15 +118,15 @@ def test_the_readme_loader_example_runs_as_printed():
 
 
 def test_the_readme_library_example_runs():
-    """The README's library examples (solve_ivp, integrate with a control), executed as printed."""
+    """The library examples of the command-line page (solve_ivp, integrate with a control), executed as printed."""
     import re
 
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    page = (Path(__file__).resolve().parent.parent / "docs" / "cli.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, flags=re.S)
     solve_ivp_example, integrate_example = [b for b in blocks if "load_store" not in b]
     scope: dict = {}
-    exec(compile(solve_ivp_example, "README.md", "exec"), scope)
+    exec(compile(solve_ivp_example, "docs/cli.md", "exec"), scope)
     assert scope["sol"].status == 0 and scope["positions"].shape == (700, 3)
     scope = {}
-    exec(compile(integrate_example, "README.md", "exec"), scope)
+    exec(compile(integrate_example, "docs/cli.md", "exec"), scope)
     assert scope["res"].status == 0 and scope["res"].method == "abm4" and scope["res"].options == {"dt": 0.1}

@@ -75,3 +75,35 @@ def test_status_and_compact_of_a_studys_root(tmp_path, capsys):
     assert all(not (r.path(root) / "drops").exists() for r in rungs[:-1])
     shutil.rmtree(root)
     assert main(["study", "ladder", "compact", "--root", str(root)]) == 2  # nothing there to compact
+
+
+def test_every_registered_study_offers_the_one_protocol():
+    """Each study of the registry is a Study with its own report and command and the shared plan, frames,
+    status and compact; its cells are the one Cell type, each store a distinct path."""
+    from solvers.studies.base import Cell, Study
+
+    for name, study in STUDIES.items():
+        assert isinstance(study, Study) and study.name == name
+        assert type(study).report is not Study.report and type(study).command is not Study.command
+        assert all(isinstance(c, Cell) for c in study.cells)
+        paths = [c.path(study.root) for c in study.cells]
+        assert len(set(paths)) == len(paths), f"{name}: two cells share a store"
+        lines = study.status(study.root).splitlines()
+        assert len(lines) == 1 + len(study.cells) and all("planned drops" in line for line in lines[1:])
+
+
+def test_a_cell_borrows_its_free_space_drops_and_plans_only_its_wall_ones():
+    """The reciprocal cell's free-space drops are the paper setting's (the same keys), so its plan holds only
+    its drops beside the wall, and its frame reads the free-space ones from the other store."""
+    import math
+
+    from solvers.studies import work_precision as wp
+
+    cell = wp.BY_NAME["ode113_rtol1e-3_float64_reciprocal"]
+    paper = wp.BY_NAME[wp.PAPER_CELL]
+    own = cell.own_specs(seeds=3)
+    assert own and all(s.scene.wall and s.settings()["sums"] == "reciprocal" for s in own)
+    free = [s for s in cell.specs(seeds=3) if not s.scene.wall]
+    assert {s.key for s in free} == {s.key for s in paper.specs(seeds=3) if not s.scene.wall}
+    df = cell.frame(wp.ROOT, seeds=3)
+    assert set(df.loc[df["h_over_d"] == math.inf, "key"]) == {s.key for s in free}

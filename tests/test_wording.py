@@ -2,7 +2,8 @@
 
 A unit of text (a table row, a bullet, a paragraph) of the README or of a generated results page that says
 a result is equivalent, holds, agrees or reproduces must carry a number or name where the number is (a
-backticked file or column).  Headings and quoted section titles are names, not verdicts.
+backticked file or column).  Headings, quoted section titles and linked page names are names, not verdicts;
+fenced code is not prose.
 """
 from __future__ import annotations
 
@@ -14,13 +15,15 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 VERDICT = re.compile(r"\b(equivalent|holds|agrees?|reproduces?|indistinguishable)\b", re.I)
 SUPPORT = re.compile(r"\d|`[^`]+`")
-QUOTED = re.compile(r'"[^"]*"|“[^”]*”')
-PAGES = [ROOT / "README.md", ROOT / "results" / "README.md", *sorted((ROOT / "results").glob("*/README.md")),
+QUOTED = re.compile(r'"[^"]*"|“[^”]*”|\[[^\]]*\]\([^)]*\)')  # quoted titles and linked page names
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "results" / "README.md",
+         *sorted((ROOT / "results").glob("*/README.md")),
          *sorted((ROOT / "results").glob("*/summary.md"))]
 
 
 def units(text: str):
     text = re.sub(r"<!--.*?-->", "", text, flags=re.S)
+    text = re.sub(r"```.*?```", "", text, flags=re.S)  # code and --help output are not prose
     for para in re.split(r"\n\s*\n", text):
         if para.lstrip().startswith("|"):
             yield from para.split("\n")

@@ -37,10 +37,44 @@ def markdown_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
 
 
 def readme_markers(source) -> tuple[str, str]:
-    """The begin and end markers of the README block generated from one store (a README holds one per store)."""
+    """The begin and end markers of the whole block generated from one store (docs/paper.md holds one per
+    store)."""
     source = Path(source).as_posix()
-    return (f"<!-- results:begin {source} (written by python -m solvers report --out {source} --readme README.md) -->",
+    return (f"<!-- results:begin {source} (written by python -m solvers report {source} --readme docs/paper.md) -->",
             f"<!-- results:end {source} -->")
+
+
+def headline_markers(source) -> tuple[str, str]:
+    """The begin and end markers of a store's headline block, Table IV against the paper (the README's)."""
+    source = Path(source).as_posix()
+    return (f"<!-- table-iv:begin {source} (written by python -m solvers report {source} --readme README.md) -->",
+            f"<!-- table-iv:end {source} -->")
+
+
+def headline_markdown(t4: pd.DataFrame, source: str, settings: dict | None = None, coverage: str = "") -> str:
+    """Table IV against the paper, row by row, with the difference in units of the combined error."""
+    caveat = SIGMA_CAVEAT if settings and protocol_differences(settings) else ""
+    shown = t4[["h_over_d", "n_broke", "length", "length_err", "length_paper", "length_diff_sigma",
+                "time", "time_err", "time_paper", "time_diff_sigma"]]
+    if caveat:
+        shown = shown.rename(columns={c: c + caveat for c in shown.columns if c.endswith("sigma")})
+    head = settings_header(settings, coverage) if settings else []
+    return "\n".join([f"Table IV against the paper, generated from `{source}` (every table and figure of it: "
+                      "[the paper comparison](docs/paper.md)).", "", *head, "",
+                      "length: mean (L - V0 T)/D, time: exp(mean ln T/tau), over the broken drops, with their "
+                      "standard errors; *_diff_sigma: (ours - paper) / the combined error of the two rows.", "",
+                      markdown_table(shown, ".3g").rstrip("\n")])
+
+
+def update_blocks(path: Path, blocks) -> int:
+    """Write each (block, begin, end) whose markers the file holds; how many it held (none: an InputError)."""
+    text = Path(path).read_text()
+    held = [(b, begin, end) for b, begin, end in blocks if begin in text and end in text]
+    if not held:
+        raise InputError(f"{path} has no generated block of this store ({blocks[0][1]} ... {blocks[0][2]})")
+    for block, begin, end in held:
+        update_readme(path, block, begin, end)
+    return len(held)
 
 
 def _fit_line(r) -> str:

@@ -13,7 +13,8 @@ from ..mobility.models import POINT_SIZE
 from ..validation import InputError
 from .figures import report_figures
 from .markdown import markdown_table as _markdown
-from .markdown import SIGMA_CAVEAT, protocol_differences, readme_markers, seed_coverage, summary_markdown, update_readme
+from .markdown import (SIGMA_CAVEAT, headline_markdown, headline_markers, protocol_differences, readme_markers,
+                       seed_coverage, summary_markdown, update_blocks)
 from .beyond import comparison_tables
 from .tables import broken_then_failed, fits, sensitivity, table3, table4
 from ..provenance import markdown_footer, write_json
@@ -119,8 +120,9 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     summary = summary_markdown(t3, t4, ft, str(out_dir), extra, coverage, head) + "\n" + (missing_note + "\n\n" if missing else "") \
         + footer
     atomic_write(out_dir / "summary.md", lambda tmp: tmp.write_text(summary))
-    if readme is not None:
-        update_readme(readme, summary, *readme_markers(out_dir))
+    if readme is not None:  # the whole block (docs/paper.md) and the headline (README.md), where the file has them
+        update_blocks(readme, [(summary, *readme_markers(out_dir)),
+                               (headline_markdown(t4, str(out_dir), head, coverage), *headline_markers(out_dir))])
     report_figures(df, t4, sens, extra, out_dir, command)
     return {"table3": t3, "table4": t4, "fits": ft, "sensitivity": sens, **extra, "missing": missing}
 

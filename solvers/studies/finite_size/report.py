@@ -51,8 +51,8 @@ from . import balanced
 
 DIRECTION_Z = 1.959963984540054  # two-sided 95 %
 FIGURE_MIN_DROPS = 20  # a cell is drawn once it holds this many drops at a distance
-README_MARKERS = ("<!-- finite-size:begin (written by python -m solvers finite-size --report-only --readme "
-                  "README.md) -->", "<!-- finite-size:end -->")
+README_MARKERS = ("<!-- finite-size:begin (written by python -m solvers study finite-size report --readme "
+                  "docs/finite_size.md) -->", "<!-- finite-size:end -->")
 TOWARD, AWAY, NOT_DETECTABLY = "toward the experiments", "away from the experiments", "not detectably"
 
 

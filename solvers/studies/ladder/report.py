@@ -35,7 +35,7 @@ from ...provenance import markdown_footer
 from ...validation import InputError
 from ...report.statistics import km_times, lifetimes
 
-README_MARKERS = ("<!-- ladder:begin (written by python -m solvers ladder --report-only --readme README.md) -->",
+README_MARKERS = ("<!-- ladder:begin (written by python -m solvers study ladder report --readme docs/model_ladder.md) -->",
                   "<!-- ladder:end -->")
 EQUIVALENT = "equivalent"
 NOT_SHOWN = "not shown equivalent"

@@ -73,7 +73,7 @@ def figure(table: pd.DataFrame, out_dir, command: str, lab: pd.DataFrame | None 
     save_figure(plt, fig, out_dir, "n_dependence.png", command)
 
 
-README_MARKERS = ("<!-- large-n:begin (written by python -m solvers large-n --report-only --readme README.md) -->",
+README_MARKERS = ("<!-- large-n:begin (written by python -m solvers study large-n report --readme docs/large_n.md) -->",
                   "<!-- large-n:end -->")
 
 

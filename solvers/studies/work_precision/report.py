@@ -121,7 +121,8 @@ def verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.
     return pd.DataFrame(rows)
 
 
-README_MARKERS = ("<!-- study:begin (written by python -m solvers study --report-only --readme README.md) -->",
+README_MARKERS = ("<!-- study:begin (written by python -m solvers study work-precision report --readme "
+                  "docs/work_precision.md) -->",
                   "<!-- study:end -->")
 
 

@@ -1,0 +1,55 @@
+"""The README a newcomer reads in five minutes, and the documentation site built from docs/ (issue 44)."""
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README_MAX_LINES = 150
+
+
+def test_the_readme_stays_short_and_links_only_pages_that_exist():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= README_MAX_LINES
+    targets = re.findall(r"\]\(([^)#]+)\)", readme)
+    assert targets and all((ROOT / t).exists() for t in targets), [t for t in targets if not (ROOT / t).exists()]
+
+
+def test_every_page_is_in_the_site_navigation_and_every_entry_is_a_page():
+    nav = set(re.findall(r":\s*([\w./-]+\.md)\s*$", (ROOT / "mkdocs.yml").read_text(), flags=re.M))
+    pages = {p.relative_to(ROOT / "docs").as_posix() for p in (ROOT / "docs").rglob("*.md")}
+    assert nav == pages, (sorted(nav - pages), sorted(pages - nav))
+
+
+def test_every_generated_block_lives_in_the_page_its_command_names():
+    """A begin marker says which command writes it into which file (--readme FILE): the file it stands in."""
+    for page in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")]:
+        for command_file in re.findall(r"<!-- [\w-]+:begin .*?--readme ([\w./-]+)\) -->", page.read_text()):
+            assert (ROOT / command_file).resolve() == page.resolve(), (page, command_file)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None,
+                    reason="the [docs] extra (mkdocs, mkdocs-material) is not installed")
+def test_the_site_builds_strictly(tmp_path):
+    """mkdocs build --strict: a broken link, a missing page or a bad nav entry fails it."""
+    out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
+                         cwd=ROOT, capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert (tmp_path / "site" / "finite_size" / "index.html").exists()
+
+
+def test_the_generated_pages_are_current():
+    """docs/cli_reference.md and docs/results.md are what `python -m solvers docs` writes now."""
+    from solvers.__main__ import build_parser
+    from solvers.docs_pages import cli_reference, results_index
+
+    assert (ROOT / "docs" / "cli_reference.md").read_text() == cli_reference(build_parser()), \
+        "docs/cli_reference.md is stale: run python -m solvers docs"
+    assert (ROOT / "docs" / "results.md").read_text() == results_index(), \
+        "docs/results.md is stale: run python -m solvers docs"
