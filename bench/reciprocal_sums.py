@@ -1,0 +1,87 @@
+"""The reciprocal wall sum against the ordered one, in one run (issue 42): cost per evaluation and the difference.
+
+For each N and precision, on the initial ball of seed 0 at h/D = 1: the ordered sum (every ordered pair,
+cpu.wall_sum) and the reciprocal one (each unordered pair once, cpu.wall_sum_reciprocal) timed in alternating
+rounds on one Numba thread (the protocol's workers run one thread each) and on all, the best of each, and their
+ratio; and the largest difference of the two velocities over the largest velocity.  Run it on an idle machine:
+
+    python bench/reciprocal_sums.py [--n 700,1400,2800,7100]
+
+Writes results/reciprocal_sums.{json,md}.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import solvers  # noqa: F401  (first: fixes the JIT target)
+import numba
+import numpy as np
+
+from solvers.mobility import WALL, PointForces, make_kernel
+from solvers.provenance import markdown_footer, write_json
+from solvers.scene import ball_points
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "results"
+ROUNDS = 15  # alternating rounds; each round times both sums over enough calls for ~0.1 s
+
+
+def interleaved(a, b, rounds: int = ROUNDS) -> tuple[float, float]:
+    """Best time per call of a and of b, timed in alternating rounds (a drift of the machine hits both)."""
+    a(), b()
+    t0 = time.perf_counter()
+    a()
+    calls = max(1, int(0.1 / max(time.perf_counter() - t0, 1e-6)))
+    best = [float("inf"), float("inf")]
+    for _ in range(rounds):
+        for i, f in enumerate((a, b)):
+            t = time.perf_counter()
+            for _ in range(calls):
+                f()
+            best[i] = min(best[i], (time.perf_counter() - t) / calls)
+    return best[0], best[1]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", default="700,1400,2800,7100", help="comma list of N (default: 700,1400,2800,7100)")
+    args = ap.parse_args(argv)
+    command = " ".join(["python bench/reciprocal_sums.py", *sys.argv[1:]])
+    rows = []
+    threads_all = numba.get_num_threads()
+    for n in (int(v) for v in args.n.split(",")):
+        p = ball_points(n, 0) + np.array([0.0, 0.0, 1.0])
+        for precision in ("float64", "mixed"):
+            ordered = make_kernel(n, WALL, PointForces(), precision, sums="ordered")
+            reciprocal = make_kernel(n, WALL, PointForces(), precision, sums="reciprocal")
+            uo, ur = ordered(p, np.empty_like(p)), reciprocal(p, np.empty_like(p))
+            diff = float(np.abs(ur - uo).max() / np.abs(uo).max())
+            for threads in sorted({1, threads_all}):
+                numba.set_num_threads(threads)
+                oa, ob = np.empty_like(p), np.empty_like(p)
+                to, tr = interleaved(lambda: ordered(p, oa), lambda: reciprocal(p, ob))
+                rows.append({"n": n, "precision": precision, "threads": threads, "ordered_ms": 1e3 * to,
+                             "reciprocal_ms": 1e3 * tr, "ratio": to / tr, "max_rel_difference": diff})
+                print(f"N {n} {precision} {threads} thread(s): ordered {1e3 * to:.3f} ms, reciprocal {1e3 * tr:.3f} ms, "
+                      f"ratio {to / tr:.2f}, difference {diff:.1e}", file=sys.stderr)
+            numba.set_num_threads(threads_all)
+    write_json(OUT / "reciprocal_sums.json", {"rows": rows}, command)
+    lines = ["# The reciprocal wall sum against the ordered one", "",
+             "Point forces beside the wall, the initial ball of seed 0 at h/D = 1; the two sums timed in alternating "
+             f"rounds ({ROUNDS}), the best of each; ratio: ordered time over reciprocal time (above 1: the reciprocal "
+             "sum is faster). max_rel_difference: the largest difference of the two velocities over the largest "
+             "velocity (another summation order: rounding only).", "",
+             "| N | precision | threads | ordered ms | reciprocal ms | ratio | max_rel_difference |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['n']} | {r['precision']} | {r['threads']} | {r['ordered_ms']:.3f} | {r['reciprocal_ms']:.3f} | "
+              f"{r['ratio']:.2f} | {r['max_rel_difference']:.1e} |" for r in rows]
+    (OUT / "reciprocal_sums.md").write_text("\n".join(lines) + "\n\n" + markdown_footer(command))
+    print(f"written {OUT / 'reciprocal_sums.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
