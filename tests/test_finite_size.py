@@ -40,6 +40,7 @@ def test_an_unknown_phase_is_one_line(capsys, tmp_path):
     assert len(err) == 1 and "unknown III_N700" in err[0]
 
 
+@pytest.mark.slow  # the balanced report reads the committed point-force stores: about 10-20 s
 def test_an_empty_root_reports_that_it_holds_nothing(tmp_path):
     report.report(tmp_path, "test")
     assert "No finite-size drops" in (tmp_path / "README.md").read_text()

@@ -54,6 +54,7 @@ def test_a_study_never_plans_a_committed_store_and_refuses_a_missing_reference(c
 
 
 # 8. a report reads its point-force references from the repository, not from the current directory
+@pytest.mark.slow  # the whole finite-size report over the committed stores: about 10-20 s
 def test_the_finite_size_report_does_not_depend_on_the_current_directory(tmp_path, monkeypatch, capsys):
     import shutil
 

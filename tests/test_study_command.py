@@ -77,6 +77,7 @@ def test_status_and_compact_of_a_studys_root(tmp_path, capsys):
     assert main(["study", "ladder", "compact", "--root", str(root)]) == 2  # nothing there to compact
 
 
+@pytest.mark.slow  # every study's status reads every committed store's keys: about 10-20 s
 def test_every_registered_study_offers_the_one_protocol():
     """Each study of the registry is a Study with its own report and command and the shared plan, frames,
     status and compact; its cells are the one Cell type, each store a distinct path."""
