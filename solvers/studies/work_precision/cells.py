@@ -31,8 +31,8 @@ def _cell(name: str, method: str, precision: str, control: Control, **kw) -> Cel
     that does not break runs to T_k at its full step count, so they cost the most per drop, and the adaptive
     cells answer the questions users ask first (rtol 1e-2, VODE-Adams, mixed precision).  Every cell still
     gets every seed; only the order changes."""
-    return Cell(name, STUDY_H, STUDY_SEEDS, method=method, control=control, precision=precision,
-                stage=1 if isinstance(control, FixedStep) else 0, **kw)
+    kw.setdefault("stage", 1 if isinstance(control, FixedStep) else 0)
+    return Cell(name, STUDY_H, STUDY_SEEDS, method=method, control=control, precision=precision, **kw)
 
 
 CELLS = (
@@ -51,6 +51,12 @@ CELLS = (
     # beside the wall a store of its own; in free space the same sum, so the paper setting's drops
     _cell("ode113_rtol1e-3_float64_reciprocal", "ode113", "float64", Tolerance(), sums="reciprocal",
           free_from=PAPER_CELL),
+    # issue 42's fewer-evaluations lever: a coarser tolerance in float64, in the reciprocal sums (shown
+    # equivalent above); atol = 1e-3 rtol as every cell here.  Stage 2: after every cell before them
+    _cell("ode113_rtol2e-3_float64_reciprocal", "ode113", "float64", Tolerance(2e-3, 2e-6), sums="reciprocal",
+          stage=2),
+    _cell("ode113_rtol5e-3_float64_reciprocal", "ode113", "float64", Tolerance(5e-3, 5e-6), sums="reciprocal",
+          stage=2),
 )
 REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}
