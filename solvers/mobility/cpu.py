@@ -86,16 +86,22 @@ def free_space_sum(x, xl, y, yl, z, zl, one, sc, scale, part, out):
         if n % 2 == 1 and c == CHUNKS - 1:
             _free_row(half, x, xl, y, yl, z, zl, one, sc, pc)
     for a in prange(n):
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        for c in range(CHUNKS):
-            sx += part[c, 0, a]
-            sy += part[c, 1, a]
-            sz += part[c, 2, a]
-        out[a, 0] = scale * sx
-        out[a, 1] = scale * sy
-        out[a, 2] = scale * sz
+        _chunk_total(part, a, 0.0, scale, out)
+
+
+@kernel(inline="always")
+def _chunk_total(part, a, sx, scale, out):
+    """out[a] = scale * (the chunks' partial sums of row a, added in chunk order to (sx, 0, 0)): the one fixed
+    order, whatever the thread count."""
+    sy = 0.0
+    sz = 0.0
+    for c in range(CHUNKS):
+        sx += part[c, 0, a]
+        sy += part[c, 1, a]
+        sz += part[c, 2, a]
+    out[a, 0] = scale * sx
+    out[a, 1] = scale * sy
+    out[a, 2] = scale * sz
 
 
 @kernel(parallel=True)
@@ -189,16 +195,7 @@ def wall_sum_reciprocal(x, xl, y, yl, z, zl, zabs, one, scale, part, out):
         if n % 2 == 1 and c == CHUNKS - 1:
             _wall_row(half, x, xl, y, yl, z, zl, zabs, one, pc)
     for a in prange(n):
-        sx = -0.75 / float(zabs[a])  # the wall self term -3/(4h), the image of a seen at a
-        sy = 0.0
-        sz = 0.0
-        for c in range(CHUNKS):
-            sx += part[c, 0, a]
-            sy += part[c, 1, a]
-            sz += part[c, 2, a]
-        out[a, 0] = scale * sx
-        out[a, 1] = scale * sy
-        out[a, 2] = scale * sz
+        _chunk_total(part, a, -0.75 / float(zabs[a]), scale, out)  # from the wall self term -3/(4h)
 
 
 class WallLift:
