@@ -78,11 +78,11 @@ def _settings(args) -> dict:
     s.setdefault("precision", "float64")
     s.setdefault("model", DEFAULT_WALL_MODEL)
     cell = None
-    if "cell" in s:  # a preset that names a study cell takes its method, tolerance and precision
-
+    if "cell" in s:  # a preset that names a study cell takes its method, tolerance, precision and sums
         cell = BY_NAME[s.pop("cell")]
-        s["method"], s["precision"] = cell.method, cell.precision
-    for name in ("n_particles", "h_over_d", "seeds", "method", "t_max", "sensitivity", "precision", "model"):
+        s["method"], s["precision"], s["sums"] = cell.method, cell.precision, cell.sums
+    s.setdefault("sums", Sums.ORDERED.value)
+    for name in ("n_particles", "h_over_d", "seeds", "method", "t_max", "sensitivity", "precision", "model", "sums"):
         v = getattr(args, name)
         if v is not None:
             s[name] = v
@@ -148,11 +148,11 @@ def add_tables_parser(sub) -> None:
     t.add_argument("--precision", choices=PRECISIONS, default=None,
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
                         "(default: float64; the fast preset's cell's)")
-    t.add_argument("--sums", choices=SUMS, default=Sums.ORDERED.value,
+    t.add_argument("--sums", choices=SUMS, default=None,
                    help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's) or "
                         "reciprocal (each unordered pair once, both terms from one pass: about half the work; "
                         "point forces with full images on the CPU; another rounding, so another drop) "
-                        "(default: %(default)s)")
+                        "(default: ordered; the fast preset: its cell's)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
     t.add_argument("--backend", choices=tuple(BACKENDS), default="cpu",
                    help="where the velocity sums run: cpu (Numba, this machine's cores) or cuda (an NVIDIA GPU, "
@@ -192,7 +192,7 @@ def run_tables(args, command: str) -> int:
     specs = make_specs(s["n_particles"], s["h_values"], s["seeds"], s["method"], s["control"], s["t_max"],
                        sensitivity=s["sensitivity"], precision=s["precision"], backend=args.backend,
                        check_device=not args.scheduler, trajectory_seeds=_seed_list(args.trajectory_seeds),
-                       model=s["model"], size=args.size, start=args.start, sums=args.sums,
+                       model=s["model"], size=args.size, start=args.start, sums=s["sums"],
                        **({} if args.snapshot_seeds is None else {"snapshot_seeds": args.snapshot_seeds}))
     executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers)
     store = Store(out)

@@ -96,8 +96,9 @@ def test_sums_are_a_drop_setting_beside_the_wall_only():
     assert reciprocal[1].key != ordered[1].key
     with pytest.raises(InputError, match="sums must be one of"):
         make_specs(700, [1.0], 1, sums="triangular")
-    with pytest.raises(InputError, match="point forces with every image"):
-        make_specs(700, [1.0], 1, sums="reciprocal", model="drift")
+    # the free-space rungs sum free-space pairs, which have one order: the drop is the ordered one, one key
+    drift = make_specs(700, [1.0], 1, sums="reciprocal", model="drift")[0]
+    assert "sums" not in drift.settings() and drift.key == make_specs(700, [1.0], 1, model="drift")[0].key
     with pytest.raises(InputError, match="point forces with every image"):
         DropSpec(Scene(700, 1.0, 0), model=FiniteSize.of_rule("I", 700), sums="reciprocal")
 

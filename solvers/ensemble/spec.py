@@ -56,8 +56,8 @@ class DropSpec:
     # Without a wall every point-force rung is the same sum, so a free-space scene always holds the
     # default, and one drop never has two keys
     model: PointForces | FiniteSize = POINT_FORCES
-    # the order the wall sum visits the pairs (mobility.Sums: another rounding, so another drop); in free space
-    # both orders are the same sum, so a free-space scene always holds the default, as the model does
+    # the order the full-image wall sum visits the pairs (mobility.Sums: another rounding, so another drop); in
+    # free space and under the free-space rungs there is one sum, so those drops hold the default
     sums: Sums = Sums.ORDERED
 
     def __post_init__(self):
@@ -71,7 +71,10 @@ class DropSpec:
         object.__setattr__(self, "precision", check_precision(self.precision))
         object.__setattr__(self, "backend", check_backend(self.backend, here=False))
         object.__setattr__(self, "model", self._checked_model(self.model))
-        object.__setattr__(self, "sums", check_sums(self.sums) if self.scene.wall else Sums.ORDERED)
+        # the order is the full-image wall sum's: in free space, and under the rungs that sum free-space pairs
+        # (none, drift), there is one sum, so those drops hold the default
+        one_sum = not self.scene.wall or (isinstance(self.model, PointForces) and self.model.images != DEFAULT_WALL_MODEL)
+        object.__setattr__(self, "sums", Sums.ORDERED if one_sum else check_sums(self.sums))
         if self.sums == Sums.RECIPROCAL and (self.model != PointForces() or self.backend != Backend.CPU):
             raise InputError(f"sums 'reciprocal' is the CPU's wall sum of point forces with every image; got model "
                              f"{self.model!r} on backend {self.backend}: use sums 'ordered'")

@@ -23,6 +23,11 @@ WALL_SETTING = "sums"
 WALL_SETTING_DEFAULT = "ordered"
 
 
+def _full_images_at_wall(settings: dict) -> bool:
+    """Whether a drop of these settings sums every image beside the wall: the one sum with two orders."""
+    return math.isfinite(float(settings["h_over_d"])) and settings.get(PER_H_SETTING, "blake") == "blake"
+
+
 def wall_setting_conflict(values) -> str | None:
     """Why drops beside the wall with these sums cannot share a store, or None."""
     held = sorted({WALL_SETTING_DEFAULT if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
@@ -96,8 +101,8 @@ def refuse_new_settings(store, specs) -> None:
             raise InputError(f"the store at {store.root} holds drops at h/D = {h:g} with model "
                              f"{held[h]}, and this run asks {models[h]} there; give this run its own --out")
     conflict = wall_model_conflict(held, models) or wall_setting_conflict(
-        [rec.settings.get(WALL_SETTING) for rec in store.records() if math.isfinite(float(rec.h_over_d))]
-        + [s.settings().get(WALL_SETTING) for s in specs if s.scene.wall])
+        [rec.settings.get(WALL_SETTING) for rec in store.records() if _full_images_at_wall(rec.settings)]
+        + [s.settings().get(WALL_SETTING) for s in specs if _full_images_at_wall(s.settings())])
     if conflict:
         raise InputError(f"the store at {store.root} {conflict}; give this run its own --out")
     store.root.mkdir(parents=True, exist_ok=True)
@@ -137,7 +142,9 @@ def refuse_mixed_settings(df, root) -> None:
             if conflict:
                 differing.append(conflict.removeprefix("holds drops with "))
     if WALL_SETTING in df.columns:
-        conflict = wall_setting_conflict(df.loc[df["h_over_d"].astype(float) < math.inf, WALL_SETTING])
+        model = df[PER_H_SETTING] if PER_H_SETTING in df.columns else None
+        full = (df["h_over_d"].astype(float) < math.inf) & (True if model is None else (model.isna() | (model == "blake")))
+        conflict = wall_setting_conflict(df.loc[full, WALL_SETTING])
         if conflict:
             differing.append(conflict.removeprefix("holds drops beside the wall with "))
     if differing:

@@ -95,8 +95,8 @@ def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = P
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
     pair_sum = _backend_sum(backend)
     scale = drop_scale(n) if scale is None else _finite_nonzero(scale, "scale")
-    if sums == Sums.RECIPROCAL and geometry.has_wall and not (
-            isinstance(model, PointForces) and model.images == "blake" and backend == "cpu"):
+    # the order is the full-image wall sum's: free space and the free-space rungs (none, drift) have one sum
+    if sums == Sums.RECIPROCAL and geometry.has_wall and (isinstance(model, FiniteSize) or backend != "cpu"):
         raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
                          f"got {model!r} on backend {backend!r}: use sums 'ordered'")
     if isinstance(model, FiniteSize):
