@@ -1,5 +1,5 @@
-"""The documentation's generated pages (issue 44): the command line from the parser itself, and the results index
-from each store's own files.  `python -m solvers docs` writes them into docs/; a test holds the committed pages
+"""The documentation's generated pages (issue 44): the command line from the parser itself, the results index
+from each store's own files, and the README's one answer line per study from the tables its report committed.  `python -m solvers docs` writes them into docs/; a test holds the committed pages
 to what these functions give now, so neither goes stale."""
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ from pathlib import Path
 from .ensemble import compact
 from .ensemble.store import VIEW, is_store
 from .paths import REPOSITORY as ROOT, committed
-from .report.markdown import markdown_table
+from .report.markdown import markdown_table, update_readme
 from .studies.registry import STUDIES
+from .studies.work_precision.cells import PAPER_CELL
 
 HELP_WIDTH = "100"  # argparse wraps --help to $COLUMNS: one width, so the page is the same on every terminal
 
@@ -101,8 +102,54 @@ def results_index(results: Path = ROOT / "results") -> str:
                       markdown_table(pd.DataFrame(rows)).rstrip("\n"), ""])
 
 
+ANSWER_MARKERS = ("<!-- studies:begin (written by python -m solvers docs) -->", "<!-- studies:end -->")
+
+
+def _interval(r) -> str:
+    return f"{r['value']:+.3f} [{r['lo95']:+.3f}, {r['hi95']:+.3f}], {r['direction']}"
+
+
+def study_answers(results: Path = ROOT / "results") -> str:
+    """One line per study, its answer read from the tables its report committed: the verdict and direction
+    words are the ones those tables carry (each study's declared rule chose them), nothing typed here."""
+    import pandas as pd  # deferred, as in results_index
+
+    lines = []
+    ver = pd.read_csv(results / "statistics" / "verdicts.csv")
+    nfev = pd.read_csv(results / "statistics" / "cells.csv").groupby("cell")["nfev_median"].mean()
+    paper = nfev.get(PAPER_CELL)
+    per = "; ".join(f"{r['method']}: {r['cheapest_equivalent']}" + (
+        f" ({nfev[r['cheapest_equivalent']] / paper:.2f} of the paper setting's median evaluations)"
+        if r["cheapest_equivalent"] in nfev and paper else "") for _, r in ver.iterrows())
+    lines.append(f"- [Which setting reproduces the statistics](docs/work_precision.md): the cheapest cell per method "
+                 f"equivalent to the reference within the declared margins (`verdicts.csv`): {per}.")
+    lad = pd.read_csv(results / "model_ladder" / "cells.csv")
+    ok = lad[lad["verdict"] == "equivalent"]
+    lines.append(f"- [Which model a scene needs](docs/model_ladder.md): {len(ok)} of {len(lad)} (rung, h/D) cells "
+                 "below full images equivalent within the margins (`cells.csv`)"
+                 + (": " + ", ".join(f"{r['rung']} at h/D {r['h_over_d']:g}" for _, r in ok.iterrows()) if len(ok)
+                    else ", so every distance keeps Blake's images") + ".")
+    meet = pd.read_csv(results / "large_n" / "meets_experiments.csv")
+    lines.append("- [Toward the experiments' particle count](docs/large_n.md): between which sizes the model "
+                 "passes the experiments (`meets_experiments.csv`): " + "; ".join(
+                     f"{r['quantity']} at h/D {r['h_over_d']}: {r['passes_between_sizes']}" for _, r in meet.iterrows())
+                 + ".")
+    eff = pd.read_csv(results / "finite_size" / "balanced_effects.csv")
+    top = eff[eff["n_particles"] == eff["n_particles"].max()]
+    parts = []
+    for (h, q), g in top.groupby(["h_over_d", "quantity"], sort=False):
+        e = g.set_index("effect")
+        parts.append(f"h/D {h}, {q}: start " + _interval(e.loc["start hard vs uniform"]) + "; size "
+                     + _interval(e.loc["model spheres I vs point forces"]) + "; interaction "
+                     + _interval(e.loc["interaction"]))
+    lines.append(f"- [Finite size](docs/finite_size.md): the start x model design at N = {int(top['n_particles'].max())} "
+                 f"(`balanced_effects.csv`, 95 %): " + " | ".join(parts) + ".")
+    return "\n".join(lines)
+
+
 def write_pages(parser: argparse.ArgumentParser, out: Path = ROOT / "docs") -> list[Path]:
     pages = {"cli_reference.md": cli_reference(parser), "results.md": results_index()}
     for name, text in pages.items():
         (Path(out) / name).write_text(text)
-    return [Path(out) / n for n in pages]
+    update_readme(ROOT / "README.md", study_answers(), *ANSWER_MARKERS)
+    return [Path(out) / n for n in pages] + [ROOT / "README.md"]

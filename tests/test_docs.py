@@ -45,11 +45,16 @@ def test_the_site_builds_strictly(tmp_path):
 
 
 def test_the_generated_pages_are_current():
-    """docs/cli_reference.md and docs/results.md are what `python -m solvers docs` writes now."""
+    """docs/cli_reference.md, docs/results.md and the README's study answers are what `python -m solvers docs`
+    writes now."""
     from solvers.__main__ import build_parser
-    from solvers.docs_pages import cli_reference, results_index
+    from solvers.docs_pages import ANSWER_MARKERS, cli_reference, results_index, study_answers
 
     assert (ROOT / "docs" / "cli_reference.md").read_text() == cli_reference(build_parser()), \
         "docs/cli_reference.md is stale: run python -m solvers docs"
     assert (ROOT / "docs" / "results.md").read_text() == results_index(), \
         "docs/results.md is stale: run python -m solvers docs"
+    readme = (ROOT / "README.md").read_text()
+    begin, end = ANSWER_MARKERS
+    assert readme.split(begin, 1)[1].split(end, 1)[0].strip() == study_answers(), \
+        "the README's study answers are stale: run python -m solvers docs"
