@@ -170,11 +170,14 @@ def main(argv=None) -> int:
     numba.set_num_threads(1)
     try:
         for model_name, model in (("point", PointForces()), ("spheres I", FiniteSize(radius_for("I", N)))):
-            for geo_name, geo, fn, per_pair_sqrt, pairs in (("free", FREE_SPACE, "free_space_sum", 1, N * (N - 1) / 2),
-                                                            ("wall", WALL, "wall_sum", 2, N * N)):
+            sums_rows = (("wall reciprocal", WALL, "wall_sum_reciprocal", 2, N * (N - 1) / 2, "reciprocal"),) \
+                if model_name == "point" else ()  # issue 42: each unordered pair once, both terms
+            for geo_name, geo, fn, per_pair_sqrt, pairs, sums in (
+                    ("free", FREE_SPACE, "free_space_sum", 1, N * (N - 1) / 2, "ordered"),
+                    ("wall", WALL, "wall_sum", 2, N * N, "ordered"), *sums_rows):
                 pos = ball_points(N, 0) + [0.0, 0.0, 1.77]
                 for precision in ("float64", "mixed"):
-                    k = make_kernel(N, geo, model, precision)
+                    k = make_kernel(N, geo, model, precision, sums=sums)
                     counts = pair_loop_counts(compiled_asm(fn, pos, k), per_pair_sqrt)
                     out = np.empty_like(pos)
                     seconds = best_of(lambda: k(pos, out))
@@ -197,7 +200,8 @@ def main(argv=None) -> int:
              "their lanes, over the pairs one pass of the loop computes). Bound: the slowest class alone "
              "(flops at the FMA peak, divides, square roots), an optimistic bound. Time per pair: best of "
              f"repeated calls at N = {N} (h/D = 1.77 for the wall), pairs N(N-1)/2 in free space (each pair "
-             "once), N^2 beside the wall.", "", "| type | FMA peak Gflop/s | sqrt G/s | div G/s |", "|---|---|---|---|"]
+             "once), N^2 beside the wall, N(N-1)/2 for the reciprocal wall sum (each pair once, both terms: its per-pair "
+             "counts are for two terms).", "", "| type | FMA peak Gflop/s | sqrt G/s | div G/s |", "|---|---|---|---|"]
     for t, pk in peaks.items():
         lines.append(f"| {t} | {pk['fma_flops'] / 1e9:.1f} | {pk['sqrt'] / 1e9:.2f} | {pk['div'] / 1e9:.2f} |")
     lines += ["", "| model | geometry | precision | flops/pair | FMA | mul | add | div | sqrt | cvt | float32 lanes | "
