@@ -210,15 +210,50 @@ def test_compacting_a_study_root_compacts_each_store_and_leaves_one_in_flight(lo
 
 
 def test_the_frame_is_json_normalize_s_on_records_with_nested_and_empty_objects():
-    """record.frame builds its columns by hand for speed: the same frame, columns and order as pandas'
-    json_normalize(sep="/"), with nested objects, an empty one, lists and a field only some records hold."""
-    from solvers.ensemble.record import frame
+    """record.frame builds its columns by hand for speed: the same frame as pandas' json_normalize(sep="/") in
+    the one column order, with nested objects, an empty one, lists and a field only some records hold."""
+    from solvers.ensemble.record import column_order, frame
 
     stored = [{"key": "b", "h_over_d": 1.0, "seed": 1, "variants": {"gap": {"time": 2.0, "sizes": [3, 4]}, "x": {}},
                "z_path": [[0.0, 1.0]], "late": None},
               {"key": "a", "h_over_d": "inf", "seed": 0, "variants": {"gap": {"time": None}}, "only_here": True},
               {"key": "c", "h_over_d": 1.0, "seed": 0, "variants": {}, "z_path": []}]
     got = frame(stored)
-    want = pd.json_normalize(stored, sep="/").sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True])
+    want = pd.json_normalize(stored, sep="/")
+    want = want[column_order(list(want.columns))].sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True])
     pd.testing.assert_frame_equal(got, want.reset_index(drop=True))
+    # the one order: plain fields first (only_here first appears after record 1's nested fields), then
+    # each object's fields together
+    assert list(got.columns)[:6] == ["key", "h_over_d", "seed", "z_path", "late", "only_here"]
+    assert [c for c in got.columns if "/" in c] == ["variants/gap/time", "variants/gap/sizes"]
     assert "variants/x" not in got and "variants/gap/sizes" in got
+
+
+def test_arrow_s_frame_of_the_texts_is_the_json_module_s(loose_store, tmp_path):
+    """A compacted store's frame comes from Arrow's JSON reader: the same frame as from the parsed records."""
+    from solvers.ensemble.record import frame, frame_of_texts
+
+    store = tmp_path / "s"
+    shutil.copytree(loose_store, store)
+    Store(store).compact()
+    held = Store(store).compacted()
+    texts = [held.texts[k] for k in sorted(held.texts)]
+    pd.testing.assert_frame_equal(frame_of_texts(texts), frame([held.records[k] for k in sorted(held.records)]),
+                                  check_exact=True)
+    pd.testing.assert_frame_equal(Store(store).frame(), frame(Store(store).stored()), check_exact=True)
+
+
+@pytest.mark.slow
+def test_arrow_s_frame_is_the_json_module_s_on_every_committed_store():
+    from pathlib import Path
+
+    from solvers.ensemble.record import frame, frame_of_texts
+
+    root = Path(__file__).resolve().parent.parent / "results"
+    stores = sorted(p.parent for p in root.rglob(compact.RECORDS))
+    assert len(stores) > 20
+    for store in stores:
+        held = compact.read(store)
+        texts = [held.texts[k] for k in sorted(held.texts)]
+        pd.testing.assert_frame_equal(frame_of_texts(texts), frame([held.records[k] for k in sorted(held.texts)]),
+                                      check_exact=True, obj=str(store))

@@ -20,6 +20,7 @@ a rerun error record must) until the next `compact`.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -50,10 +51,16 @@ def _digest(keys, texts) -> str:
 
 @dataclass(frozen=True)
 class Compacted:
-    """What records.parquet holds, read and verified: {key: record}, {key: mtime}, {key: [npz sizes]}."""
-    records: dict
+    """What records.parquet holds, read and verified: {key: record text}, {key: mtime}, {key: [npz sizes]};
+    the records themselves parsed on first use (a frame is made from the texts without parsing them here)."""
+    texts: dict
     mtimes: dict
     npz_bytes: dict
+
+    @functools.cached_property
+    def records(self) -> dict:
+        """{key: record}, parsed once: one parse call for the whole store."""
+        return dict(zip(self.texts, json.loads("[" + ",".join(self.texts.values()) + "]"))) if self.texts else {}
 
     @classmethod
     def empty(cls) -> "Compacted":
@@ -83,9 +90,7 @@ def read_file(path: Path) -> Compacted:
     if meta.get(COUNT_KEY) != str(len(keys)).encode() or meta.get(DIGEST_KEY) != _digest(keys, texts).encode():
         raise InputError(f"{path} does not match its own count and checksum (damaged or edited); restore it "
                          "from git (git checkout -- <file>) or from a copy")
-    records = json.loads("[" + ",".join(texts) + "]") if texts else []  # one parse call for the whole store
-    return Compacted(dict(zip(keys, records)), dict(zip(keys, mtimes)),
-                     dict(zip(keys, (list(s) for s in sizes))))
+    return Compacted(dict(zip(keys, texts)), dict(zip(keys, mtimes)), dict(zip(keys, (list(s) for s in sizes))))
 
 
 def members(root: Path, key: str) -> dict:

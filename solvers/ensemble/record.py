@@ -17,6 +17,8 @@ detector's per-snapshot measurements, for analysis.
 """
 from __future__ import annotations
 
+import json
+
 import math
 from dataclasses import dataclass, field, fields
 
@@ -246,6 +248,60 @@ def frame(stored: list[dict]):
     if not stored:
         return pd.DataFrame()
     df = pd.DataFrame([_flat(r) for r in stored])
+    df = df[column_order(list(df.columns))]
+    return df.sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True]).reset_index(drop=True)
+
+
+def column_order(names: list[str]) -> list[str]:
+    """The frame's one column order, whichever reader made it: the plain fields in the order they first appear,
+    then the nested ones grouped by object (each object where its first field first appears, its fields in
+    the order they first appear), as Arrow lays out the structs it infers."""
+    first: dict[str, int] = {}
+    for i, name in enumerate(names):
+        parts = name.split("/")
+        for depth in range(1, len(parts) + 1):
+            first.setdefault("/".join(parts[:depth]), i)
+    plain = [n for n in names if "/" not in n]
+    nested = sorted((n for n in names if "/" in n),
+                    key=lambda n: [first["/".join(n.split("/")[:d])] for d in range(1, n.count("/") + 2)])
+    return plain + nested
+
+
+def frame_of_texts(texts: list[str]):
+    """frame() of the records whose JSON texts these are, in this order, parsed by Arrow's JSON reader instead
+    of the json module (which took most of load_store): nested objects flattened to a/b columns in the one
+    column_order, lists as Python lists.  The same frame,
+    column order and dtypes included, on every committed store (tests/test_compact.py); where Arrow cannot
+    read the texts (a field that changes type), the json module does."""
+    import io
+
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.json as pj  # a base dependency; deferred like pandas, to keep the store's import light
+
+    if not texts:
+        return frame([])
+    try:
+        table = pj.read_json(io.BytesIO("\n".join(texts).encode()),
+                             read_options=pj.ReadOptions(block_size=max(1 << 20, 2 * sum(map(len, texts)))))
+    except pa.ArrowInvalid:
+        return frame(json.loads("[" + ",".join(texts) + "]"))
+    while any(pa.types.is_struct(f.type) for f in table.schema):
+        cols, names = [], []
+        for name, col in zip(table.column_names, table.columns):
+            if pa.types.is_struct(col.type):
+                for i, sub in enumerate(col.type):
+                    cols.append(pa.chunked_array([c.field(i) for c in col.chunks], type=sub.type))
+                    names.append(f"{name}/{sub.name}")
+            else:
+                cols.append(col)
+                names.append(name)
+        table = pa.table(cols, names=names)
+    table = table.select(column_order(table.column_names))  # Arrow's first-appearance order, plain fields first
+    lists = [n for n in table.column_names if pa.types.is_list(table.schema.field(n).type)]
+    df = table.drop_columns(lists).to_pandas()
+    for n in lists:
+        df.insert(table.column_names.index(n), n, pd.Series(table.column(n).to_pylist(), dtype=object))
     return df.sort_values(["h_over_d", "seed", "key"], ascending=[False, True, True]).reset_index(drop=True)
 
 
