@@ -23,8 +23,9 @@ PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
         "variants; back to back with the next row, machine idle",
         "python -m solvers tables --preset paper --no-sensitivity --workers 2 --out results/timing/paper_zen3"),
     "timing/fast_zen3": (
-        "the `fast` preset (360 drops: ode113 rtol 1e-3 in mixed precision, `study.FAST_CELL`; full images by "
-        "`--model auto`; no detector variants); back to back with the row above, machine idle",
+        "the `fast` preset as it was when timed (360 drops: ode113 rtol 1e-3 in mixed precision, the `FAST_CELL` of "
+        "then; full images by `--model auto`; no detector variants; the preset now runs `FAST_CELL` "
+        "ode113_rtol2e-3_float64_reciprocal, not yet timed); back to back with the row above, machine idle",
         "python -m solvers tables --preset fast --workers 2 --out results/timing/fast_zen3"),
     "protocol_mixed": (
         "the paper's protocol with h/D = 1.77 added (360 drops) plus the 11 detector variants, mixed precision, "

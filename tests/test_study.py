@@ -152,7 +152,8 @@ def test_the_fast_preset_runs_the_cheapest_equivalent_cell_of_the_committed_verd
         assert study.fastest_equivalent(pd.read_csv(root / "verdicts.csv"), pd.read_csv(root / "cells.csv")) == wp.FAST_CELL
     s = _settings(build_parser().parse_args(["tables", "--preset", "fast"]))
     cell = study.BY_NAME[wp.FAST_CELL]
-    assert (s["method"], s["control"], s["precision"]) == (cell.method, cell.control, cell.precision)
+    assert (s["method"], s["control"], s["precision"], s["sums"]) == (cell.method, cell.control, cell.precision,
+                                                                      cell.sums)
     assert s["model"] == "auto" and s["sensitivity"] is False and s["t_max"] == 3920.0
     paper = _settings(build_parser().parse_args(["tables", "--preset", "paper"]))
     assert paper["precision"] == "float64" and paper["model"] == "blake" and paper["sensitivity"] is True

@@ -108,3 +108,19 @@ def test_a_cell_borrows_its_free_space_drops_and_plans_only_its_wall_ones():
     assert {s.key for s in free} == {s.key for s in paper.specs(seeds=3) if not s.scene.wall}
     df = cell.frame(wp.ROOT, seeds=3)
     assert set(df.loc[df["h_over_d"] == math.inf, "key"]) == {s.key for s in free}
+
+
+def test_a_work_precision_report_of_some_cells_reads_the_reference_too(tmp_path, capsys):
+    """--cells without the reference: the reference's store under --root is read for the comparison (a long
+    run once ended in "the reference cell has no drops" after its last drop)."""
+    import shutil as sh
+    from pathlib import Path
+
+    from solvers.studies import work_precision as wp
+
+    root = tmp_path / "statistics"
+    committed = Path(__file__).resolve().parent.parent / wp.ROOT
+    for name in (wp.REFERENCE, wp.PAPER_CELL):
+        sh.copytree(committed / name, root / name)
+    assert main(["study", "work-precision", "report", "--cells", wp.PAPER_CELL, "--root", str(root)]) == 0
+    assert wp.PAPER_CELL in (root / "cells.csv").read_text()

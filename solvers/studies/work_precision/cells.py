@@ -63,7 +63,9 @@ BY_NAME = {c.name: c for c in CELLS}
 # The `fast` preset's setting: the cheapest cell (median evaluations per drop) that the study shows equivalent to the
 # reference within the declared margins.  Written from that verdict, never before it: a test holds it to the
 # committed verdicts.csv and cells.csv (fastest_equivalent).
-FAST_CELL = "ode113_rtol1e-3_mixed"
+# (issue 42: from ode113_rtol1e-3_mixed to the coarser float64 tolerance in the reciprocal sums, once both
+# new cells held every drop and the verdict named it)
+FAST_CELL = "ode113_rtol2e-3_float64_reciprocal"
 
 
 # The run order (the study's Study, in __init__.py): every cell has the round's seeds at both h/D before any

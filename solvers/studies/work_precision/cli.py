@@ -42,6 +42,7 @@ def command(study, args, line: str, report_only: bool) -> int:
             if cell.name not in counts:
                 print(f"{cell.name}: read from {cell.path(args.root)}, a committed store outside --root, "
                       "never written", file=sys.stderr)
-    report(args.seeds, args.root, line, cells, readme=args.readme)
+    # every cell is compared with the reference: a --cells list without it still reads it (it is a store here)
+    report(args.seeds, args.root, line, cells if reference in cells else [reference, *cells], readme=args.readme)
     print(f"study report written to {args.root}")
     return 0 if report_only else _status(counts)
