@@ -79,13 +79,13 @@ def test_status_and_compact_of_a_studys_root(tmp_path, capsys):
 
 @pytest.mark.slow  # every study's status reads every committed store's keys: about 10-20 s
 def test_every_registered_study_offers_the_one_protocol():
-    """Each study of the registry is a Study with its own report and command and the shared plan, frames,
+    """Each study of the registry is a Study with its own report and cli module and the shared plan, frames,
     status and compact; its cells are the one Cell type, each store a distinct path."""
     from solvers.studies.base import Cell, Study
 
     for name, study in STUDIES.items():
         assert isinstance(study, Study) and study.name == name
-        assert type(study).report is not Study.report and type(study).command is not Study.command
+        assert type(study).report is not Study.report and study.cli is not None
         assert all(isinstance(c, Cell) for c in study.cells)
         paths = [c.path(study.root) for c in study.cells]
         assert len(set(paths)) == len(paths), f"{name}: two cells share a store"

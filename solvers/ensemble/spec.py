@@ -15,8 +15,8 @@ from dataclasses import asdict, dataclass, field
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
 from ..mobility import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, WALL_MODELS, Backend, FiniteSize,
-                        PointForces, Precision, Sums, check_backend, check_precision, check_size, check_sums,
-                        check_wall_model, model_for, radius_for)
+                        PointForces, Precision, Sums, check_backend, check_precision, check_size, check_wall_model,
+                        model_for, radius_for, sums_for)
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, nonnegative_int, positive_finite, positive_int
@@ -71,13 +71,7 @@ class DropSpec:
         object.__setattr__(self, "precision", check_precision(self.precision))
         object.__setattr__(self, "backend", check_backend(self.backend, here=False))
         object.__setattr__(self, "model", self._checked_model(self.model))
-        # the order is the full-image wall sum's: in free space, and under the rungs that sum free-space pairs
-        # (none, drift), there is one sum, so those drops hold the default
-        one_sum = not self.scene.wall or (isinstance(self.model, PointForces) and self.model.images != DEFAULT_WALL_MODEL)
-        object.__setattr__(self, "sums", Sums.ORDERED if one_sum else check_sums(self.sums))
-        if self.sums == Sums.RECIPROCAL and (self.model != PointForces() or self.backend != Backend.CPU):
-            raise InputError(f"sums 'reciprocal' is the CPU's wall sum of point forces with every image; got model "
-                             f"{self.model!r} on backend {self.backend}: use sums 'ordered'")
+        object.__setattr__(self, "sums", sums_for(self.sums, self.scene.wall, self.model, self.backend))
 
     def _checked_model(self, model) -> PointForces | FiniteSize:
         if isinstance(model, str):

@@ -256,7 +256,7 @@ class Store:
         """One row per drop, columns as record.frame names them.  A store whose drops are all compacted is made
         from the record texts by Arrow's JSON reader (record.frame_of_texts: the same frame, a third of the
         time); one with per-drop records beside them from the records."""
-        if not any(self.drops.glob("*.json")) if self.drops.is_dir() else True:
+        if not (self.drops.is_dir() and any(self.drops.glob("*.json"))):
             held = self.compacted()
             return frame_of_texts([held.texts[k] for k in sorted(held.texts)])
         return frame(self.stored())

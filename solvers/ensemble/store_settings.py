@@ -8,6 +8,7 @@ import os
 
 from ..validation import InputError
 from ..ladder import auto_model
+from ..mobility import Sums
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
@@ -20,7 +21,6 @@ PER_H_SETTING = "model"
 # and so are the wall sum's pair order (mobility.Sums): free space has one sum, so the setting is absent there;
 # what a store must not do is hold two orders beside the wall
 WALL_SETTING = "sums"
-WALL_SETTING_DEFAULT = "ordered"
 
 
 def _full_images_at_wall(settings: dict) -> bool:
@@ -30,7 +30,7 @@ def _full_images_at_wall(settings: dict) -> bool:
 
 def wall_setting_conflict(values) -> str | None:
     """Why drops beside the wall with these sums cannot share a store, or None."""
-    held = sorted({WALL_SETTING_DEFAULT if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+    held = sorted({Sums.ORDERED.value if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
                    for v in values})
     if len(held) <= 1:
         return None

@@ -28,7 +28,7 @@ from .drift import DriftSum
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
            "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "Precision", "BACKENDS", "Backend", "check_backend",
-           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums"]
+           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
 BACKENDS = {"cpu": "solvers.mobility.cpu:CpuSum", "cuda": "solvers.mobility.cuda:CudaSum"}
@@ -70,6 +70,19 @@ def model_for(images: str, size: str, n: int):
     return FiniteSize(radius_for(size, n), images, rule=size)
 
 
+def sums_for(sums, has_wall: bool, model, backend: str = "cpu") -> Sums:
+    """The order a kernel of this model sums its pairs in (precision.Sums), decided here once for make_kernel and
+    DropSpec: two orders exist only for the full-image wall sum, so free space and the free-space rungs (none,
+    drift) take the one they have; the reciprocal order is the CPU's, for point forces."""
+    sums = check_sums(sums)
+    if not has_wall or (isinstance(model, PointForces) and model.images != DEFAULT_WALL_MODEL):
+        return Sums.ORDERED
+    if sums == Sums.RECIPROCAL and (isinstance(model, FiniteSize) or backend != "cpu"):
+        raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
+                         f"got {model!r} on backend {backend!r}: use sums 'ordered'")
+    return sums
+
+
 def _finite_nonzero(value, name: str) -> float:
     """The kernel's prefactor: any finite non-zero number (its sign is the force's direction)."""
     try:
@@ -88,17 +101,13 @@ def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = P
     returns it.  sums: the order the wall sum visits the pairs (precision.Sums)."""
     n = positive_int(n, "n")  # 2.7 is not silently 2, and 0 is not a ZeroDivisionError
     precision = check_precision(precision)
-    sums = check_sums(sums)
     if not isinstance(model, (PointForces, FiniteSize)):
         raise InputError(f"model must be a PointForces or a FiniteSize, got {model!r}")
     if not isinstance(geometry, (FreeSpace, Wall)):
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
     pair_sum = _backend_sum(backend)
     scale = drop_scale(n) if scale is None else _finite_nonzero(scale, "scale")
-    # the order is the full-image wall sum's: free space and the free-space rungs (none, drift) have one sum
-    if sums == Sums.RECIPROCAL and geometry.has_wall and (isinstance(model, FiniteSize) or backend != "cpu"):
-        raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
-                         f"got {model!r} on backend {backend!r}: use sums 'ordered'")
+    sums = sums_for(sums, geometry.has_wall, model, backend)
     if isinstance(model, FiniteSize):
         return pair_sum(n, "wall" if geometry.has_wall else "free", precision, scale, radius=model.radius)
     images = model.images if geometry.has_wall else "none"

@@ -142,6 +142,7 @@ class Study:
     description = ""
     what = "cells'"
     scheduler = False
+    cli = None  # the study package's cli module: add_arguments(parser, study), command(study, args, line, report_only)
 
     def named(self, names: Sequence[str] | None) -> list:
         """The cells of these names, in the order asked (None or empty: every cell, in registry order)."""
@@ -195,11 +196,14 @@ class Study:
         raise NotImplementedError(f"study {self.name} has no report")
 
     def add_arguments(self, parser) -> None:
-        """Its own options on the command line, beside the ones every study shares (cli_common)."""
+        """Its own options on the command line, beside the ones every study shares (cli_common): its package's
+        cli.add_arguments."""
+        self.cli.add_arguments(parser, self)
 
     def command(self, args, line: str, report_only: bool) -> int:
-        """`study NAME run|report`: check its options, run or extend its stores unless report_only, report."""
-        raise NotImplementedError(f"study {self.name} has no command")
+        """`study NAME run|report`: check its options, run or extend its stores unless report_only, report (its
+        package's cli.command)."""
+        return self.cli.command(self, args, line, report_only)
 
     def page(self, root: Path | None = None, command: str = "") -> str:
         """The Markdown the study's documentation shows, from its stores under root (its report's page)."""

@@ -22,16 +22,11 @@ class FiniteSizeStudy(Study):
     description = ("Spheres of the paper's radius rules (solvers/studies/finite_size/cells.py) at N = 700 and 2800, "
                    "h/D = inf and 1.77, resumable, on the seeds of the point-force stores they pair with; model I "
                    "at N = 700 first.")
+    cli = cli
     what = "phases'"
 
     def report(self, root: Path | None = None, command: str = "", readme: Path | None = None) -> dict:
         return _report.report(self.root if root is None else Path(root), command, readme=readme)
-
-    def add_arguments(self, parser) -> None:
-        cli.add_arguments(parser, self.cells)
-
-    def command(self, args, line: str, report_only: bool) -> int:
-        return cli.command(self, args, line, report_only)
 
 
 STUDY = FiniteSizeStudy("finite-size", ROOT, PHASES, ROUND, TARGET)

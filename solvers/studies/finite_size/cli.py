@@ -9,9 +9,9 @@ from .cells import TARGET
 from .report import report
 
 
-def add_arguments(sp, phases) -> None:
+def add_arguments(sp, study) -> None:
     sp.add_argument("--phases", help="comma list of phases (default: every phase, in this order: %s)"
-                                     % ",".join(c.name for c in phases))
+                                     % ",".join(c.name for c in study.cells))
     sp.add_argument("--seeds", type=positive_int_arg,
                     help="seeds 0..S-1 per phase and h/D (default: 300 at N = 700, 50 at 2800)")
 

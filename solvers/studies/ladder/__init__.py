@@ -21,17 +21,12 @@ class Ladder(Study):
     description = ("Each wall rung below full images (solvers/studies/ladder/cells.py) at h/D = 30, 10 and 5, "
                    "resumable, against full images on the same seeds (results/ensemble_300); then the verdicts "
                    "against the margins declared in solvers/report/equivalence.py.")
+    cli = cli
     what = "rungs'"
 
     def report(self, root: Path | None = None, command: str = "", readme: Path | None = None,
                seeds: int = LADDER_SEEDS) -> dict:
         return _report.report(seeds, self.root if root is None else Path(root), command, readme=readme)
-
-    def add_arguments(self, parser) -> None:
-        cli.add_arguments(parser)
-
-    def command(self, args, line: str, report_only: bool) -> int:
-        return cli.command(self, args, line, report_only)
 
 
 STUDY = Ladder("ladder", ROOT, RUNG_CELLS, ROUND, TARGET)

@@ -9,7 +9,7 @@ from .cells import LADDER_SEEDS, TARGET
 from .report import report
 
 
-def add_arguments(sp) -> None:
+def add_arguments(sp, study) -> None:
     sp.add_argument("--seeds", type=positive_int_arg, default=LADDER_SEEDS,
                     help=f"seeds 0..S-1 per rung and h/D (default: the study's {LADDER_SEEDS})")
     sp.add_argument("--rungs", help="comma list of rungs (default: none,drift)")

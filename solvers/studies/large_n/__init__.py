@@ -21,6 +21,7 @@ class LargeN(Study):
     description = ("The paper's protocol at larger N, at h/D = inf and 1.77, resumable, each size in its own store "
                    "under --root; N = 700 comes from --base. Then n_dependence.md, power laws, the laboratory-frame "
                    "comparison and the figure in --root.")
+    cli = cli
     what = "sizes'"
     scheduler = True
 
@@ -29,12 +30,6 @@ class LargeN(Study):
 
     def report(self, root: Path | None = None, command: str = "", readme: Path | None = None) -> dict:
         return _report.report(SIZES, self.root if root is None else Path(root), command, readme=readme)
-
-    def add_arguments(self, parser) -> None:
-        cli.add_arguments(parser)
-
-    def command(self, args, line: str, report_only: bool) -> int:
-        return cli.command(self, args, line, report_only)
 
 
 # the sizes in turn, each whole (one size's store complete before the next starts), as one stream of drops;

@@ -15,7 +15,7 @@ from .cells import BASE_STORE, BY_N, ROOT, SIZES, size_cell
 from .report import report, tolerance_report
 
 
-def add_arguments(sp) -> None:
+def add_arguments(sp, study) -> None:
     sp.add_argument("--n", help="comma list of N (default: 1400,2800,7100; see solvers/studies/large_n/cells.py)")
     sp.add_argument("--seeds", type=positive_int_arg,
                     help="seeds 0..S-1 per size and h/D (default: each size's planned count)")

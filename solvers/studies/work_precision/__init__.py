@@ -26,6 +26,7 @@ class WorkPrecision(Study):
     help = "the statistical work-precision study (integrator settings at h/D = inf and 1)"
     description = ("Every cell of the study (solvers/studies/work_precision/cells.py) at h/D = inf and 1, resumable, "
                    "then cells.md, verdicts.csv and the chart in --root.")
+    cli = cli
     what = "cells'"
     scheduler = True
 
@@ -33,12 +34,6 @@ class WorkPrecision(Study):
                seeds: int = STUDY_SEEDS, cells=None) -> dict:
         root = self.root if root is None else Path(root)
         return _report.report(seeds, root, command, CELLS if cells is None else cells, readme=readme)
-
-    def add_arguments(self, parser) -> None:
-        cli.add_arguments(parser)
-
-    def command(self, args, line: str, report_only: bool) -> int:
-        return cli.command(self, args, line, report_only)
 
 
 # Every cell has the round's seeds at both h/D before any cell starts the next round (cells.py).

@@ -11,7 +11,7 @@ from .cells import BY_NAME, REFERENCE, STUDY_SEEDS, TARGET
 from .report import report
 
 
-def add_arguments(sp) -> None:
+def add_arguments(sp, study) -> None:
     sp.add_argument("--seeds", type=positive_int_arg, default=STUDY_SEEDS,
                     help=f"seeds 0..S-1 per cell and h/D (default: {STUDY_SEEDS})")
     sp.add_argument("--cells", help="comma list of cell names (default: all; see solvers/studies/work_precision/"
