@@ -164,6 +164,58 @@ def test_two_concurrent_runs_on_one_store_share_the_drops(tmp_path):
     assert not list((tmp_path / "drops").glob(".*"))  # no claim or temporary file left behind
 
 
+class _MarkerStore(Store):
+    """A store whose drops are empty marker files: the claim protocol alone, with no drop to run."""
+
+    def _finished(self, key):
+        return self.path(key).exists()
+
+
+def _claim_all(root, keys, log):
+    store = _MarkerStore(root)
+    with open(log, "w") as fh:
+        for key in keys:
+            if store.claim(key):
+                fh.write(key + "\n")
+                store.path(key).touch()  # the record first, then the claim goes, as run_ensemble does
+                store.release(key)
+
+
+def test_racing_claims_give_every_drop_to_exactly_one_process(tmp_path):
+    """Four processes claim the same 400 drops, a quarter of them behind stale claims: each drop is taken once.
+    Before the claim was made whole (link, not O_EXCL then write), looked for the record again once held, and
+    took stale claims over under a lock, a drop could be taken twice."""
+    import multiprocessing
+
+    keys = [f"k{i:03d}" for i in range(400)]
+    store = Store(tmp_path)
+    store.drops.mkdir(parents=True)
+    for key in keys[::4]:
+        (store.drops / f".{key}.claim").write_text(str(2 ** 22 + 12345))  # a bare pid: never provably alive
+    ctx = multiprocessing.get_context("fork")
+    logs = [tmp_path / f"log{i}" for i in range(4)]
+    procs = [ctx.Process(target=_claim_all, args=(tmp_path, keys, log)) for log in logs]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+    assert [p.exitcode for p in procs] == [0, 0, 0, 0]
+    taken = [k for log in logs for k in log.read_text().split()]
+    assert sorted(taken) == keys  # every drop once, none twice
+    assert not list(store.drops.glob(".*"))  # no claim or temporary file left behind
+
+
+def test_a_claim_won_after_the_drop_was_finished_elsewhere_is_let_go(tmp_path, monkeypatch):
+    """The interleaving behind the doubled drop: the record was absent when looked for, then another run wrote
+    it and let its claim go, then this run's claim succeeded.  The claim must see the record and step back."""
+    store = Store(tmp_path)
+    store.drops.mkdir(parents=True)
+    looks = iter([False, True])
+    monkeypatch.setattr(store, "_finished", lambda key: next(looks))
+    assert not store.claim("k")
+    assert not list(store.drops.glob(".*"))
+
+
 def test_a_dead_processes_claim_is_taken_over(tmp_path):
     store = Store(tmp_path)
     store.drops.mkdir(parents=True)

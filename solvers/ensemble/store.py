@@ -12,6 +12,7 @@ data, and the drop is run again.
 from __future__ import annotations
 
 import json
+import fcntl
 import os
 import sys
 from dataclasses import dataclass
@@ -77,14 +78,19 @@ class Store:
         boot), made with O_EXCL so two processes cannot both make it; a claim whose owner cannot be proved
         alive (dead, a reused pid, another boot, a copied store, a bare pid) is taken over.  It lets
         concurrent runs on one store share the drops instead of each computing all of them.
+
+        Two races are closed.  A run that saw no record may win the claim just after another run wrote the
+        record and let its claim go, so the record is looked for again once the claim is held (a record is
+        always written before its claim goes).  And two runs taking over one stale claim could each unlink
+        the claim the other had just made, so a takeover happens under an exclusive lock on drops/.
         """
         if self._finished(key):
             return False
         self.refuse_if_view("run into")
         path = self.drops / f".{key}.claim"
-        for _ in range(2):
+        for _ in range(3):
             try:
-                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                self._make_claim(path)
             except FileNotFoundError:  # drops/ removed under a running run (a cleanup, a stash): remake it
                 self.drops.mkdir(parents=True, exist_ok=True)
                 continue
@@ -94,12 +100,36 @@ class Store:
                     return True
                 if claim_alive(token):
                     return False
-                path.unlink(missing_ok=True)  # no live owner: take it over
+                self._take_over_stale(path)
                 continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(owner_token())
+            if self._finished(key):  # another run finished it between our look and our claim
+                self.release(key)
+                return False
             return True
         return False
+
+    @staticmethod
+    def _make_claim(path: Path) -> None:
+        """Make the claim file whole or not at all: the token is written to a temporary file and hard-linked
+        to the claim's name, which fails if the name exists.  A claim made by O_EXCL and then written would
+        be empty for a moment, and an empty claim reads as stale to a run looking at it then."""
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(owner_token())
+        try:
+            os.link(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def _take_over_stale(self, path: Path) -> None:
+        """Remove a claim whose owner is not alive, deciding under the lock so that a claim made meanwhile
+        by a live run is never removed."""
+        lock = os.open(self.drops, os.O_RDONLY)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not claim_alive(claim_token(path)):  # still stale: nobody took it over while we waited
+                path.unlink(missing_ok=True)
+        finally:
+            os.close(lock)  # closing lets the lock go
 
     def release(self, key: str) -> None:
         path = self.drops / f".{key}.claim"
