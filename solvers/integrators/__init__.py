@@ -27,7 +27,7 @@ from .abm4 import ABM4
 from .base import Result, Sampler
 from .control import Control, FixedStep, Tolerance, control_from
 from .driver import drive
-from .ode113 import ODE113
+from .ode113 import ODE113, ODE113PEC
 from .vode import VodeAdams
 
 
@@ -58,6 +58,8 @@ METHODS: dict[str, Method] = {
     for m in (
         Method("ode113", ODE113, Tolerance, "max",
                "variable-step, variable-order Adams-Bashforth-Moulton PECE (orders 1-12), MATLAB ode113's method"),
+        Method("ode113-pec", ODE113PEC, Tolerance, "max",
+               "ode113's method in PEC mode: one evaluation per step, the predicted point's slope kept"),
         Method("vode-adams", VodeAdams, Tolerance, "rms", "SciPy VODE, Adams (orders 1-12), functional iteration"),
         Method("lsoda", LSODA, Tolerance, "rms", "SciPy LSODA: Adams with automatic switch to BDF"),
         Method("abm4", ABM4, FixedStep, "none", "fixed-step AB4-AM4 PECE, RK4 starter"),

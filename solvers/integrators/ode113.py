@@ -62,6 +62,8 @@ class ODE113(OdeSolver):
     `order` is the order of the last accepted step.
     """
 
+    evaluate_corrected = True  # PECE: the slope at the accepted y enters the history (ODE113PEC: not)
+
     def __init__(self, fun, t0, y0, t_bound, rtol=1e-3, atol=1e-6, max_step=np.inf,
                  first_step=None, vectorized=False, **extraneous):
         if extraneous:  # as SciPy's explicit solvers do with jac= and the like: warn and ignore
@@ -236,8 +238,11 @@ class ODE113(OdeSolver):
         self.hlast = h
         self.y_old = y
         y_new = p + (h * g[k + 1]) * phikp1
-        yp = self.fun(t_new, y_new)
-        phi[k + 1] = yp - phi[1]
+        if self.evaluate_corrected:
+            yp = self.fun(t_new, y_new)
+            phi[k + 1] = yp - phi[1]
+        else:  # PEC: the slope at the predicted point stands for the step's end
+            phi[k + 1] = phikp1
         phi[k + 2] = phi[k + 1] - phi[k + 2]
         phi[1 : k + 1] += phi[k + 1]
         self.t = t_new
@@ -286,6 +291,16 @@ class ODE113(OdeSolver):
         k = self.klast
         return AdamsDenseOutput(self.t_old, self.t, self.y, self.phi[1 : k + 2].copy(),
                                 self.psi[1 : k + 2].copy(), k, self.y_old)
+
+
+class ODE113PEC(ODE113):
+    """ode113's method in PEC mode: the slope at the predicted point is kept as the step's slope, so a step
+    costs one right-hand-side evaluation instead of two.  The corrector's value is still the step's result
+    and the error estimate is unchanged; what is given up is the corrector's stability (the history is that
+    of an explicit method of order k+1) and the consistency of the slopes with the accepted y.  Issue 42's
+    fewer-evaluations lever, judged by its statistical cell like any setting."""
+
+    evaluate_corrected = False
 
 
 class AdamsDenseOutput(DenseOutput):

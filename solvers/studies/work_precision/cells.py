@@ -57,6 +57,10 @@ CELLS = (
           stage=2),
     _cell("ode113_rtol5e-3_float64_reciprocal", "ode113", "float64", Tolerance(5e-3, 5e-6), sums="reciprocal",
           stage=2),
+    # issue 42's PEC lever: ode113's method with one evaluation per step (the predicted point's slope kept), at
+    # the paper's tolerance in the reciprocal sums.  Stage 3: after every cell before it
+    _cell("ode113-pec_rtol1e-3_float64_reciprocal", "ode113-pec", "float64", Tolerance(), sums="reciprocal",
+          stage=3),
 )
 REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}
