@@ -13,8 +13,9 @@ from .ensemble import DaskExecutor, LocalExecutor, SNAPSHOT_SEEDS, counts_line, 
 from .ensemble.spec import AUTO_MODEL, STARTS, UNIFORM_START
 from .ensemble.store import Store
 from .ensemble.store_settings import refuse_new_settings
-from .integrators import METHODS
+from .integrators import METHODS, get_method
 from .limits import MAX_DROPS, check_run
+from .validation import InputError
 from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, SUMS, WALL_MODELS, Sums
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .report import write_report
@@ -86,10 +87,12 @@ def _settings(args) -> dict:
         v = getattr(args, name)
         if v is not None:
             s[name] = v
-    if s["method"] not in METHODS:
-        raise UsageError(f"--method must be one of {', '.join(METHODS)}; got {s['method']!r}")
+    try:
+        method = get_method(s["method"])
+    except InputError as exc:  # an unknown name, or a plugin that failed: its one line, as the flag's
+        raise UsageError(f"--{exc}" if str(exc).startswith("method") else f"--method {exc}") from None
     # the one rule (Method.control_from), spelt as flags; its InputError is the user's to fix (exit 2)
-    s["control"] = METHODS[s["method"]].control_from(_flag, rtol=args.rtol, atol=args.atol, dt=args.dt,
+    s["control"] = method.control_from(_flag, rtol=args.rtol, atol=args.atol, dt=args.dt,
                                                      max_nfev=args.max_nfev)
     if cell is not None and s["method"] == cell.method and not any(
             v is not None for v in (args.rtol, args.atol, args.dt, args.max_nfev)):
@@ -132,7 +135,8 @@ def add_tables_parser(sub) -> None:
                    help="comma list of distances from the wall in D, inf for no wall (paper: %s)" % PAPER_H)
     t.add_argument("--seeds", type=int, metavar="S", help="number of configurations, seeds 0..S-1")
     t.add_argument("--method", metavar="NAME",
-                   help="integrator: %s (default: %s)" % (", ".join(METHODS), smoke["method"]))
+                   help="integrator: %s, a plugin's name, or package.module:Class (an OdeSolver subclass) "
+                        "(default: %s)" % (", ".join(METHODS), smoke["method"]))
     t.add_argument("--rtol", type=float, help="relative tolerance, adaptive methods (default: %g)" % PAPER_RTOL)
     t.add_argument("--atol", type=float, help="absolute tolerance, adaptive methods (default: %g)" % PAPER_ATOL)
     t.add_argument("--dt", type=float, help="step size in tau, fixed-step methods (abm4); required there")
@@ -154,9 +158,10 @@ def add_tables_parser(sub) -> None:
                         "point forces with full images on the CPU; another rounding, so another drop) "
                         "(default: ordered; the fast preset: its cell's)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
-    t.add_argument("--backend", choices=tuple(BACKENDS), default="cpu",
-                   help="where the velocity sums run: cpu (Numba, this machine's cores) or cuda (an NVIDIA GPU, "
-                        "needs the [cuda] extra) (default: cpu)")
+    t.add_argument("--backend", metavar="NAME", default="cpu",
+                   help="where the velocity sums run: cpu (Numba, this machine's cores), cuda (an NVIDIA GPU, "
+                        "needs the [cuda] extra), a plugin's name or package.module:Class (registered: %s) "
+                        "(default: cpu)" % ", ".join(BACKENDS))
     t.add_argument("--snapshot-seeds", type=int, default=None, metavar="K",
                    help="store the positions at T - 100 tau, T, split and confirmation for seeds below K "
                         "(default: %d; 0: none)" % SNAPSHOT_SEEDS)

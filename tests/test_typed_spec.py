@@ -35,8 +35,9 @@ def test_the_command_lines_choices_are_the_registries():
 
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices
     studies = next(a for a in sub["study"]._actions if isinstance(a, argparse._SubParsersAction)).choices
-    for parser in (sub["tables"], studies["large-n"]):
-        assert tuple(options(parser)["--backend"].choices) == tuple(BACKENDS)
+    for parser in (sub["tables"], studies["large-n"]):  # open to plugins: the registered names in the help
+        backend = options(parser)["--backend"]
+        assert backend.choices is None and all(name in backend.help for name in BACKENDS)
     assert tuple(options(sub["tables"])["--precision"].choices) == PRECISIONS
 
 

@@ -15,8 +15,9 @@ from dataclasses import asdict, dataclass, field
 from ..breakup import SNAPSHOT_DT, DetectorParameters
 from ..integrators import Control, Tolerance, get_method
 from ..mobility import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, WALL_MODELS, Backend, FiniteSize,
-                        PointForces, Precision, Sums, check_backend, check_precision, check_size, check_wall_model,
+                        PointForces, Precision, Sums, backend_provider_of, check_backend, check_precision, check_size, check_wall_model,
                         model_for, radius_for, sums_for)
+from ..plugins import safe_label
 from ..protocol import PAPER_T_MAX
 from ..scene import Scene
 from ..validation import InputError, nonnegative_int, positive_finite, positive_int
@@ -119,6 +120,12 @@ class DropSpec:
             d["exclusion"] = self.scene.exclusion
         if self.sums != Sums.ORDERED:  # and for the sums every drop before issue 42 was made with
             d["sums"] = self.sums
+        # a plugin's provider and version (absent for the built-ins): a store never mixes two versions of one
+        method_provider, backend_provider = get_method(self.method).provider, backend_provider_of(self.backend)
+        if method_provider is not None:
+            d["method_provider"] = str(method_provider)
+        if backend_provider is not None:
+            d["backend_provider"] = str(backend_provider)
         return d
 
     @classmethod
@@ -141,7 +148,7 @@ class DropSpec:
     def key(self) -> str:
         blob = json.dumps(self.settings(), sort_keys=True, default=str).encode()
         digest = hashlib.sha1(blob).hexdigest()[:10]
-        return f"{self.scene.label()}_{self.method}_{digest}"
+        return f"{self.scene.label()}_{safe_label(self.method)}_{digest}"
 
 
 SNAPSHOT_SEEDS = 30  # by default, drops with seeds below this store their positions around the event

@@ -12,7 +12,7 @@ from ..mobility import Sums
 
 
 SETTING_COLUMNS = ("n_particles", "t_max", "method", "rtol", "atol", "dt", "snapshot_dt", "sensitivity",
-                   "precision", "max_nfev", "backend", "size", "exclusion")
+                   "precision", "max_nfev", "backend", "size", "exclusion", "method_provider", "backend_provider")
 # the wall model is a setting per h/D, not per store: free space has none, and `auto` picks one per distance;
 # what a store must not do is hold two models at one h/D
 
@@ -49,7 +49,8 @@ def setting_of(settings: dict) -> dict:
 SETTING_FLAGS = {"n_particles": "--n-particles", "t_max": "--t-max", "method": "--method", "rtol": "--rtol",
                  "atol": "--atol", "dt": "--dt", "precision": "--precision", "sensitivity": "--sensitivity",
                  "backend": "--backend", "size": "--size", "exclusion": "--start", "max_nfev": "--max-nfev",
-                 "sums": "--sums"}
+                 "sums": "--sums", "method_provider": "the --method plugin's version",
+                 "backend_provider": "the --backend plugin's version"}
 
 
 def _setting_words(k: str, v) -> str:

@@ -15,12 +15,14 @@ METHODS does, and says which accuracy control each takes (control.py):
 """
 from __future__ import annotations
 
+import inspect
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
-from scipy.integrate import DOP853, LSODA
+from scipy.integrate import DOP853, LSODA, OdeSolver
 
+from ..plugins import Provider, Registry
 from ..protocol import PAPER_ATOL, PAPER_RTOL
 from ..validation import InputError, InputTypeError, positive_int
 from .abm4 import ABM4
@@ -38,6 +40,7 @@ class Method:
     control: type  # the accuracy control it accepts: Tolerance or FixedStep
     norm: str  # how a step's error is measured
     summary: str
+    provider: Provider | None = None  # None: a built-in; else who supplies the plugin, and its version
 
     @property
     def adaptive(self) -> bool:
@@ -53,7 +56,7 @@ class Method:
         return control
 
 
-METHODS: dict[str, Method] = {
+BUILTIN_METHODS: dict[str, Method] = {
     m.name: m
     for m in (
         Method("ode113", ODE113, Tolerance, "max",
@@ -66,12 +69,31 @@ METHODS: dict[str, Method] = {
         Method("dop853", DOP853, Tolerance, "rms", "SciPy DOP853 explicit Runge-Kutta 8(5,3), the reference"),
     )
 }
+CONTROL_KINDS = {"tolerance": Tolerance, "fixed-step": FixedStep}  # a plugin's `control` attribute, spelled
+
+
+def method_from_plugin(name: str, obj, provider: Provider) -> Method:
+    """A plugin's Method: a Method as given (under its registered name), or an OdeSolver subclass whose class
+    attributes `control` ("tolerance", the default, or "fixed-step") and `norm` say what Method says."""
+    if isinstance(obj, Method):
+        return replace(obj, name=name, provider=provider)
+    if not (isinstance(obj, type) and issubclass(obj, OdeSolver)):
+        raise TypeError(f"{obj!r} is neither an OdeSolver subclass nor a solvers.integrators.Method")
+    kind = getattr(obj, "control", "tolerance")
+    if kind not in CONTROL_KINDS:
+        raise ValueError(f"{obj.__name__}.control must be one of {', '.join(CONTROL_KINDS)}, got {kind!r}")
+    summary = (inspect.getdoc(obj) or obj.__name__).splitlines()[0]
+    return Method(name, obj, CONTROL_KINDS[kind], str(getattr(obj, "norm", "unstated")), summary, provider)
+
+
+# the built-ins, then the methods installed under the entry-point group, then any package.module:Class asked for
+METHODS = Registry("suspension_drops.methods", BUILTIN_METHODS, method_from_plugin, "method")
 
 
 def get_method(name: str) -> Method:
-    if not isinstance(name, str) or name not in METHODS:
+    if not isinstance(name, str):
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {name!r}")
-    return METHODS[name]
+    return METHODS.lookup(name)
 
 
 # what control_from builds a control from: the controls' own fields, so a new field is an option at once

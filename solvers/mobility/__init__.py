@@ -15,9 +15,12 @@ scale = drop_scale(N) = -5 / (32 N) unless another is given.
 from __future__ import annotations
 
 import importlib
+import inspect
 import math
+from dataclasses import dataclass
 from enum import StrEnum
 
+from ..plugins import Provider, Registry
 from ..validation import InputError, InputTypeError, positive_int
 from .geometry import FREE_SPACE, NEAR, WALL, FreeSpace, Wall, geometry_for
 from .models import (DEFAULT_WALL_MODEL, POINT_FORCES, POINT_SIZE, SIZE_RULES, SIZES, WALL_MODELS, FiniteSize, PointForces,
@@ -28,10 +31,47 @@ from .drift import DriftSum
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
            "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "Precision", "BACKENDS", "Backend", "check_backend",
-           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for"]
+           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for", "BackendPlugin",
+           "backend_provider_of"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
-BACKENDS = {"cpu": "solvers.mobility.cpu:CpuSum", "cuda": "solvers.mobility.cuda:CudaSum"}
+BUILTIN_BACKENDS = {"cpu": "solvers.mobility.cpu:CpuSum", "cuda": "solvers.mobility.cuda:CudaSum"}
+
+
+@dataclass(frozen=True)
+class BackendPlugin:
+    """A pair-sum class from outside the package, and who supplies it.
+
+    Its contract is the built-ins' (cpu.CpuSum): cls(n, pairs, precision, scale, radius=None) for pairs "free"
+    or "wall", radius None for point forces (else RPY spheres, which a backend may refuse with an InputError
+    or NotImplementedError); the instance's __call__(positions, out) writes the N x 3 velocities into the
+    float64 array out and returns it.  `precisions` (a class attribute, default ("float64",)) lists the
+    arithmetics it offers.
+    """
+
+    cls: type
+    provider: Provider
+
+    @property
+    def precisions(self) -> tuple:
+        return tuple(getattr(self.cls, "precisions", (Precision.FLOAT64.value,)))
+
+
+def backend_from_plugin(name: str, obj, provider: Provider) -> BackendPlugin:
+    if not isinstance(obj, type) or not callable(getattr(obj, "__call__", None)):
+        raise TypeError(f"{obj!r} is not a pair-sum class (a class whose instances are called as sum(positions, out))")
+    try:
+        inspect.signature(obj).bind(2, "free", "float64", 1.0, radius=None)
+    except TypeError as exc:
+        raise TypeError(f"{obj.__name__}(n, pairs, precision, scale, radius=None) cannot be called: {exc}") from None
+    bad = [p for p in getattr(obj, "precisions", ("float64",)) if p not in PRECISIONS]
+    if bad:
+        raise ValueError(f"{obj.__name__}.precisions holds {bad}: the precisions are {', '.join(PRECISIONS)}")
+    return BackendPlugin(obj, provider)
+
+
+# the built-ins, then the pair sums installed under the entry-point group, then any package.module:Class asked for
+BACKENDS = Registry("suspension_drops.backends", BUILTIN_BACKENDS, backend_from_plugin, "backend")
 
 
 def drop_scale(n: int) -> float:
@@ -45,11 +85,15 @@ class Backend(StrEnum):
     CUDA = "cuda"
 
 
-def check_backend(backend, here: bool = True) -> Backend:
-    """The backend if it is registered (and, with `here`, usable on this machine), else an InputError
-    saying why (no GPU, ...)."""
-    if backend not in BACKENDS:
+def check_backend(backend, here: bool = True) -> Backend | str:
+    """The backend if it is registered or a loadable plugin (and, with `here`, usable on this machine), else
+    an InputError saying why (no GPU, a plugin that failed, ...).  A built-in comes back a Backend, a plugin
+    as its name."""
+    if not isinstance(backend, str):
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+    if backend not in BUILTIN_BACKENDS:
+        BACKENDS.lookup(backend)
+        return backend
     backend = Backend(backend)
     if backend == Backend.CUDA and here:
         from .cuda import cuda_module  # deferred: the CUDA target needs numba-cuda and a GPU
@@ -58,8 +102,18 @@ def check_backend(backend, here: bool = True) -> Backend:
     return backend
 
 
-def _backend_sum(backend: str):
-    module, name = BACKENDS[check_backend(backend)].split(":")
+def backend_provider_of(backend: str) -> Provider | None:
+    """Who supplies a plugin backend (None for a built-in)."""
+    return None if backend in BUILTIN_BACKENDS else BACKENDS.lookup(backend).provider
+
+
+def _backend_sum(backend: str, precision: str):
+    entry = BACKENDS.lookup(check_backend(backend))
+    if isinstance(entry, BackendPlugin):
+        if precision not in entry.precisions:
+            raise InputError(f"backend {backend} offers precision {', '.join(entry.precisions)}, not {precision}")
+        return entry.cls
+    module, name = entry.split(":")
     return getattr(importlib.import_module(module), name)
 
 
@@ -105,7 +159,7 @@ def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = P
         raise InputError(f"model must be a PointForces or a FiniteSize, got {model!r}")
     if not isinstance(geometry, (FreeSpace, Wall)):
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
-    pair_sum = _backend_sum(backend)
+    pair_sum = _backend_sum(backend, precision)
     scale = drop_scale(n) if scale is None else _finite_nonzero(scale, "scale")
     sums = sums_for(sums, geometry.has_wall, model, backend)
     if isinstance(model, FiniteSize):

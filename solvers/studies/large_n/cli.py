@@ -21,7 +21,8 @@ def add_arguments(sp, study) -> None:
                     help="seeds 0..S-1 per size and h/D (default: each size's planned count)")
     sp.add_argument("--base",
                     help="the store holding N = 700 at these distances, or 'none' (default: results/ensemble_300)")
-    sp.add_argument("--backend", choices=tuple(BACKENDS), default="cpu", help="where the velocity sums run")
+    sp.add_argument("--backend", metavar="NAME", default="cpu",
+                    help="where the velocity sums run: %s, or package.module:Class (default: cpu)" % ", ".join(BACKENDS))
     sp.add_argument("--t-max", type=float, default=PAPER_T_MAX, help="T_k in tau (default: %g)" % PAPER_T_MAX)
     sp.add_argument("--rtol", type=float, help="ode113's rtol, atol = 1e-3 rtol (default: the paper's 1e-3 / 1e-6); "
                                                "give such a run its own --root")
