@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from strategies import conditioning_tolerance, sphere_tolerance  # noqa: E402
+from solvers.testing.strategies import conditioning_tolerance, sphere_tolerance  # noqa: E402
 
 from reference import rpy, tensors  # noqa: E402
 from solvers import Scene, integrate, kernels  # noqa: E402

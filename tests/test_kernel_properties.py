@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import conditioning_tolerance, configurations
+from solvers.testing.strategies import conditioning_tolerance, configurations
 
 from reference import tensors
 from solvers import kernels

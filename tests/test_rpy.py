@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import sphere_configurations, sphere_tolerance
+from solvers.testing.strategies import sphere_configurations, sphere_tolerance
 
 from reference import rpy, tensors
 from solvers.mobility import FREE_SPACE, WALL, FiniteSize, PointForces, drop_scale, make_kernel, radius_for

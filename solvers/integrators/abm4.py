@@ -46,6 +46,8 @@ class ABM4(OdeSolver):
     def __init__(self, fun, t0, y0, t_bound, dt, vectorized=False, **extraneous):
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
         self.dt = float(dt)
+        if not (math.isfinite(self.dt) and self.dt > 0):  # as SciPy's solvers refuse a bad max_step
+            raise ValueError(f"dt must be a positive finite step, got {dt!r}")
         self.t0 = float(t0)
         self.n_steps_total = self.steps_needed(t0, t_bound, self.dt)
         self.steps_done = 0
@@ -60,7 +62,7 @@ class ABM4(OdeSolver):
 
     @staticmethod
     def steps_needed(t0: float, t1: float, dt: float) -> int:
-        return int(np.ceil((t1 - t0) / dt - 1e-12))
+        return int(np.ceil(abs(t1 - t0) / dt - 1e-12))
 
     def _eval(self, t, y):
         f = self._fun(t, y)
@@ -75,9 +77,10 @@ class ABM4(OdeSolver):
     def _step_impl(self):
         rhs, hist, dt, t, y = self._eval, self.hist, self.dt, self.t, self.y
         k = self.steps_done
-        h = min(dt, self.t_bound - t)
-        t_new = self.t_bound if k == self.n_steps_total - 1 else self.t0 + (k + 1) * dt
-        if k < STARTER_STEPS or h != dt:
+        # backwards in time too, as any OdeSolver: forwards these are the same numbers as before, bit for bit
+        h = self.direction * min(dt, abs(self.t_bound - t))
+        t_new = self.t_bound if k == self.n_steps_total - 1 else self.t0 + self.direction * ((k + 1) * dt)
+        if k < STARTER_STEPS or abs(h) != dt:
             y_new = _rk4(rhs, t, y, t_new - t, hist[0])
             f_new = rhs(t_new, y_new)
             if self._nonfinite:

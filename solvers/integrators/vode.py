@@ -48,6 +48,10 @@ class VodeAdams(OdeSolver):
     def __init__(self, fun, t0, y0, t_bound, rtol=1e-3, atol=1e-6, max_step=np.inf, first_step=None,
                  first_output=None, vectorized=False, **extraneous):
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
+        if not max_step > 0:  # as SciPy's own solvers refuse them; VODE would read 0 or less as "no limit"
+            raise ValueError(f"max_step must be positive, got {max_step!r}")
+        if first_step is not None and not first_step > 0:
+            raise ValueError(f"first_step must be positive, got {first_step!r}")
         self._fun = fun  # the caller's function: its evaluations are the ones counted
         self._fun(t0, self.y)  # VODE would spin on a non-finite start: the driver checks this evaluation
         self._ode = ode(fun)
@@ -78,7 +82,8 @@ class VodeAdams(OdeSolver):
         self._dense = (float(work.rwork[TN]), float(work.rwork[HU]),
                        work.rwork[YH:YH + n * (order + 1)].reshape(order + 1, n).copy())
         self.t, self.y = float(self._ode.t), np.array(y, copy=True)
-        if self.t > self.t_bound:  # stepped past the end: as in normal mode, the end state is interpolated
+        if self.direction * (self.t - self.t_bound) > 0:  # stepped past the end (either way in time): as in
+            # normal mode, the end state is interpolated
             self.t, self.y = self.t_bound, NordsieckDense(t_prev, self.t_bound, *self._dense)(self.t_bound)
         return True, None
 
