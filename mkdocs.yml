@@ -24,6 +24,7 @@ nav:
       - Model: model.md
       - Integrators: integrators.md
       - Break-up detection: detector.md
+  - Benchmark your own method: plugins.md
   - Performance: performance.md
   - Command line:
       - Guide: cli.md

@@ -111,7 +111,10 @@ def test_the_graph_reader_sees_both_kinds_of_arrow():
     assert _cycles({"a": {"b"}, "b": {"a"}, "c": set()}) == [["a", "b"]]
 
 
-DEFERRED = {("solvers.mobility", "solvers.mobility.cuda")}  # the CUDA sums need numba-cuda and a GPU
+DEFERRED = {("solvers.mobility", "solvers.mobility.cuda"),  # the CUDA sums need numba-cuda and a GPU
+            # the conformance suite needs hypothesis and the dense references: not at every command's start,
+            # nor at every pytest start (the plugin is loaded by pytest11 wherever the package is installed)
+            ("solvers.cli_check", "solvers.testing"), ("solvers.testing.plugin", "solvers.testing")}
 
 
 def test_own_imports_stand_at_module_level_but_where_a_dependency_is_deferred():

@@ -268,8 +268,9 @@ def test_observer_stops_the_run():
 
 
 def test_unknown_method_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="method must be one of ode113, ode113-pec, vode-adams, lsoda, abm4, "
-                                         "dop853 \\(or package.module:Class\\); got 'rk45'"):
+    # the built-ins first, then any installed plugin's name
+    with pytest.raises(ValueError, match=r"method must be one of ode113, ode113-pec, vode-adams, lsoda, abm4, "
+                                         r"dop853(, [\w-]+)* \(or package.module:Class\); got 'rk45'"):
         integrate(decay, [1.0, 2.0], (0.0, 1.0), "rk45")
 
 

@@ -40,9 +40,9 @@ def test_no_module_of_the_interface_imports_the_public_kernels_module():
 
 
 def test_backends_are_siblings_not_subclasses():
-    from solvers.mobility import BACKENDS
+    from solvers.mobility import BUILTIN_BACKENDS
 
-    assert set(BACKENDS) == {"cpu", "cuda"}
+    assert set(BUILTIN_BACKENDS) == {"cpu", "cuda"}
     # the CUDA sum shares the host layout and the pair formulas with the CPU's, not a class
     for name, cls in (("cuda.py", "CudaSum"), ("cpu.py", "CpuSum")):
         tree = ast.parse((SOLVERS / "mobility" / name).read_text())

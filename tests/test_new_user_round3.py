@@ -25,7 +25,9 @@ def test_the_fresh_machine_commands_start_from_python3():
     fresh = [line for line in readme.splitlines() if ". .venv/bin/activate &&" in line]
     assert len(fresh) >= 2 and all(line.startswith("python3 -m venv .venv && ") for line in fresh), fresh
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
-    assert ci[-1] in fresh
+    # CI runs the README's test command verbatim, then (issue 43) the example plugins; nothing before it runs tests
+    runs = [line for line in ci if line in fresh]
+    assert runs == [fresh[-1]] and not any("pytest" in line for line in ci[:ci.index(fresh[-1])])
 
 
 # 9. an empty list of phases is refused, as --cells and --rungs are, and the help names every phase

@@ -1,0 +1,1 @@
+raise ImportError("this plugin's own dependency is missing")
