@@ -17,9 +17,11 @@ from pathlib import Path
 
 from .cli_common import (DRAINED,  # noqa: F401  (DRAINED: the exit status tests and users read from here)
                          PROG, Parser, UsageError, _check_workers, _dir_arg, _readme_file, _writable_dir)
+from .cli_benchmark import add_benchmark_parser, run_benchmark
 from .cli_check import add_check_parser, run_check
 from .cli_studies import add_study_parsers, compact_stores, legacy_argv, run_study_command
 from .docs_pages import write_pages
+from .plugins import builtins_only
 from .cli_tables import (PRESETS, _h_list, _say_missing, _settings, _status,  # noqa: F401  (as tests read them)
                          add_tables_parser, run_tables)
 from .ensemble.status import store_status
@@ -101,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("stores", nargs="+", type=Path, metavar="STORE",
                      help="results store directories, or a study's root (every store in it)")
     add_check_parser(sub)
+    add_benchmark_parser(sub)
     sub.add_parser("docs", help="write the documentation's generated pages: docs/cli_reference.md (every command's "
                                 "--help) and docs/results.md (every store under results/, complete or not)")
     return p
@@ -198,8 +201,12 @@ def _main(argv=None) -> int:
             return compact_stores(args.stores)
         if args.command == "check":
             return run_check(args)
+        if args.command == "benchmark":
+            return run_benchmark(args, command)
         if args.command == "docs":
-            for page in write_pages(build_parser()):
+            with builtins_only():  # the reference page is the same whatever plugins this machine has
+                parser = build_parser()
+            for page in write_pages(parser):
                 print(f"written {page}")
             return 0
         if args.command == "status":

@@ -25,12 +25,25 @@ import importlib
 import inspect
 import re
 from collections.abc import Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib.metadata import entry_points, packages_distributions, version
 
 from .validation import InputError
 
 PATH_SPELLING = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+_BUILTINS_ONLY = [False]  # inside builtins_only(): no plugin is listed, so generated pages do not depend on them
+
+
+@contextmanager
+def builtins_only():
+    """Registries that list the built-ins alone while inside: the generated command reference
+    (docs/cli_reference.md) is the same on every machine, whatever plugins it has installed."""
+    _BUILTINS_ONLY[0] = True
+    try:
+        yield
+    finally:
+        _BUILTINS_ONLY[0] = False
 
 
 @dataclass(frozen=True)
@@ -130,7 +143,8 @@ class Registry(Mapping):
 
     def __iter__(self):
         yield from self.builtins
-        yield from (n for n in self._loaded() if ":" not in n)  # the registered names, not the spellings asked
+        if not _BUILTINS_ONLY[0]:
+            yield from (n for n in self._loaded() if ":" not in n)  # the registered names, not the spellings asked
 
     def __len__(self) -> int:
         return sum(1 for _ in self)

@@ -49,8 +49,11 @@ def test_the_generated_pages_are_current():
     writes now."""
     from solvers.__main__ import build_parser
     from solvers.docs_pages import ANSWER_MARKERS, cli_reference, results_index, study_answers
+    from solvers.plugins import builtins_only
 
-    assert (ROOT / "docs" / "cli_reference.md").read_text() == cli_reference(build_parser()), \
+    with builtins_only():  # as `python -m solvers docs` builds it: the same page whatever plugins are installed
+        parser = build_parser()
+    assert (ROOT / "docs" / "cli_reference.md").read_text() == cli_reference(parser), \
         "docs/cli_reference.md is stale: run python -m solvers docs"
     assert (ROOT / "docs" / "results.md").read_text() == results_index(), \
         "docs/results.md is stale: run python -m solvers docs"
