@@ -64,10 +64,11 @@ def backend_from_plugin(name: str, obj, provider: Provider) -> BackendPlugin:
         inspect.signature(obj).bind(2, "free", "float64", 1.0, radius=None)
     except TypeError as exc:
         raise TypeError(f"{obj.__name__}(n, pairs, precision, scale, radius=None) cannot be called: {exc}") from None
-    bad = [p for p in getattr(obj, "precisions", ("float64",)) if p not in PRECISIONS]
+    entry = BackendPlugin(obj, provider)
+    bad = [p for p in entry.precisions if p not in PRECISIONS]
     if bad:
         raise ValueError(f"{obj.__name__}.precisions holds {bad}: the precisions are {', '.join(PRECISIONS)}")
-    return BackendPlugin(obj, provider)
+    return entry
 
 
 # the built-ins, then the pair sums installed under the entry-point group, then any package.module:Class asked for
