@@ -24,6 +24,7 @@ def test_bad_input_is_one_line(argv, words, capsys, tmp_path):
     assert len(err) == 1 and words in err[0]
 
 
+@pytest.mark.slow  # it reads two committed stores and runs the study's tests on them (about 15 s)
 def test_the_verdict_is_the_studys_comparison_with_the_committed_reference():
     """The paper setting in float64 (the study's committed cell, 30 seeds) read as a benchmark cell and as its own
     peer: its rows are compare_cells' against results/ensemble_300, its costs are 1 against itself, and the page
