@@ -19,12 +19,14 @@ from .validation import InputError
 from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, SUMS, WALL_MODELS, Sums
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .report import write_report
-from .studies.work_precision.cells import BY_NAME, FAST_CELL
+from .studies.work_precision.cells import BY_NAME, FAST_CELL, PAPER_PRESET_CELL
 
 
 # a preset names no tolerance: its method's default control is the paper's (protocol.py)
 PRESETS = {
-    "paper": {"n_particles": PAPER_N, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30, "method": "ode113",
+    # the paper's protocol in the arithmetic the statistical study showed equivalent (study.PAPER_PRESET_CELL)
+    "paper": {"n_particles": PAPER_N, "h_over_d": PAPER_H + "," + EXPERIMENT_H, "seeds": 30,
+              "cell": PAPER_PRESET_CELL,
               "t_max": PAPER_T_MAX, "sensitivity": True},
     # the paper's scenes at the cheapest setting the statistical study shows equivalent (study.FAST_CELL),
     # without the detector variants, the wall model by the ladder's rule
@@ -87,6 +89,11 @@ def _settings(args) -> dict:
         v = getattr(args, name)
         if v is not None:
             s[name] = v
+    # a cell's wall sum was judged in its precision, for point forces on the CPU (the only reciprocal sum there
+    # is): a run outside that takes the default order unless it names one
+    if cell is not None and args.sums is None and (s["precision"] != cell.precision or args.size != POINT_SIZE
+                                                   or args.backend != "cpu"):
+        s["sums"] = Sums.ORDERED.value
     try:
         method = get_method(s["method"])
     except InputError as exc:  # an unknown name, or a plugin that failed: its one line, as the flag's
@@ -127,9 +134,11 @@ def add_tables_parser(sub) -> None:
     t.add_argument("--preset", choices=sorted(PRESETS), default="smoke",
                    help="settings to start from: smoke (N = %d, h/D = %s, %d seeds, T_k = %g; a few minutes), "
                         "paper (the paper's protocol: N = 700, 11 h/D plus 1.77, 30 seeds, T_k = 3920, detector "
-                        "variants on) or fast (the paper's scenes at the cheapest setting the statistical study shows "
-                        "equivalent, %s, no detector variants, --model auto) (default: smoke)"
-                        % (smoke["n_particles"], smoke["h_over_d"], smoke["seeds"], smoke["t_max"], FAST_CELL))
+                        "variants on, in the arithmetic the statistical study shows equivalent, %s) or fast (the "
+                        "paper's scenes at the cheapest setting the statistical study shows equivalent, %s, no "
+                        "detector variants, --model auto) (default: smoke)"
+                        % (smoke["n_particles"], smoke["h_over_d"], smoke["seeds"], smoke["t_max"], PAPER_PRESET_CELL,
+                           FAST_CELL))
     t.add_argument("--n-particles", type=int, metavar="N", help="particles per drop (default: %d)" % smoke["n_particles"])
     t.add_argument("--h-over-d", metavar="LIST",
                    help="comma list of distances from the wall in D, inf for no wall (paper: %s)" % PAPER_H)
@@ -156,7 +165,8 @@ def add_tables_parser(sub) -> None:
                    help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's) or "
                         "reciprocal (each unordered pair once, both terms from one pass: about half the work; "
                         "point forces with full images on the CPU; another rounding, so another drop) "
-                        "(default: ordered; the fast preset: its cell's)")
+                        "(default: ordered; the paper and fast presets: their cell's, for point forces on the CPU in "
+                        "its precision)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")
     t.add_argument("--backend", metavar="NAME", default="cpu",
                    help="where the velocity sums run: cpu (Numba, this machine's cores), cuda (an NVIDIA GPU, "

@@ -158,3 +158,29 @@ def test_the_fast_preset_runs_the_cheapest_equivalent_cell_of_the_committed_verd
     paper = _settings(build_parser().parse_args(["tables", "--preset", "paper"]))
     assert paper["precision"] == "float64" and paper["model"] == "blake" and paper["sensitivity"] is True
     assert paper["h_values"] == s["h_values"] and paper["seeds"] == s["seeds"]
+
+
+def test_the_paper_preset_runs_the_papers_setting_in_the_sum_the_committed_verdict_shows_equivalent():
+    """wp.PAPER_PRESET_CELL differs from the reference in the wall sum's rounding only, and is the preset's only while
+    the committed verdict calls it equivalent; outside what that sum was judged for (another precision, spheres,
+    another backend) the preset falls back to the ordered sum instead of refusing."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from solvers.__main__ import _settings, build_parser
+
+    cell, ref = study.BY_NAME[wp.PAPER_PRESET_CELL], study.BY_NAME[wp.PAPER_CELL]
+    assert (cell.method, cell.control, cell.precision) == (ref.method, ref.control, ref.precision)
+    assert (cell.sums, ref.sums) == ("reciprocal", "ordered")
+    verdicts = Path(__file__).resolve().parent.parent / study.ROOT / "cell_verdicts.csv"
+    if verdicts.exists():
+        row = pd.read_csv(verdicts).set_index("cell").loc[wp.PAPER_PRESET_CELL]
+        assert row["equivalence"] == "equivalent" and row["drops"] >= 600
+    paper = _settings(build_parser().parse_args(["tables", "--preset", "paper"]))
+    assert (paper["method"], paper["control"], paper["precision"], paper["sums"]) == (
+        cell.method, cell.control, cell.precision, cell.sums)
+    for extra in (["--precision", "mixed"], ["--size", "I"], ["--backend", "cuda"]):
+        assert _settings(build_parser().parse_args(["tables", "--preset", "paper", *extra]))["sums"] == "ordered"
+    assert _settings(build_parser().parse_args(["tables", "--preset", "paper", "--sums", "ordered"]))["sums"] == \
+        "ordered"

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from ..base import Study
 from . import cli
-from .cells import (BY_NAME, CELLS, FAST_CELL, PAPER_CELL, REFERENCE, ROOT, STUDY_H, STUDY_ROUND,  # noqa: F401
-                    STUDY_SEEDS, TARGET)
+from .cells import (BY_NAME, CELLS, FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL, REFERENCE, ROOT, STUDY_H,  # noqa: F401
+                    STUDY_ROUND, STUDY_SEEDS, TARGET)
 from . import report as _report
 from .report import fastest_equivalent, frames  # noqa: F401
 

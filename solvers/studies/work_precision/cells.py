@@ -70,6 +70,11 @@ BY_NAME = {c.name: c for c in CELLS}
 # (issue 42: from ode113_rtol1e-3_mixed to the coarser float64 tolerance in the reciprocal sums, once both
 # new cells held every drop and the verdict named it)
 FAST_CELL = "ode113_rtol2e-3_float64_reciprocal"
+# The `paper` preset's setting: the paper's own (PAPER_CELL) in the cheaper wall sum, once the study showed that
+# cell equivalent to the reference within the declared margins (a test holds it to the committed
+# cell_verdicts.csv).  Only the rounding of the wall sum differs from PAPER_CELL.
+# (issue 42: the reciprocal sum visits each unordered pair once; ordered stays a flag away, --sums ordered)
+PAPER_PRESET_CELL = "ode113_rtol1e-3_float64_reciprocal"
 
 
 # The run order (the study's Study, in __init__.py): every cell has the round's seeds at both h/D before any
