@@ -3,6 +3,11 @@ site_description: Suspension drops settling beside a vertical wall in Stokes flo
 docs_dir: docs
 site_dir: site
 strict: true
+# docs/figures links to results/: the pages show the studies' figures where they discuss them, and the site
+# copies the pictures only, never the stores
+exclude_docs: |
+  figures/**
+  !figures/**/*.png
 theme:
   name: material
   features:

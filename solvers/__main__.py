@@ -105,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_check_parser(sub)
     add_benchmark_parser(sub)
     sub.add_parser("docs", help="write the documentation's generated pages: docs/cli_reference.md (every command's "
-                                "--help) and docs/results.md (every store under results/, complete or not)")
+                                "--help), docs/results.md (every store under results/, complete or not), the README's "
+                                "study answers and each study page rendered from its template")
     return p
 
 

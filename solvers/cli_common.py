@@ -50,7 +50,8 @@ def _study_options(sp, root: Path, what: str, scheduler: bool = False) -> None:
         sp.add_argument("--scheduler", metavar="ADDRESS", help="send the drops to this dask.distributed scheduler")
     sp.add_argument("--report-only", action="store_true", help="no drops: rebuild the report from the stores")
     sp.add_argument("--readme", type=Path, metavar="PAGE",
-                    help="also rewrite this study's generated block in PAGE (its docs page, docs/NAME.md)")
+                    help="also rewrite this study's generated block in PAGE (its docs page, docs/NAME.md; a "
+                         "study with a page template rewrites the page whole)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

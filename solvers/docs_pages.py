@@ -147,9 +147,17 @@ def study_answers(results: Path = ROOT / "results") -> str:
     return "\n".join(lines)
 
 
+def study_pages() -> dict[Path, str]:
+    """Each study page rendered whole from its template and its committed stores (reading only)."""
+    return {ROOT / study.page_file: study.page() for study in STUDIES.values() if study.page_file}
+
+
 def write_pages(parser: argparse.ArgumentParser, out: Path = ROOT / "docs") -> list[Path]:
     pages = {"cli_reference.md": cli_reference(parser), "results.md": results_index()}
     for name, text in pages.items():
         (Path(out) / name).write_text(text)
     update_readme(ROOT / "README.md", study_answers(), *ANSWER_MARKERS)
-    return [Path(out) / n for n in pages] + [ROOT / "README.md"]
+    studied = study_pages()
+    for path, text in studied.items():
+        path.write_text(text)
+    return [Path(out) / n for n in pages] + [ROOT / "README.md", *studied]

@@ -61,3 +61,40 @@ def test_the_generated_pages_are_current():
     begin, end = ANSWER_MARKERS
     assert readme.split(begin, 1)[1].split(end, 1)[0].strip() == study_answers(), \
         "the README's study answers are stale: run python -m solvers docs"
+
+
+@pytest.mark.slow  # each page runs its study's report over the committed stores (about 10 s for the ladder)
+def test_every_templated_study_page_is_what_its_report_renders_now():
+    """A study page rendered from its template carries every number from the study's tables: the committed
+    page must be what the report computes from the committed stores now, so no page is stale."""
+    from solvers.docs_pages import study_pages
+
+    pages = study_pages()
+    assert pages, "no study has a page template"
+    for path, text in pages.items():
+        assert path.read_text() == text, f"{path.relative_to(ROOT)} is stale: run python -m solvers docs"
+
+
+def test_a_page_template_fails_on_a_field_its_report_did_not_supply(tmp_path):
+    """StrictUndefined: a missing field stops the render instead of printing nothing into a published page."""
+    import jinja2
+
+    from solvers.studies.page import render
+
+    with pytest.raises(jinja2.UndefinedError):
+        render("solvers.studies.ladder", block="", begin="", end="")
+
+
+def test_a_study_page_is_written_only_over_that_studys_own_page(tmp_path):
+    from solvers.studies.page import write_page
+    from solvers.validation import InputError
+
+    other = tmp_path / "other.md"
+    other.write_text("# someone else's page\n")
+    with pytest.raises(InputError, match="not this study's page"):
+        write_page(other, "new text", "<!-- a:begin -->", "<!-- a:end -->")
+    assert other.read_text() == "# someone else's page\n"
+    mine = tmp_path / "mine.md"
+    mine.write_text("x <!-- a:begin -->old<!-- a:end --> y")
+    write_page(mine, "new text", "<!-- a:begin -->", "<!-- a:end -->")
+    assert mine.read_text() == "new text"

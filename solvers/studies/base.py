@@ -143,6 +143,8 @@ class Study:
     what = "cells'"
     scheduler = False
     cli = None  # the study package's cli module: add_arguments(parser, study), command(study, args, line, report_only)
+    # the documentation page rendered whole from the package's page.md (None: a page with a generated block only)
+    page_file = None  # a path relative to the repository, as "docs/model_ladder.md"
 
     def named(self, names: Sequence[str] | None) -> list:
         """The cells of these names, in the order asked (None or empty: every cell, in registry order)."""

@@ -30,7 +30,8 @@ from ...report.cells import UNRECORDED_CPU, cell_row, cost_cpu, paired
 from ...report.comparison import broken
 from ...report import equivalence as eq
 from ...report.equivalence import equivalence_columns
-from ...report.markdown import h_key, markdown_table, update_readme
+from ...report.markdown import h_key, markdown_table
+from ..page import render, write_page
 from ...provenance import markdown_footer
 from ...validation import InputError
 from ...report.statistics import km_times, lifetimes
@@ -244,16 +245,88 @@ def lost_drops(table: pd.DataFrame, cells: dict, ref: pd.DataFrame) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None) -> dict:
+# The page's word rules, declared with the template (page.md) before it was first rendered on the data
+MOST_FAIL = 0.5  # "most drops fail" where more than this fraction of a cell's drops failed
+LOST_ALPHA = 0.05  # lost seeds' full-image drops "longer-lived" where the log-rank p is below this
+EXPLAINED = 0.5  # the lost drops "account for" a T shift where the prediction is at least this fraction of it
+PAIRING_GAIN = 0.9  # pairing "buys some power" where a paired standard error is below this fraction of unpaired
+
+
+def page_context(table: pd.DataFrame, lost: pd.DataFrame, cells: dict, root: Path) -> dict:
+    """The fields of the page's prose (page.md), every one from the report's own tables and stores."""
+    err_path = Path(root) / "velocity_error.json"
+    rows = json.loads(err_path.read_text())["rows"] if err_path.exists() else []
+    compact = [r for r in rows if r["states"] == "compact"]
+    late = [r for r in rows if r["states"] == "late"]
+    hs = sorted({r["h_over_d"] for r in rows})
+    g = (lambda v: f"{v:g}")
+    err = {"hs": [g(h) for h in hs],
+           "compact_extent": max((r["extent_max"] for r in compact), default=float("nan")),
+           "none_compact_exceeded": [g(r["h_over_d"]) for r in compact if not r["none_within_bound"]],
+           "drift_compact_exceeded": [g(r["h_over_d"]) for r in compact if not r["drift_within_bound"]],
+           "late_extent_min": min((r["extent_max"] for r in late), default=float("nan")),
+           "late_extent_max": max((r["extent_max"] for r in late), default=float("nan")),
+           "late_exceeded": [g(r["h_over_d"]) for r in late if not (r["none_within_bound"] and r["drift_within_bound"])],
+           "drift_worse": [g(r["h_over_d"]) for r in late if r["drift_max"] > r["none_max"]],
+           "drift_better": [g(r["h_over_d"]) for r in late if r["drift_max"] <= r["none_max"]]}
+    err["late_all_exceeded"] = len(late) > 0 and all(not r["none_within_bound"] and not r["drift_within_bound"]
+                                                     for r in late)
+    enough = enough_from(table)
+    rungs = []
+    for rung, t in table.groupby("rung", sort=False):
+        t = t.sort_values("h_over_d", ascending=False)
+        df = cells.get(rung, pd.DataFrame())
+        failed_times = df[df["status"] < 0].groupby("h_over_d")["failure_time"].median() if len(df) else {}
+        rungs.append({
+            "name": rung, "enough": enough.get(rung), "hs": [g(h) for h in t["h_over_d"]],
+            "cells": [{"h": r["h_over_d"], "failure_time_median": failed_times.get(r["h_over_d"], float("nan"))}
+                      for _, r in t.iterrows()],
+            "failed_all": [g(r["h_over_d"]) for _, r in t.iterrows() if r["failed"] == r["drops"]],
+            "failed_most_words": [f"{g(r['h_over_d'])} ({r['failed']} of {r['drops']})" for _, r in t.iterrows()
+                                  if MOST_FAIL * r["drops"] < r["failed"] < r["drops"]],
+            "L_equivalent": [g(r["h_over_d"]) for _, r in t.iterrows() if r["L_equivalent"]],
+            "T_equivalent": [g(r["h_over_d"]) for _, r in t.iterrows() if r["T_equivalent"]]})
+        rungs[-1]["failed_most"] = bool(rungs[-1]["failed_most_words"])
+    judged = lost.dropna(subset=["T_shift_pct", "T_shift_predicted_pct"]) if len(lost) else lost
+    tested = lost.dropna(subset=["logrank_p_lost_vs_kept"]) if len(lost) else lost
+    name = (lambda r: f"`{r['rung']}` at h/D {g(r['h_over_d'])}")
+    return {
+        "err": err, "rungs": rungs, "enough_anywhere": any(v is not None for v in enough.values()),
+        "failures_missed_everywhere": bool(len(table)) and not table["failures_within_margin"].any(),
+        "failed": int(table["failed"].sum()), "crossings": int(table["failed_wall_crossing"].sum()),
+        "lost": [{"rung": r["rung"], "h": r["h_over_d"], "T_shift_pct": r["T_shift_pct"],
+                  "T_shift_predicted_pct": r["T_shift_predicted_pct"]} for _, r in judged.iterrows()],
+        "lost_short": [name(r) for _, r in judged.iterrows()
+                       if abs(r["T_shift_predicted_pct"]) < EXPLAINED * abs(r["T_shift_pct"])],
+        "explained_pct": f"{100 * EXPLAINED:g}", "alpha": f"{LOST_ALPHA:g}",
+        "lost_longer": [name(r) for _, r in tested.iterrows() if r["logrank_p_lost_vs_kept"] < LOST_ALPHA
+                        and r["km_median_T_full_images_lost_seeds"] > r["km_median_T_full_images_kept_seeds"]],
+        "lost_not_longer": [name(r) for _, r in tested.iterrows() if not (
+            r["logrank_p_lost_vs_kept"] < LOST_ALPHA
+            and r["km_median_T_full_images_lost_seeds"] > r["km_median_T_full_images_kept_seeds"])],
+        "rho_L": table["rho_L"].abs().max(), "rho_lnT": table["rho_lnT"].abs().max(),
+        "pairing_helps": bool((table[["paired_se_ratio_L", "paired_se_ratio_lnT"]].min() < PAIRING_GAIN).any())}
+
+
+def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path | None = None,
+           write: bool = True) -> dict:
+    """The comparison, its files under root (write False: none, for a page compared with the committed one) and
+    the page; readme: the page's file, rewritten whole."""
     root = Path(root)
     table = compare(seeds, root)
     if table.empty:  # say so: "report written" over nothing would leave an older ladder.md looking current
         raise InputError(f"no model-ladder drops under {root} (nor the reference's at these seeds): nothing to "
                          f"report; run python -m solvers study ladder run --root {root}")
+    text = block(table, seeds, root)
+    cells, ref = frames(seeds, root)
+    lost = lost_drops(table, cells, ref)
+    page = render(__package__, block=text, begin=README_MARKERS[0], end=README_MARKERS[1],
+                  **page_context(table, lost, cells, root))
+    if not write:
+        return {"cells": table, "lost_drops": lost, "page": page}
     root.mkdir(parents=True, exist_ok=True)
     table.to_csv(root / "cells.csv", index=False)
     chart(table, root / "model_precision.png")
-    text = block(table, seeds, root)
     cols = ["rung", "h_over_d", "drops", "failed", "failed_wall_crossing", "reference_failed", "failed_diff_bound", "breakup_2",
             "breakup_3", "no_breakup", "length", "length_err", "L_shift", "L_lo90", "L_hi90", "T_shift", "T_lo90",
             "T_hi90", "L_equivalent", "T_equivalent", "strict_L_equivalent", "strict_T_equivalent",
@@ -268,12 +341,11 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
              "nfev over full images' median, times the cost per evaluation measured in one run "
              "(velocity_error.md); cpu_seconds_median from this store's own records.", "",
              markdown_table(table[[c for c in cols if c in table]]), "", "![model precision](model_precision.png)", ""]
-    lost = lost_drops(table, *frames(seeds, root))
     if not lost.empty:
         lost.to_csv(root / "lost_drops.csv", index=False)
         lines += ["## Is the shift of T the lost drops?", "", (lost_drops.__doc__ or "").split("\n\n")[0].replace(
             "\n    ", " "), "", markdown_table(lost), ""]
     (root / "ladder.md").write_text("\n".join(lines) + markdown_footer(command))
     if readme is not None:
-        update_readme(readme, text, *README_MARKERS)
-    return {"cells": table, "lost_drops": lost, "page": text}
+        write_page(readme, page, *README_MARKERS)
+    return {"cells": table, "lost_drops": lost, "page": page}
