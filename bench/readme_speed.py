@@ -17,16 +17,25 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 BEGIN, END = "<!-- speed:begin (written by python bench/readme_speed.py) -->", "<!-- speed:end -->"
+SITTING = "timing/zen3_2026-12-23"  # issue 42: old and new defaults back to back, one machine, idle, in this order
 PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
-    "timing/paper_zen3": (
-        "the `paper` preset as a user runs it (float64, h/D = 1.77 added: 360 drops), without the detector "
-        "variants; back to back with the next row, machine idle",
-        "python -m solvers tables --preset paper --no-sensitivity --workers 2 --out results/timing/paper_zen3"),
-    "timing/fast_zen3": (
-        "the `fast` preset as it was when timed (360 drops: ode113 rtol 1e-3 in mixed precision, the `FAST_CELL` of "
-        "then; full images by `--model auto`; no detector variants; the preset now runs `FAST_CELL` "
-        "ode113_rtol2e-3_float64_reciprocal, not yet timed); back to back with the row above, machine idle",
-        "python -m solvers tables --preset fast --workers 2 --out results/timing/fast_zen3"),
+    f"{SITTING}/paper": (
+        "the `paper` preset, new default (float64, the reciprocal wall sum: `PAPER_PRESET_CELL`; h/D = 1.77 "
+        "added: 360 drops), without the detector variants; the sitting's first run",
+        "python -m solvers tables --preset paper --no-sensitivity --workers 2 --out results/" + SITTING + "/paper"),
+    f"{SITTING}/fast": (
+        "the `fast` preset, new default (`FAST_CELL` ode113_rtol2e-3_float64_reciprocal, `--model auto`: full "
+        "images); second",
+        "python -m solvers tables --preset fast --workers 2 --out results/" + SITTING + "/fast"),
+    f"{SITTING}/paper_ordered": (
+        "the `paper` preset's old default (the ordered wall sum); third",
+        "python -m solvers tables --preset paper --no-sensitivity --sums ordered --workers 2 --out results/"
+        + SITTING + "/paper_ordered"),
+    f"{SITTING}/fast_then": (
+        "the `fast` preset's old default (ode113 rtol 1e-3 in mixed precision, the ordered sum, the `FAST_CELL` "
+        "of issue 33); fourth",
+        "python -m solvers tables --preset fast --precision mixed --rtol 1e-3 --atol 1e-6 --workers 2 --out results/"
+        + SITTING + "/fast_then"),
     "protocol_mixed": (
         "the paper's protocol with h/D = 1.77 added (360 drops) plus the 11 detector variants, mixed precision, "
         "on a machine shared with the test suite for part of the run",
@@ -45,13 +54,17 @@ PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
 }
 
 
-BACK_TO_BACK = ("timing/paper_zen3", "timing/fast_zen3")  # one machine, one after the other, idle
-ONE_DROP_RUN = "timing/n7100_zen3"
+# one machine, one after the other, idle: each preset under its new and its old default
+BACK_TO_BACK = (f"{SITTING}/paper", f"{SITTING}/fast", f"{SITTING}/paper_ordered", f"{SITTING}/fast_then")
+NEW_OVER_OLD = ((f"{SITTING}/paper", f"{SITTING}/paper_ordered", "paper"), (f"{SITTING}/fast", f"{SITTING}/fast_then", "fast"))
+ONE_DROP_RUN = f"{SITTING}/n7100"  # free space has one sum: the old and the new default are the same drop
 ONE_DROP_COMMAND = ("python -m solvers tables --n-particles 7100 --h-over-d inf --seeds 1 --precision mixed "
-                    "--no-sensitivity --workers 1 --allow-large --out results/timing/n7100_zen3")
+                    "--no-sensitivity --workers 1 --allow-large --out results/" + SITTING + "/n7100")
 
 
-GOAL_SECONDS = {"timing/paper_zen3": 600.0, "timing/fast_zen3": 300.0}  # issue 33: on 2 AVX2 cores
+GOAL = {"paper": 600.0, "fast": 300.0}  # issue 33: on 2 AVX2 cores
+GOAL_SECONDS = {f"{SITTING}/paper": GOAL["paper"], f"{SITTING}/paper_ordered": GOAL["paper"],
+                f"{SITTING}/fast": GOAL["fast"], f"{SITTING}/fast_then": GOAL["fast"]}
 
 
 def _floor_lines(by_store: dict, kb) -> list[str]:
@@ -63,6 +76,10 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
     kernel = {(r["impl"], r["scene"]): r["seconds_min"] for r in (kb or {}).get("rows", []) if r["n"] == 700}
     bound = {(r["geometry"], r["precision"]): r["bound_ns_per_pair"] * 1e-9
              for r in (roof or {}).get("rows", []) if r["model"] == "point"}
+    # the reciprocal wall sum's speed-up over the ordered one, measured in one run (bench/reciprocal_sums.py) at
+    # N = 700 on 2 threads, as the kernel benchmark's rows are
+    recip = {r["precision"]: r["ratio"] for r in (_load(RESULTS / "reciprocal_sums.json") or {}).get("rows", [])
+             if r["n"] == 700 and r["threads"] == 2}
     out = []
     for store, rep in by_store.items():
         run = run_summary(RESULTS / store)
@@ -70,14 +87,19 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
         n = run["n_particles"]
         nfev_free, nfev_wall = run["nfev_free"], run["nfev_wall"]
         impl = "ours-mixed" if prec == "mixed" else "ours"
+        reciprocal = "reciprocal" in run.get("sums", ())
         sec = rep["elapsed_seconds_first_start_to_last_end"]
         words = f"- `{store}`: {sec / 60:.1f} min against the goal of {GOAL_SECONDS[store] / 60:.0f} min"
-        if (impl, "free") in kernel and (impl, "wall") in kernel:
-            measured = nfev_free * kernel[(impl, "free")] + nfev_wall * kernel[(impl, "wall")]
-            words += f"; its evaluations at this kernel's measured time alone take {measured / 60:.1f} min"
-        if ("free", prec) in bound and ("wall", prec) in bound:
+        if (impl, "free") in kernel and (impl, "wall") in kernel and (not reciprocal or prec in recip):
+            wall = kernel[(impl, "wall")] / (recip[prec] if reciprocal else 1.0)
+            measured = nfev_free * kernel[(impl, "free")] + nfev_wall * wall
+            words += (f"; its evaluations at this kernel's measured time alone take {measured / 60:.1f} min"
+                      + (f" (the wall sum's time over {recip[prec]:.2f}, the reciprocal sum's measured speed-up)"
+                         if reciprocal else ""))
+        wall_geometry, wall_pairs = ("wall reciprocal", n * (n - 1) / 2) if reciprocal else ("wall", n * n)
+        if ("free", prec) in bound and (wall_geometry, prec) in bound:
             at_bound = (nfev_free * n * (n - 1) / 2 * bound[("free", prec)]
-                        + nfev_wall * n * n * bound[("wall", prec)]) / 2
+                        + nfev_wall * wall_pairs * bound[(wall_geometry, prec)]) / 2
             words += f", at the roofline's bound {at_bound / 60:.1f} min ({prec} pairs, 2 cores)"
         out.append(words + ".")
     return out
@@ -113,8 +135,10 @@ def run_summary(store: Path) -> dict:
     nfev = pd.to_numeric(df["nfev"], errors="coerce").fillna(0)
     free = df["h_over_d"].astype(float) == float("inf")
     prec = df["precision"].dropna().iloc[0] if "precision" in df and df["precision"].notna().any() else "float64"
+    wall_sums = df.loc[~free, "sums"].dropna() if "sums" in df else pd.Series(dtype=object)
     return {"drops": len(df), "cpus": sorted({c for c in cpus if c}), "cpu_unrecorded": None in cpus,
             "n_particles": int(df["n_particles"].iloc[0]), "precision": prec,
+            "sums": sorted(set(wall_sums)) or ["ordered"],  # the wall sum's order (free space has one)
             "nfev_free": int(nfev[free].sum()), "nfev_wall": int(nfev[~free].sum())}
 
 
@@ -181,8 +205,11 @@ def block() -> str:
                          f"{_source(rep, path)}; {cpu} |")
         by_store = {store: _load(RESULTS / store / "report.json") for store in BACK_TO_BACK}
         if all(by_store.values()):
-            (a, b) = (by_store[k]["elapsed_seconds_first_start_to_last_end"] for k in BACK_TO_BACK)
-            lines += ["", f"`paper` over `fast`, run back to back on one machine: {a / b:.2f}x the wall time."]
+            sec = {k: by_store[k]["elapsed_seconds_first_start_to_last_end"] for k in BACK_TO_BACK}
+            lines += ["", "Run back to back on one machine, idle: " + "; ".join(
+                f"`{name}`'s old default over its new, {sec[old] / sec[new]:.2f}x the wall time "
+                f"({sec[new] / 60:.1f} min against the goal of {GOAL[name] / 60:.0f} min: "
+                f"{'met' if sec[new] <= GOAL[name] else 'not met'})" for new, old, name in NEW_OVER_OLD) + "."]
             lines += ["", *_floor_lines(by_store, kb)]
         lines.append("")
     one = _load(RESULTS / ONE_DROP_RUN / "report.json")

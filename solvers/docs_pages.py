@@ -13,7 +13,7 @@ from .ensemble.store import VIEW, is_store
 from .paths import REPOSITORY as ROOT, committed
 from .report.markdown import markdown_table, update_readme
 from .studies.registry import STUDIES
-from .studies.work_precision.cells import PAPER_CELL
+from .studies.work_precision.cells import FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL
 
 HELP_WIDTH = "100"  # argparse wraps --help to $COLUMNS: one width, so the page is the same on every terminal
 
@@ -123,6 +123,16 @@ def study_answers(results: Path = ROOT / "results") -> str:
         if r["cheapest_equivalent"] in nfev and paper else "") for _, r in ver.iterrows())
     lines.append(f"- [Which setting reproduces the statistics](docs/work_precision.md): the cheapest cell per method "
                  f"equivalent to the reference within the declared margins (`verdicts.csv`): {per}.")
+    by_cell = pd.read_csv(results / "statistics" / "cell_verdicts.csv").set_index("cell")
+    presets = []
+    for preset, cell in (("paper", PAPER_PRESET_CELL), ("fast", FAST_CELL)):
+        if cell in by_cell.index:
+            v = by_cell.loc[cell]
+            presets.append(f"`{preset}` runs `{cell}`: {v['verdict']} from the reference and {v['equivalence']} "
+                           f"within the margins (closest test {v['closest_test']}, family-adjusted p "
+                           f"{v['family_adjusted_p']:.2g})")
+    if presets:
+        lines.append("  The presets' settings, by the same verdicts (`cell_verdicts.csv`): " + "; ".join(presets) + ".")
     lad = pd.read_csv(results / "model_ladder" / "cells.csv")
     ok = lad[lad["verdict"] == "equivalent"]
     lines.append(f"- [Which model a scene needs](docs/model_ladder.md): {len(ok)} of {len(lad)} (rung, h/D) cells "

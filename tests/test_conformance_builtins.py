@@ -24,6 +24,7 @@ def test_the_cpu_backend_conforms(precision):
     assert {o.check.name for o in outcomes if o.word == "n/a"} == {"wall_self_normal"}  # ...the CPU has spheres
 
 
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 def test_the_suite_fails_a_backend_one_part_in_a_million_off():
     outcomes = check_backend("plugin_fixtures.fake_plugins:OffByOneInAMillion", ["float64"],
                              only={"wall_self_parallel", "dense_blake", "drop_mean_velocity"})

@@ -127,6 +127,7 @@ def test_local_processes_match_in_process(tmp_path):
     assert {r.key: comparable(r) for r in store.records()} == ref
 
 
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 @pytest.mark.skipif(not hasattr(signal, "SIGUSR1"), reason="no SIGUSR1 on this platform")
 def test_drain_signal_finishes_the_drop_in_flight_and_starts_no_more(tmp_path):
     from solvers.ensemble.executors import DRAIN_SIGNAL
@@ -149,6 +150,7 @@ def test_drain_signal_finishes_the_drop_in_flight_and_starts_no_more(tmp_path):
     assert rest["already"] == 1 and rest["ran"] == 3 and rest["left"] == 0
 
 
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 def test_dask_matches_local(tmp_path):
     distributed = pytest.importorskip("distributed")
     from solvers.ensemble import DaskExecutor
@@ -261,6 +263,7 @@ def test_a_drop_over_its_budget_is_a_recorded_failure():
     assert "max_nfev = 300" in rec.message and not rec.broke
 
 
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 def test_a_wall_free_store_gets_its_report_and_figures(tmp_path):
     """Issue 15.1: with h/D = inf only, the figures have no h axis to log-scale; the report must still be written."""
     out = tmp_path / "free"
@@ -271,6 +274,7 @@ def test_a_wall_free_store_gets_its_report_and_figures(tmp_path):
         assert (out / name).exists(), name
 
 
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 def test_report_rewrites_only_its_own_stores_readme_block(tmp_path):
     """A README holds one generated block per store (the 300-drop reference and the 30-drop reproduction)."""
     from solvers.report.markdown import readme_markers

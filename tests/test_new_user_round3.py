@@ -226,6 +226,7 @@ def test_every_command_that_runs_drops_refuses_an_absurd_size_up_front(capsys, t
 
 # 11. movie: the message names the seeds that did keep a trajectory; --key with --seed is refused; a
 # trajectory seed outside the run is refused; tables says when a trajectory seed is already stored without one
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 def test_movie_and_trajectory_seeds_say_what_they_do(capsys, tmp_path):
     from solvers.ensemble import make_specs
     from solvers.validation import InputError

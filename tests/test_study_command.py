@@ -110,6 +110,7 @@ def test_a_cell_borrows_its_free_space_drops_and_plans_only_its_wall_ones():
     assert set(df.loc[df["h_over_d"] == math.inf, "key"]) == {s.key for s in free}
 
 
+@pytest.mark.slow  # an end-to-end run: the full suite holds it, the not-slow loop stays under 2 min
 def test_a_work_precision_report_of_some_cells_reads_the_reference_too(tmp_path, capsys):
     """--cells without the reference: the reference's store under --root is read for the comparison (a long
     run once ended in "the reference cell has no drops" after its last drop)."""

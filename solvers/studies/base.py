@@ -208,7 +208,10 @@ class Study:
         return self.cli.command(self, args, line, report_only)
 
     def page(self, root: Path | None = None, command: str = "") -> str:
-        """The Markdown the study's documentation shows, from its stores under root (its report's page)."""
+        """The Markdown the study's documentation shows, from its stores under root (its report's page); a study
+        with a page template renders it without writing a file (its report's write=False)."""
+        if self.page_file:
+            return self.report(root, command, write=False)["page"]
         return self.report(root, command)["page"]
 
     def status(self, root: Path | None = None) -> str:

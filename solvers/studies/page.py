@@ -51,7 +51,7 @@ def render(package: str, **context) -> str:
 
     source = resources.files(package).joinpath("page.md").read_text()
     env = jinja2.Environment(undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True, autoescape=False)
+                             trim_blocks=True, lstrip_blocks=False, autoescape=False)
     env.filters.update(num=_num, pct=_pct, join_words=_join)
     return env.from_string(source).render(**context)
 

@@ -24,9 +24,11 @@ class FiniteSizeStudy(Study):
                    "at N = 700 first.")
     cli = cli
     what = "phases'"
+    page_file = "docs/finite_size.md"
 
-    def report(self, root: Path | None = None, command: str = "", readme: Path | None = None) -> dict:
-        return _report.report(self.root if root is None else Path(root), command, readme=readme)
+    def report(self, root: Path | None = None, command: str = "", readme: Path | None = None,
+               write: bool = True) -> dict:
+        return _report.report(self.root if root is None else Path(root), command, readme=readme, write=write)
 
 
 STUDY = FiniteSizeStudy("finite-size", ROOT, PHASES, ROUND, TARGET)

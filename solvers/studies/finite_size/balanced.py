@@ -202,8 +202,9 @@ def markdown(cells_t: pd.DataFrame, effects: pd.DataFrame, starts: pd.DataFrame,
     return "\n".join(lines)
 
 
-def report(root: Path, command: str = "") -> pd.DataFrame:
-    """The 2 x 2 at every N whose four cells hold drops, into root; returns the effects table."""
+def tables(root: Path) -> tuple:
+    """The 2 x 2 at every N whose four cells hold drops: (cells, effects, starts, pairing), each one frame (None
+    where no N has its four cells)."""
     root = Path(root)
     cells_t, effects, starts, pairing = [], [], [], []
     for n in sorted(study.SEEDS):
@@ -215,8 +216,17 @@ def report(root: Path, command: str = "") -> pd.DataFrame:
         starts.append(describe_starts(n))
         pairing.append(pairing_table(n, cells))
     if not cells_t:
+        return None
+    return tuple(pd.concat(x, ignore_index=True) for x in (cells_t, effects, starts, pairing))
+
+
+def report(root: Path, command: str = "", computed: tuple | None = None) -> pd.DataFrame:
+    """The 2 x 2's files in root (from `computed`, tables(root)'s result, where given); returns the effects."""
+    root = Path(root)
+    computed = tables(root) if computed is None else computed
+    if computed is None:
         return pd.DataFrame()
-    cells_t, effects, starts, pairing = (pd.concat(x, ignore_index=True) for x in (cells_t, effects, starts, pairing))
+    cells_t, effects, starts, pairing = computed
     cells_t.to_csv(root / "balanced_cells.csv", index=False)
     effects.to_csv(root / "balanced_effects.csv", index=False)
     starts.to_csv(root / "balanced_starts.csv", index=False)

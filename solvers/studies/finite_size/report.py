@@ -41,7 +41,9 @@ from ...mobility import POINT_SIZE, radius_for, v0_in_d_per_tau
 from ...report.cells import cell_row, paired
 from ...report.comparison import ALONG_WALL_DEG, EXPERIMENT, broken
 from ...report.equivalence import equivalence_columns, margin_words
-from ...report.markdown import h_key, markdown_table, update_readme
+from ...report.markdown import h_key, markdown_table
+from ..page import render, write_page
+from .page import page_context
 from ...report.experiments import experiments, mean_sem
 from ...report.statistics import kaplan_meier, lifetimes
 from ...scene import ball_points
@@ -342,17 +344,24 @@ def figure(root: Path, command: str) -> None:
     save_figure(plt, fig, root, "finite_size.png", command)
 
 
-def report(root: Path, command: str, readme: Path | None = None) -> dict:
+def report(root: Path, command: str, readme: Path | None = None, write: bool = True) -> dict:
+    """models.csv, shifts.csv, README.md, the figure and the balanced design's files in root (write False: none,
+    for a page compared with the committed one); with readme, the study's page there, rewritten whole."""
     root = Path(root)
-    root.mkdir(parents=True, exist_ok=True)
     table, shifts = compare(root)
+    computed = balanced.tables(root)
+    text = block(table, shifts, root)
+    page = render(__package__, block=text, begin=README_MARKERS[0], end=README_MARKERS[1],
+                  **page_context(table, shifts, computed, root))
+    if not write:
+        return {"models": table, "shifts": shifts, "page": page}
+    root.mkdir(parents=True, exist_ok=True)
     table.to_csv(root / "models.csv", index=False)
     shifts.to_csv(root / "shifts.csv", index=False)
     (root / "README.md").write_text(markdown(table, shifts, command) + "\n![finite size](finite_size.png)\n"
                                     + markdown_footer(command))
     figure(root, command)
-    effects = balanced.report(root, command)  # issue 41's start x model design, where its four cells hold drops
-    page = block(table, shifts, root)
+    effects = balanced.report(root, command, computed)  # issue 41's start x model design, where its four cells hold drops
     if readme is not None:
-        update_readme(readme, page, *README_MARKERS)
+        write_page(readme, page, *README_MARKERS)
     return {"models": table, "shifts": shifts, "balanced_effects": effects, "page": page}

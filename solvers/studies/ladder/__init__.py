@@ -26,12 +26,8 @@ class Ladder(Study):
     page_file = "docs/model_ladder.md"
 
     def report(self, root: Path | None = None, command: str = "", readme: Path | None = None,
-               seeds: int = LADDER_SEEDS) -> dict:
-        return _report.report(seeds, self.root if root is None else Path(root), command, readme=readme)
-
-    def page(self, root: Path | None = None, command: str = "") -> str:
-        """Its page (page.md rendered from the report's tables), computed without writing a file."""
-        return _report.report(LADDER_SEEDS, self.root if root is None else Path(root), command, write=False)["page"]
+               seeds: int = LADDER_SEEDS, write: bool = True) -> dict:
+        return _report.report(seeds, self.root if root is None else Path(root), command, readme=readme, write=write)
 
 
 STUDY = Ladder("ladder", ROOT, RUNG_CELLS, ROUND, TARGET)

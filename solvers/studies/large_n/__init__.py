@@ -24,12 +24,14 @@ class LargeN(Study):
     cli = cli
     what = "sizes'"
     scheduler = True
+    page_file = "docs/large_n.md"
 
     def frames(self, root: Path | None = None) -> dict:
         return frames(self.cells, self.root if root is None else Path(root))
 
-    def report(self, root: Path | None = None, command: str = "", readme: Path | None = None) -> dict:
-        return _report.report(SIZES, self.root if root is None else Path(root), command, readme=readme)
+    def report(self, root: Path | None = None, command: str = "", readme: Path | None = None,
+               write: bool = True) -> dict:
+        return _report.report(SIZES, self.root if root is None else Path(root), command, readme=readme, write=write)
 
 
 # the sizes in turn, each whole (one size's store complete before the next starts), as one stream of drops;

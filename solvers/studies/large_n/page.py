@@ -10,6 +10,9 @@ from ...report.comparison import EXPERIMENT as ALONG_WALL_EXPERIMENT
 from ...report.figures import _plt, save_figure, survival_axes, survival_curve
 from ...report.markdown import h_key, km_interval, markdown_table
 from ...report.experiments import experiments
+from . import n_dependence as nd
+from ...paths import committed
+from .cells import LARGE_N_H, SIZES
 from .n_dependence import EXPERIMENT_T_READING, dip_sentence, lab_frame
 from ...report.statistics import survival_frame
 
@@ -181,3 +184,82 @@ def survival_by_n(frames: dict[int, pd.DataFrame], out_dir, command: str) -> Non
         ax.set_title(f"h/D = {h_key(h)}", fontsize=9)
         ax.legend(fontsize=7)
     save_figure(plt, fig, out_dir, "survival_by_n.png", command)
+
+
+# The page's word rules (page.md), declared with the template before it was first rendered on the data
+Z_DETECT = 2.0  # a change between sizes is "detectable" where |z| reaches this (the block's own z)
+ALPHA = 0.05  # a power law is rejected, and a correlation detected, where the p value is below this
+VARIANT_TRENDS = "results/large_n_variants/variant_trends.csv"  # the sizes rerun with the detector variants
+TOLERANCE_SHIFT = "results/large_n_rtol1e-4/tolerance_shift.csv"  # N = 2800 at rtol 1e-4 against 1e-3
+
+
+def _direction(z: float, up: str = "rises", down: str = "falls") -> str:
+    if not np.isfinite(z):
+        return "is not measured"
+    return (up if z > 0 else down) if abs(z) >= Z_DETECT else "moves not detectably"
+
+
+def page_context(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, dip: pd.DataFrame) -> dict:
+    """The fields of the page's prose: every number from the tables the report computed in the same call, or
+    from the committed tables of the studies it cites (VARIANT_TRENDS, TOLERANCE_SHIFT), read here."""
+    sizes = sorted(int(n) for n in table["n_particles"].unique())
+    g = (lambda v: f"{v:g}")
+    hs = [h_key(h) for h in LARGE_N_H]
+    t = table.set_index(["n_particles", "h_over_d"])
+    small = sizes[0]
+    censored = {h: (int(t.loc[(small, h), "censored"]), int(t.loc[(small, h), "drops"]))
+                for h in table["h_over_d"].unique() if (small, h) in t.index}
+    v0 = {int(r["n_particles"]): (100 * r["v0_I"], 100 * r["v0_II"]) for _, r in
+          lab.drop_duplicates("n_particles").iterrows()}
+    rho = {(int(r["n_particles"]), r["h_over_d"]): (r["rho_T_retained"], r["rho_T_retained_p"])
+           for _, r in dip[dip["clock"] == "T"].iterrows()}
+    law_words = [{"what": {"km_median_time": "the median T", "time": "mean T (broken)", "length": "mean length",
+                           "lost_fraction": "the fraction lost to the tail"}[r["quantity"]],
+                  "h": r["h_over_d"], "on": bool(np.isfinite(r["chi2_p"]) and r["chi2_p"] >= ALPHA),
+                  "p": r["chi2_p"], "points": int(r["points"])} for _, r in laws.iterrows()]
+    steps = []
+    vt_path = committed(VARIANT_TRENDS)
+    if vt_path.exists():
+        vt = pd.read_csv(vt_path)
+        for (a, b), s in vt.groupby(["from_n", "to_n"], sort=True):
+            main = s[s["variant"] == nd.MAIN_DETECTOR]
+            other = s[s["variant"] != nd.MAIN_DETECTOR]
+            row = {"from": int(a), "to": int(b), "rows": []}
+            for q, label in (("ln_time_change_z", "mean ln T (broken)"), ("length_change_z", "mean length (broken)")):
+                signs = {np.sign(z) for z in s[q] if abs(z) >= Z_DETECT}
+                row["rows"].append({
+                    "what": label,
+                    "main": [{"h": m["h_over_d"], "z": m[q], "word": _direction(m[q])} for _, m in main.iterrows()],
+                    "keeps_sign": len(signs) == 1 and bool((s[q].abs() >= Z_DETECT).all()),
+                    "against": [f"{r['variant']} at h/D {r['h_over_d']} (z {r[q]:+.1f})" for _, r in other.iterrows()
+                                if main[main["h_over_d"] == r["h_over_d"]][q].map(
+                                    lambda zm: np.sign(zm) != np.sign(r[q]) or abs(r[q]) < Z_DETECT <= abs(zm)).any()]})
+            unreached = other[other["km_median_from"].isna()]["variant"].unique().tolist()
+            row["unreached"] = unreached
+            steps.append(row)
+    tol = []
+    tol_path = committed(TOLERANCE_SHIFT)
+    if tol_path.exists():
+        for _, r in pd.read_csv(tol_path).iterrows():
+            tol.append({"n": int(r["n_particles"]), "h": r["h_over_d"], "seeds": int(r["seeds"]),
+                        "equivalent_LT": bool(r["L_equivalent"] and r["T_equivalent"]),
+                        "failures_shown": bool(r["failures_within_margin"]), "logrank_p": r["logrank_p"],
+                        "failed": int(r["failed"]), "failed_reference": int(r["failed_reference"]),
+                        "nfev": r["nfev_median"], "nfev_reference": r["nfev_median_reference"]})
+    lag = {int(n): (g["split_after_T_median"].min(), g["split_after_T_median"].max())
+           for n, g in table.groupby("n_particles")}
+    lr = {h: t.loc[(sizes[1], h), "logrank_p_vs_smallest_n"] for h in table["h_over_d"].unique()
+          if len(sizes) > 1 and (sizes[1], h) in t.index}
+    lab_rows = [{"n": int(r["n_particles"]), "h": r["h_over_d"], "L_I": r["L_lab_I_minus_experiment_sigma"],
+                 "L_II": r["L_lab_II_minus_experiment_sigma"], "T_geo": r["T_geometric_minus_experiment_sigma"],
+                 "T_ari": r["T_minus_experiment_sigma"]} for _, r in lab.iterrows()
+                if np.isfinite(r["L_experiment"])]
+    return {"sizes": sizes, "planned": [{"n": s.n_particles, "seeds": s.seeds} for s in SIZES], "hs": hs,
+            "snapshot_seeds": SIZES[0].snapshot_seeds, "small": small, "censored": censored, "v0": v0,
+            "rho": rho, "alpha": g(ALPHA), "z_detect": g(Z_DETECT), "laws": law_words, "steps": steps,
+            "tolerance": tol, "lag": lag, "logrank_second": lr, "lab": lab_rows,
+            "dip_first": nd.dip_sentence(dip, sizes[0], sizes[1]) if len(sizes) > 1 else "",
+            "dip_second": nd.dip_sentence(dip, sizes[1], sizes[2]) if len(sizes) > 2 else "",
+            "reading": EXPERIMENT_T_READING, "along_wall": ALONG_WALL_EXPERIMENT,
+            "largest_drops": {h: int(t.loc[(sizes[-1], h), "drops"]) for h in table["h_over_d"].unique()
+                              if (sizes[-1], h) in t.index}}

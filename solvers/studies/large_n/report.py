@@ -22,7 +22,8 @@ from ...protocol import EXPERIMENT_H, PAPER_N
 from ...provenance import markdown_footer
 from ...report import orientation
 from ...report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
-from ...report.markdown import h_key, markdown_table, update_readme
+from ...report.markdown import h_key, markdown_table
+from ..page import render, write_page
 from ...validation import InputError
 from . import n_dependence as nd
 from . import page
@@ -78,9 +79,10 @@ def tolerance_report(sizes, root: Path, command: str = "", reference_root: Path 
 
 
 def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None = BASE_STORE,
-           readme: Path | None = None) -> dict:
+           readme: Path | None = None, write: bool = True) -> dict:
     """n_dependence.csv/.md, power_laws.csv, lab_frame.csv, meets_experiments.csv, n_dependence.png and
-    survival_by_n.png in root; with readme, also the README's generated block on the N dependence."""
+    survival_by_n.png in root (write False: none, for a page compared with the committed one); with readme,
+    the study's page there, rewritten whole."""
     data = frames(sizes, root, base)
     if not data:
         raise InputError(f"no drops at h/D = inf or 1.77 under {root} (or {base}): run python -m solvers study large-n run")
@@ -100,6 +102,15 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     reruns = (tolerance_shift.rerun_matches(rerun, frames(sizes, ROOT, None))
               if rerun and Path(root).resolve() != ROOT.resolve() else pd.DataFrame())
     root = Path(root)
+    planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
+    held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
+                        + " drops" for n, df in sorted(data.items()))
+    text = page.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line
+    rendered = render(__package__, block=text, begin=page.README_MARKERS[0], end=page.README_MARKERS[1],
+                      **page.page_context(table, laws, lab, dip))
+    if not write:
+        return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet,
+                "t_quantiles": dip, "page": rendered}
     root.mkdir(parents=True, exist_ok=True)
     for name, t in (("n_dependence", table), ("power_laws", laws), ("lab_frame", lab), ("meets_experiments", meet),
                     ("t_quantiles_by_n", dip), ("variant_trends", trends)):
@@ -148,11 +159,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
     (root / "n_dependence.md").write_text("\n".join(md) + "\n")
     page.figure(table, root, command, lab)
     page.survival_by_n(data, root, command)
-    planned_of = {s.n_particles: 2 * s.seeds for s in sizes}
-    held_vs = ", ".join(f"N = {n}: {len(df)}" + (f" of {planned_of[n]} planned" if n in planned_of else "")
-                        + " drops" for n, df in sorted(data.items()))
-    text = page.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line
     if readme is not None:
-        update_readme(readme, text, *page.README_MARKERS)
+        write_page(readme, rendered, *page.README_MARKERS)
     return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet, "t_quantiles": dip,
-            "page": text}
+            "page": rendered}

@@ -29,11 +29,12 @@ class WorkPrecision(Study):
     cli = cli
     what = "cells'"
     scheduler = True
+    page_file = "docs/work_precision.md"
 
     def report(self, root: Path | None = None, command: str = "", readme: Path | None = None,
-               seeds: int = STUDY_SEEDS, cells=None) -> dict:
+               seeds: int = STUDY_SEEDS, cells=None, write: bool = True) -> dict:
         root = self.root if root is None else Path(root)
-        return _report.report(seeds, root, command, CELLS if cells is None else cells, readme=readme)
+        return _report.report(seeds, root, command, CELLS if cells is None else cells, readme=readme, write=write)
 
 
 # Every cell has the round's seeds at both h/D before any cell starts the next round (cells.py).

@@ -14,6 +14,8 @@ one family) and says what is left to run.
 """
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 
 import pandas as pd
@@ -22,13 +24,18 @@ from ...provenance import markdown_footer
 from ...report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT_TESTS, compare_cells, deciding_test,
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
 from ...report.equivalence import margin_words
-from ...report.markdown import markdown_table, update_readme
+from ...report.markdown import markdown_table
+from ..page import render, write_page
 from ...report.markdown import markdown_table as _markdown
 from .figures import _chart, _detail_chart
-from .cells import BY_NAME, CELLS, PAPER_CELL, REFERENCE, ROOT, STUDY_H
+from .cells import (BY_NAME, CELLS, FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL, REFERENCE, ROOT, STUDY_H, STUDY_ROUND,
+                    TRAJECTORY_WORK_PRECISION)
+from ...paths import committed
+from ...report import equivalence as eq
 from ...validation import InputError
 
 FAMILY_SIZE = len(VERDICT_TESTS) * len(STUDY_H)  # the tests one verdict weighs together (every h/D)
+PAPER_CELL_RTOL = BY_NAME[PAPER_CELL].control.rtol  # the trajectory sweep's rows at the paper's tolerance
 
 
 def fastest_equivalent(verdicts: pd.DataFrame, cells_table: pd.DataFrame) -> str | None:
@@ -237,9 +244,72 @@ def _cell_verdict_markdown(per_cell: pd.DataFrame) -> str:
                           ).rstrip("\n")
 
 
-def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme: Path | None = None) -> dict:
-    """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root; with readme, also
-    its generated block on the study."""
+def _label(cell) -> str:
+    """A cell in words: ode113 at rtol 1e-3 in mixed precision (reciprocal wall sums)."""
+    knob = f"dt {cell.control.dt:g}" if cell.fixed_step else f"rtol {cell.control.rtol:g}"
+    sums = " in the reciprocal wall sums" if cell.sums == "reciprocal" else ""
+    return f"{cell.method} at {knob} in {cell.precision}{sums}"
+
+
+def page_context(table: pd.DataFrame, ver: pd.DataFrame, per_cell: pd.DataFrame, seeds: int,
+                 root: Path = ROOT) -> dict:
+    """The fields of the page's prose (page.md): every number and every verdict word from the report's tables
+    (cells.csv, verdicts.csv, cell_verdicts.csv) and the declared constants, in the same call."""
+    by = per_cell.set_index("cell")
+    rows = {(r["cell"], float(r["h_over_d"])): r for _, r in table.iterrows()}
+    paper_nfev = {h: rows[(PAPER_CELL, h)]["nfev_median"] for h in STUDY_H if (PAPER_CELL, h) in rows}
+
+    def within(r) -> list[str]:
+        return [w for w, ok in (("L", r["L_equivalent"]), ("T", r["T_equivalent"]),
+                                ("failures", r["failures_within_margin"])) if not ok]
+
+    cells = {}
+    for cell in CELLS:
+        if cell.name == REFERENCE or cell.name not in by.index:
+            continue
+        v = by.loc[cell.name]
+        per_h = {}
+        for h in STUDY_H:
+            r = rows.get((cell.name, h))
+            if r is None:
+                continue
+            per_h["inf" if math.isinf(h) else f"{h:g}"] = {
+                "drops": int(r["drops"]), "failed": int(r["failed"]), "outside": within(r),
+                "nfev": r["nfev_median"], "nfev_vs_paper": r["nfev_median"] / paper_nfev[h] if h in paper_nfev
+                else float("nan"), "L_lo90": 100 * r["L_lo90"], "L_hi90": 100 * r["L_hi90"],
+                "T_lo90": 100 * r["T_lo90"], "T_hi90": 100 * r["T_hi90"]}
+        cells[cell.name] = {"name": cell.name, "label": _label(cell), "method": cell.method,
+                            "verdict": v["verdict"], "equivalent": v["equivalence"] == EQUIVALENT,
+                            "equivalence": v["equivalence"], "closest": v["closest_test"],
+                            "adjusted_p": v["family_adjusted_p"], "h": per_h}
+    methods = {r["method"]: r.to_dict() for _, r in ver.iterrows()}
+    traj = committed(str(TRAJECTORY_WORK_PRECISION))
+    horizon, err_at = None, []
+    if traj.exists():
+        t = json.loads(traj.read_text())
+        horizon = int(max(t["horizons_tau"]))  # the sweep's columns are error_10, error_50
+        err_at = [r[f"error_{horizon}"] for r in t["rows"]
+                  if r.get("adaptive") and r.get("level") == PAPER_CELL_RTOL and r.get(f"error_{horizon}") is not None]
+    nfev_all = {c: cells[c]["h"]["inf"]["nfev"] for c in cells if "inf" in cells[c]["h"]}
+    cheapest_free = min(nfev_all, key=nfev_all.get) if nfev_all else None
+    return {
+        "seeds": seeds, "hs": ["inf" if math.isinf(h) else f"{h:g}" for h in STUDY_H], "round": STUDY_ROUND,
+        "reference": _label(BY_NAME[REFERENCE]), "reference_name": REFERENCE,
+        "others": [_label(c) for c in CELLS if c.name != REFERENCE], "n_cells": len(CELLS) - 1,
+        "shared_store": [c.name for c in CELLS if c.store], "paper": PAPER_CELL, "paper_preset": PAPER_PRESET_CELL,
+        "fast": FAST_CELL, "fastest_equivalent": fastest_equivalent(ver, table),
+        "cells": cells, "methods": methods, "cheapest_free": cheapest_free,
+        "family_size": FAMILY_SIZE, "family_alpha": f"{FAMILY_ALPHA:g}", "family_z": family_z(FAMILY_SIZE),
+        "chance_one_rejects": 1 - (1 - FAMILY_ALPHA) ** FAMILY_SIZE,
+        "margin_L": f"{100 * eq.MARGIN_LENGTH:g}", "margin_T": f"{100 * eq.MARGIN_TIME:g}",
+        "margin_failed": f"{100 * eq.MARGIN_FAILED:g}",
+        "horizon": horizon, "error_at_horizon": (min(err_at), max(err_at)) if err_at else None}
+
+
+def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme: Path | None = None,
+           write: bool = True) -> dict:
+    """cells.csv/.md, verdicts.csv and the chart statistical_work_precision.png in root (write False: none, for
+    a page compared with the committed one); with readme, the study's page there, rewritten whole."""
     data = frames(cells, seeds, root)
     if REFERENCE not in data:
         raise InputError(f"the reference cell {REFERENCE} has no drops under {root}: run python -m solvers study work-precision run")
@@ -250,11 +320,15 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
             del data[name]
     table = with_family_detectable(compare_cells(data, REFERENCE), FAMILY_SIZE)
     root = Path(root)
+    ver = verdicts(table, seeds)
+    per_cell = cell_verdicts(table, seeds)
+    page = render(__package__, block=readme_block(table, ver, seeds), begin=README_MARKERS[0],
+                  end=README_MARKERS[1], **page_context(table, ver, per_cell, seeds, root))
+    if not write:
+        return {"cells": table, "verdicts": ver, "page": page}
     root.mkdir(parents=True, exist_ok=True)
     table.to_csv(root / "cells.csv", index=False)
-    ver = verdicts(table, seeds)
     ver.to_csv(root / "verdicts.csv", index=False)
-    per_cell = cell_verdicts(table, seeds)
     per_cell.to_csv(root / "cell_verdicts.csv", index=False)
     cols = ["cell", "h_over_d", "drops", "length_shift_pct", "length_shift_ci_pct", "time_shift_pct",
             "time_shift_ci_low_pct", "time_shift_ci_high_pct", "min_detectable_length_pct", "min_detectable_time_pct",
@@ -302,7 +376,6 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     (root / "cells.md").write_text("\n".join(lines))
     _chart(table, root / "statistical_work_precision.png", command)
     _detail_chart(table, root / "statistical_work_precision_detail.png", command)
-    page = readme_block(table, ver, seeds)
     if readme is not None:
-        update_readme(readme, page, *README_MARKERS)
+        write_page(readme, page, *README_MARKERS)
     return {"cells": table, "verdicts": ver, "page": page}

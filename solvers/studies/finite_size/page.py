@@ -1,0 +1,74 @@
+"""The finite-size page's prose fields (page.md): the balanced design's effects in words, by the rule its table
+already carries, and every number the prose quotes, from the tables the report computed in the same call."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+
+# The page's word rules (page.md), declared with the template before it was first rendered on the data
+WORDS = {("ln RMST T", "positive"): "lengthens T", ("ln RMST T", "negative"): "shortens T",
+         ("L index - 1/2", "positive"): "lengthens L", ("L index - 1/2", "negative"): "shortens L"}
+FISHER_ALPHA = 0.05  # a cell "differs from the experiments" in drops left unbroken where Fisher's p is below
+
+
+def _word(effect: str, quantity: str, direction: str) -> str:
+    """The rule's direction in the quantity's words; an interaction has a sign, not a verb."""
+    short = "T" if quantity.endswith("T") else "L"
+    if direction not in ("positive", "negative"):
+        return f"moves {short} not detectably" if effect != "interaction" else f"not detectable in {short}"
+    return f"{direction} in {short}" if effect == "interaction" else WORDS[(quantity, direction)]
+
+
+def _effect_words(effects: pd.DataFrame) -> list[dict]:
+    """Per N: per effect, per quantity, its word (the declared rule's direction, in the quantity's words) and
+    interval at each distance."""
+    out = []
+    for n, at_n in effects.groupby("n_particles", sort=True):
+        by_effect = []
+        for effect, e in at_n.groupby("effect", sort=False):
+            parts = []
+            for q, eq_ in e.groupby("quantity", sort=False):
+                parts.append({"quantity": q, "at": [{
+                    "h": r["h_over_d"], "word": _word(effect, q, r["direction"]),
+                    "value": r["value"], "lo": r["lo95"], "hi": r["hi95"]} for _, r in eq_.iterrows()]})
+            by_effect.append({"effect": effect, "parts": parts})
+        out.append({"n": int(n), "drops": int(at_n["drops"].min()), "effects": by_effect})
+    return out
+
+
+def page_context(table: pd.DataFrame, shifts: pd.DataFrame, balanced_tables: tuple | None, root: Path) -> dict:
+    """The fields of the page's prose: every number and word from the tables the report computed in this call
+    (models, shifts, the balanced design's) and the kernel-cost measurement committed beside them."""
+    spheres = table[table["model"] != "point forces"]
+    radius = {r["phase"]: r["radius_over_D"] for _, r in spheres.drop_duplicates("phase").iterrows()}
+    overlap = {r["phase"]: 100 * r["overlapping_at_start"] for _, r in spheres.drop_duplicates("phase").iterrows()}
+    cells_t, effects, starts, pairing = balanced_tables if balanced_tables is not None else (None,) * 4
+    unbroken, fisher = [], []
+    if cells_t is not None:
+        for _, r in cells_t.iterrows():
+            unbroken.append({"n": int(r["n_particles"]), "h": r["h_over_d"], "start": r["start"], "model": r["model"],
+                             "unbroken": int(r["unbroken"]), "drops": int(r["drops"]),
+                             "differs": bool(r["fisher_p_unbroken_vs_experiment"] < FISHER_ALPHA),
+                             "p": r["fisher_p_unbroken_vs_experiment"]})
+    cost_path = Path(root) / "kernel_cost.json"
+    ratios = [r["ratio"] for r in json.loads(cost_path.read_text())["rows"]] if cost_path.exists() else []
+    ln_t = shifts[shifts["quantity"] == "ln T"].set_index(["phase", "h_over_d"])["shift"]
+    ratio_II_I = {h: ln_t.get(("II_N700", h), float("nan")) / ln_t.get(("I_N700", h), float("nan"))
+                  for h in shifts["h_over_d"].unique() if ("I_N700", h) in ln_t.index}
+    tost = [{"phase": r["phase"], "h": r["h_over_d"], "L": bool(r["L_equivalent"]), "T": bool(r["T_equivalent"])}
+            for _, r in spheres.iterrows()]
+    rho = {int(n): (g["rho_L"].abs().max(), g["rho_lnT"].abs().max()) for n, g in
+           spheres[spheres["start"] == "uniform"].groupby("n_particles")}
+    pair_rho = ({int(n): g[["rho_min_T_Tk", "rho_L_lab_ranked"]].abs().max().max() for n, g in
+                 pairing.groupby("n_particles")} if pairing is not None else {})
+    crossings = {(r["phase"], r["model"], r["h_over_d"]): int(r["wall_crossings"]) for _, r in table.iterrows()}
+    return {"radius": radius, "overlap": overlap, "balanced": _effect_words(effects) if effects is not None else [],
+            "unbroken": unbroken, "fisher_alpha": f"{FISHER_ALPHA:g}",
+            "cost_ratio": (min(ratios), max(ratios)) if ratios else None, "ratio_II_I": ratio_II_I,
+            "radius_ratio": radius.get("II_N700", float("nan")) / radius.get("I_N700", float("nan")),
+            "overlap_ratio": overlap.get("II_N700", float("nan")) / overlap.get("I_N700", float("nan")),
+            "tost": tost, "rho": rho, "pair_rho": pair_rho,
+            "crossings": sum(crossings.values()), "phases_run": sorted(table["phase"].unique())}
