@@ -13,6 +13,8 @@ theme:
   features:
     - navigation.sections
     - content.code.copy
+extra_css:
+  - stylesheets/extra.css
 markdown_extensions:
   - tables
   - toc:

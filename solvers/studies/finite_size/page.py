@@ -7,6 +7,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from ...mobility import radius_for
+from ...protocol import PAPER_N
+
 
 # The page's word rules (page.md), declared with the template before it was first rendered on the data
 WORDS = {("ln RMST T", "positive"): "lengthens T", ("ln RMST T", "negative"): "shortens T",
@@ -65,7 +68,8 @@ def page_context(table: pd.DataFrame, shifts: pd.DataFrame, balanced_tables: tup
     pair_rho = ({int(n): g[["rho_min_T_Tk", "rho_L_lab_ranked"]].abs().max().max() for n, g in
                  pairing.groupby("n_particles")} if pairing is not None else {})
     crossings = {(r["phase"], r["model"], r["h_over_d"]): int(r["wall_crossings"]) for _, r in table.iterrows()}
-    return {"radius": radius, "overlap": overlap, "balanced": _effect_words(effects) if effects is not None else [],
+    return {"radius": radius, "overlap": overlap, "rule_radius": {k: radius_for(k, PAPER_N) for k in ("I", "II")},
+            "paper_n": PAPER_N, "balanced": _effect_words(effects) if effects is not None else [],
             "unbroken": unbroken, "fisher_alpha": f"{FISHER_ALPHA:g}",
             "cost_ratio": (min(ratios), max(ratios)) if ratios else None, "ratio_II_I": ratio_II_I,
             "radius_ratio": radius.get("II_N700", float("nan")) / radius.get("I_N700", float("nan")),

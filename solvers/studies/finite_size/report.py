@@ -351,8 +351,9 @@ def report(root: Path, command: str, readme: Path | None = None, write: bool = T
     table, shifts = compare(root)
     computed = balanced.tables(root)
     text = block(table, shifts, root)
-    page = render(__package__, block=text, begin=README_MARKERS[0], end=README_MARKERS[1],
-                  **page_context(table, shifts, computed, root))
+    # a root with no drops has no page to read, only the block that says so
+    page = text if table.empty else render(__package__, block=text, begin=README_MARKERS[0], end=README_MARKERS[1],
+                                           **page_context(table, shifts, computed, root))
     if not write:
         return {"models": table, "shifts": shifts, "page": page}
     root.mkdir(parents=True, exist_ok=True)
