@@ -226,14 +226,13 @@ def page_context(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, dip
             other = s[s["variant"] != nd.MAIN_DETECTOR]
             row = {"from": int(a), "to": int(b), "rows": []}
             for q, label in (("ln_time_change_z", "mean ln T (broken)"), ("length_change_z", "mean length (broken)")):
-                signs = {np.sign(z) for z in s[q] if abs(z) >= Z_DETECT}
+                word_main = {m["h_over_d"]: _direction(m[q]) for _, m in main.iterrows()}
+                against = [f"{r['variant']} at h/D {r['h_over_d']} ({_direction(r[q])}, z {r[q]:+.1f})"
+                           for _, r in other.iterrows() if _direction(r[q]) != word_main.get(r["h_over_d"])]
                 row["rows"].append({
                     "what": label,
                     "main": [{"h": m["h_over_d"], "z": m[q], "word": _direction(m[q])} for _, m in main.iterrows()],
-                    "keeps_sign": len(signs) == 1 and bool((s[q].abs() >= Z_DETECT).all()),
-                    "against": [f"{r['variant']} at h/D {r['h_over_d']} (z {r[q]:+.1f})" for _, r in other.iterrows()
-                                if main[main["h_over_d"] == r["h_over_d"]][q].map(
-                                    lambda zm: np.sign(zm) != np.sign(r[q]) or abs(r[q]) < Z_DETECT <= abs(zm)).any()]})
+                    "keeps_sign": not against, "against": against})
             unreached = other[other["km_median_from"].isna()]["variant"].unique().tolist()
             row["unreached"] = unreached
             steps.append(row)
