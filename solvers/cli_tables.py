@@ -16,7 +16,8 @@ from .ensemble.store_settings import refuse_new_settings
 from .integrators import METHODS, get_method
 from .limits import MAX_DROPS, check_run
 from .validation import InputError
-from .mobility import BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, SUMS, WALL_MODELS, Sums
+from .mobility import (BACKENDS, DEFAULT_WALL_MODEL, POINT_SIZE, PRECISIONS, SIZES, SUMS, WALL_MODELS, Sums,
+                       has_reciprocal_sum, model_for)
 from .protocol import EXPERIMENT_H, PAPER_ATOL, PAPER_H, PAPER_N, PAPER_RTOL, PAPER_T_MAX
 from .report import write_report
 from .studies.work_precision.cells import BY_NAME, FAST_CELL, PAPER_PRESET_CELL
@@ -89,11 +90,6 @@ def _settings(args) -> dict:
         v = getattr(args, name)
         if v is not None:
             s[name] = v
-    # a cell's wall sum was judged in its precision, for point forces on the CPU (the only reciprocal sum there
-    # is): a run outside that takes the default order unless it names one
-    if cell is not None and args.sums is None and (s["precision"] != cell.precision or args.size != POINT_SIZE
-                                                   or args.backend != "cpu"):
-        s["sums"] = Sums.ORDERED.value
     try:
         method = get_method(s["method"])
     except InputError as exc:  # an unknown name, or a plugin that failed: its one line, as the flag's
@@ -110,6 +106,12 @@ def _settings(args) -> dict:
     for name in ("n_particles", "seeds"):
         if s[name] < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {s[name]!r}")
+    # a cell's wall sum was judged in its precision, and exists only where has_reciprocal_sum says: a run outside
+    # either takes the default order unless it names one
+    if cell is not None and args.sums is None:
+        model = model_for(DEFAULT_WALL_MODEL, args.size, s["n_particles"])
+        if s["precision"] != cell.precision or not has_reciprocal_sum(model, args.backend):
+            s["sums"] = Sums.ORDERED.value
     s["h_values"] = _h_list(s["h_over_d"]) if isinstance(s["h_over_d"], str) else list(s["h_over_d"])
     if args.scheduler and args.workers is not None:
         raise UsageError("--workers sets local processes and is not used with --scheduler: give the Dask workers "

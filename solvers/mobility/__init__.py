@@ -31,7 +31,7 @@ from .drift import DriftSum
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
            "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "Precision", "BACKENDS", "Backend", "check_backend",
-           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for", "BackendPlugin",
+           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for", "has_reciprocal_sum", "BackendPlugin",
            "backend_provider_of"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
@@ -125,14 +125,20 @@ def model_for(images: str, size: str, n: int):
     return FiniteSize(radius_for(size, n), images, rule=size)
 
 
+def has_reciprocal_sum(model, backend: str = "cpu") -> bool:
+    """Whether a reciprocal wall sum exists for this model on this backend: the CPU's, for point forces.  The one
+    rule: sums_for refuses a reciprocal sum outside it, and a preset that names one falls back to ordered."""
+    return isinstance(model, PointForces) and backend == "cpu"
+
+
 def sums_for(sums, has_wall: bool, model, backend: str = "cpu") -> Sums:
     """The order a kernel of this model sums its pairs in (precision.Sums), decided here once for make_kernel and
     DropSpec: two orders exist only for the full-image wall sum, so free space and the free-space rungs (none,
-    drift) take the one they have; the reciprocal order is the CPU's, for point forces."""
+    drift) take the one they have; the reciprocal order only where has_reciprocal_sum says."""
     sums = check_sums(sums)
     if not has_wall or (isinstance(model, PointForces) and model.images != DEFAULT_WALL_MODEL):
         return Sums.ORDERED
-    if sums == Sums.RECIPROCAL and (isinstance(model, FiniteSize) or backend != "cpu"):
+    if sums == Sums.RECIPROCAL and not has_reciprocal_sum(model, backend):
         raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
                          f"got {model!r} on backend {backend!r}: use sums 'ordered'")
     return sums
