@@ -1,7 +1,8 @@
 """The reciprocal wall sum against the ordered one, in one run (issue 42): cost per evaluation and the difference.
 
 For each N and precision, on the initial ball of seed 0 at h/D = 1: the ordered sum (every ordered pair,
-cpu.wall_sum) and the reciprocal one (each unordered pair once, cpu.wall_sum_reciprocal) timed in alternating
+cpu.wall_sum) and the reciprocal one (each unordered pair once: cpu.wall_sum_reciprocal in float64, the float32
+tiles of cpu.wall_sum_reciprocal_tiles in mixed) timed in alternating
 rounds on one Numba thread (the protocol's workers run one thread each) and on all, the best of each, and their
 ratio; and the largest difference of the two velocities over the largest velocity.  Run it on an idle machine:
 

@@ -65,8 +65,9 @@ def test_reciprocal_sum_on_drop_scenes_matches_the_ordered_one(precision):
         assert np.abs(velocities(p, precision) - ordered).max() <= bound * np.abs(ordered).max()
 
 
+@pytest.mark.parametrize("precision", ["float64", "mixed"])
 @pytest.mark.parametrize("n", [1, 2, 31, 700])
-def test_reciprocal_sum_is_bit_identical_on_any_thread_count(n):
+def test_reciprocal_sum_is_bit_identical_on_any_thread_count(n, precision):
     import numba
 
     p = np.random.default_rng(n).random((n, 3)) + np.array([0.0, 0.0, 1.0])
@@ -75,18 +76,44 @@ def test_reciprocal_sum_is_bit_identical_on_any_thread_count(n):
     try:
         for t in sorted({1, numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(t)
-            runs.append(velocities(p).copy())
+            runs.append(velocities(p, precision).copy())
     finally:
         numba.set_num_threads(threads)
     assert all(np.array_equal(runs[0], r) for r in runs[1:]) and np.all(np.isfinite(runs[0]))
 
 
-def test_one_particle_has_the_wall_correction_and_coincident_ones_are_not_finite():
+@pytest.mark.parametrize("precision", ["float64", "mixed"])
+def test_one_particle_has_the_wall_correction_and_coincident_ones_are_not_finite(precision):
     h = 1.7
-    u = velocities(np.array([[0.3, -0.2, h]]))
+    u = velocities(np.array([[0.3, -0.2, h]]), precision)
     # 3F/(32 pi eta h) slower than V0 along the force: in drop units scale * (-3/(4h)), scale = -5/32
-    assert math.isclose(u[0, 0], (-5.0 / 32.0) * (-0.75 / h), rel_tol=1e-15) and u[0, 1] == 0.0 == u[0, 2]
-    assert not np.all(np.isfinite(velocities(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 2.0]]))))
+    # (mixed: the height is held in float32)
+    tol = 1e-15 if precision == "float64" else 1e-7
+    assert math.isclose(u[0, 0], (-5.0 / 32.0) * (-0.75 / h), rel_tol=tol) and u[0, 1] == 0.0 == u[0, 2]
+    # the mixed tiles' rsqrt turns a zero distance into NaN, not inf: non-finite all the same
+    coincident = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 2.0]])
+    assert not np.all(np.isfinite(velocities(coincident, precision)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 255, 256, 257, 700, 7100])
+def test_the_tile_plan_covers_every_unordered_pair_once_and_balances_the_chunks(n):
+    from solvers.mobility.cpu import TILE_CHUNKS, tile_plan
+
+    plan = tile_plan(n)
+    seen = np.zeros((n, n), dtype=np.int64)
+    work = []
+    for chunk in plan:
+        w = 0
+        for a0, a1, b0, b1 in chunk:
+            for a in range(a0, a1):
+                lo = max(a + 1, b0)
+                seen[a, lo:b1] += 1
+                w += max(0, b1 - lo)
+        work.append(w)
+    assert plan.shape[0] == TILE_CHUNKS
+    assert np.array_equal(seen, np.triu(np.ones((n, n), dtype=np.int64), 1))
+    if n >= 7100:  # many tiles: the chunks carry near-equal work, so two threads share it evenly
+        assert max(work) <= 1.05 * min(work)
 
 
 def test_sums_are_a_drop_setting_beside_the_wall_only():
