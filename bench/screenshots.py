@@ -35,7 +35,8 @@ def main(argv=None) -> int:
         subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", site], cwd=ROOT, check=True)
         args.out.mkdir(parents=True, exist_ok=True)
         for page in sorted(Path(site).rglob("index.html")):
-            name = page.parent.relative_to(site).as_posix().replace("/", "_") or "home"
+            rel = page.parent.relative_to(site)
+            name = "home" if rel == Path(".") else rel.as_posix().replace("/", "_")  # the root is ".", not ""
             shot = args.out / f"{name}.png"
             subprocess.run([browser, "--headless", "--disable-gpu", "--no-sandbox", "--hide-scrollbars",
                             f"--window-size={args.width},{args.height}", f"--screenshot={shot}", page.as_uri()],

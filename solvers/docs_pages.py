@@ -158,8 +158,13 @@ def study_answers(results: Path = ROOT / "results") -> str:
 
 
 def study_pages() -> dict[Path, str]:
-    """Each study page rendered whole from its template and its committed stores (reading only)."""
-    return {ROOT / study.page_file: study.page() for study in STUDIES.values() if study.page_file}
+    """Each study page, and the paper comparison, rendered whole from its template and its committed stores
+    (reading only)."""
+    from .report import paper_page  # deferred, as the studies' pages: only the docs command renders them
+
+    pages = {ROOT / study.page_file: study.page() for study in STUDIES.values() if study.page_file}
+    pages[ROOT / paper_page.PAGE_FILE] = paper_page.page(ROOT)
+    return pages
 
 
 def write_pages(parser: argparse.ArgumentParser, out: Path = ROOT / "docs") -> list[Path]:

@@ -98,3 +98,18 @@ def test_a_study_page_is_written_only_over_that_studys_own_page(tmp_path):
     mine.write_text("x <!-- a:begin -->old<!-- a:end --> y")
     write_page(mine, "new text", "<!-- a:begin -->", "<!-- a:end -->")
     assert mine.read_text() == "new text"
+
+
+def test_every_nested_list_on_the_site_nests_as_written():
+    """Python-Markdown nests a list at four spaces, not two, and a nested list after a blank line swallows the
+    next top-level item (both seen in the site's screenshots): the pages and their templates avoid both."""
+    pages = sorted((ROOT / "docs").glob("*.md")) + sorted((ROOT / "solvers").glob("**/page.md"))
+    bad = []
+    for page in pages:
+        lines = page.read_text().split("\n")
+        for i, line in enumerate(lines):
+            if re.match(r"^ {2}[-*] ", line):
+                bad.append(f"{page.relative_to(ROOT)}:{i + 1}: nested at two spaces")
+            if re.match(r"^ {4,}[-*] ", line) and i and not lines[i - 1].strip():
+                bad.append(f"{page.relative_to(ROOT)}:{i + 1}: nested list after a blank line")
+    assert bad == []
