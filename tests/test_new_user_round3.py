@@ -185,6 +185,7 @@ def test_a_finite_size_store_is_named_and_marked_off_protocol(tmp_path, capsys):
     assert "exclusion" in (root / "tables.md").read_text().split("## Table III")[0]
     report = json.loads((root / "report.json").read_text())
     assert any(d.startswith("size I") for d in report["not_the_papers_protocol"])
+    assert report["settings"]["sums"] == "ordered"  # spheres have one wall sum
 
 
 # 3. one store, one wall model: a second rung at another distance is refused, --model auto's map is not

@@ -3,6 +3,7 @@ tensor.  Checked as every sum is, before any drop uses it: against the dense ref
 bound, the image system's symmetries, thread-count independence; then as a drop setting of its own."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -136,5 +137,9 @@ def test_a_reciprocal_drop_rebuilds_its_spec_and_a_store_holds_one_order(tmp_pat
     assert rec.status >= 0 and rec.setting("sums") == "reciprocal" and DropSpec.from_record(rec).key == spec.key
     store = Store(tmp_path / "s")
     store.write(rec)
+    from solvers.report.write import write_report
+
+    write_report(store, tmp_path / "report", "test")  # the report's settings name the sum
+    assert json.loads((tmp_path / "report" / "report.json").read_text())["settings"]["sums"] == "reciprocal"
     with pytest.raises(InputError, match="one arithmetic"):
         refuse_new_settings(store, make_specs(40, [1.0], 2, t_max=20.0, snapshot_seeds=0))

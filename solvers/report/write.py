@@ -10,6 +10,7 @@ import pandas as pd
 
 from ..ensemble.store_settings import refuse_mixed_settings
 from ..mobility.models import POINT_SIZE
+from ..mobility.precision import Sums
 from ..validation import InputError
 from .figures import report_figures
 from .markdown import markdown_table as _markdown
@@ -52,6 +53,10 @@ def write_report(store, out_dir: Path, command: str, readme: Path | None = None)
     precision = df.iloc[0].get("precision")  # absent (NaN) in float64 records
     settings["precision"] = precision if isinstance(precision, str) else "float64"
     settings["sensitivity"] = bool(df.iloc[0].get("sensitivity", False))
+    # the wall sum's order: recorded by wall drops of the reciprocal sums only (free space has one order), and
+    # one per store (refuse_mixed_settings)
+    orders = df["sums"].dropna().unique() if "sums" in df else []
+    settings["sums"] = str(orders[0]) if len(orders) else Sums.ORDERED.value
     # the model and the start, as the off-protocol check and every header read them (absent: the paper's)
     size, exclusion = df.iloc[0].get("size"), df.iloc[0].get("exclusion")
     settings["size"] = size if isinstance(size, str) else POINT_SIZE
