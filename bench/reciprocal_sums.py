@@ -2,7 +2,7 @@
 
 For each N and precision, on the initial ball of seed 0 at h/D = 1: the ordered sum (every ordered pair,
 cpu.wall_sum) and the reciprocal one (each unordered pair once: cpu.wall_sum_reciprocal in float64, the float32
-tiles of cpu.wall_sum_reciprocal_tiles in mixed) timed in alternating
+tiles of cpu_tiles.wall_sum_reciprocal_tiles in mixed) timed in alternating
 rounds on one Numba thread (the protocol's workers run one thread each) and on all, the best of each, and their
 ratio; and the largest difference of the two velocities over the largest velocity.  Run it on an idle machine:
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from .ensemble import compact
 from .ensemble.store import VIEW, is_store
 from .paths import REPOSITORY as ROOT, committed
+from .report import paper_page
 from .report.markdown import markdown_table, update_readme
 from .studies.registry import STUDIES
 from .studies.work_precision.cells import FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL
@@ -160,8 +161,6 @@ def study_answers(results: Path = ROOT / "results") -> str:
 def study_pages() -> dict[Path, str]:
     """Each study page, and the paper comparison, rendered whole from its template and its committed stores
     (reading only)."""
-    from .report import paper_page  # deferred, as the studies' pages: only the docs command renders them
-
     pages = {ROOT / study.page_file: study.page() for study in STUDIES.values() if study.page_file}
     pages[ROOT / paper_page.PAGE_FILE] = paper_page.page(ROOT)
     return pages

@@ -79,14 +79,14 @@ def test_a_page_template_fails_on_a_field_its_report_did_not_supply(tmp_path):
     """StrictUndefined: a missing field stops the render instead of printing nothing into a published page."""
     import jinja2
 
-    from solvers.studies.page import render
+    from solvers.report.templates import render
 
     with pytest.raises(jinja2.UndefinedError):
         render("solvers.studies.ladder", block="", begin="", end="")
 
 
 def test_a_study_page_is_written_only_over_that_studys_own_page(tmp_path):
-    from solvers.studies.page import write_page
+    from solvers.report.templates import write_page
     from solvers.validation import InputError
 
     other = tmp_path / "other.md"

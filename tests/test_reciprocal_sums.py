@@ -98,7 +98,7 @@ def test_one_particle_has_the_wall_correction_and_coincident_ones_are_not_finite
 
 @pytest.mark.parametrize("n", [1, 2, 255, 256, 257, 700, 7100])
 def test_the_tile_plan_covers_every_unordered_pair_once_and_balances_the_chunks(n):
-    from solvers.mobility.cpu import TILE_CHUNKS, tile_plan
+    from solvers.mobility.cpu_tiles import TILE_CHUNKS, tile_plan
 
     plan = tile_plan(n)
     seen = np.zeros((n, n), dtype=np.int64)

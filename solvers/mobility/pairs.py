@@ -277,3 +277,20 @@ def _row_end(w, a, c, ux, uy, uz):
         return wa * ux + (wa * wa - 1.0) * float(c[3]), wa * uy, wa * uz
 
     return end
+
+
+@kernel(inline="always")
+def chunk_total(part, a, sx, scale, out):
+    """out[a] = scale * (the chunks' partial sums of row a, added in chunk order to (sx, 0, 0)): the one fixed
+    order, whatever the thread count.  The count is part's own (the mixed tiles' TILE_CHUNKS).  Not for
+    cpu.py's sums: over their compile-time CHUNKS LLVM orders the adds otherwise, and their stored drops
+    rerun bit for bit only with that order (cpu._chunk_total)."""
+    sy = 0.0
+    sz = 0.0
+    for c in range(part.shape[0]):
+        sx += part[c, 0, a]
+        sy += part[c, 1, a]
+        sz += part[c, 2, a]
+    out[a, 0] = scale * sx
+    out[a, 1] = scale * sy
+    out[a, 2] = scale * sz

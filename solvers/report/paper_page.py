@@ -4,7 +4,7 @@ The page holds each store's generated block (its report's summary.md, between th
 writes) and the prose that reads them.  Every number in that prose is a field filled here from the tables the
 same reports wrote beside summary.md, and every verdict word comes from the tables' own verdict columns
 (claims.csv) or from a rule declared below, before it was first rendered.  The template is page.md beside this
-module; studies.page renders it as it renders the study pages.
+module; report.templates renders it as it renders the study pages.
 """
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..paths import REPOSITORY as ROOT
 from .markdown import readme_markers
+from .templates import render
 
 PAGE_FILE = Path("docs") / "paper.md"
 REFERENCE = "results/ensemble_300"  # 300 drops per row: where the paper's claims are tested
@@ -125,6 +126,4 @@ def page_context(root: Path = ROOT) -> dict:
 
 
 def page(root: Path = ROOT) -> str:
-    from ..studies.page import render
-
     return render("solvers.report", **page_context(root))

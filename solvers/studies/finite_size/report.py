@@ -42,7 +42,7 @@ from ...report.cells import cell_row, paired
 from ...report.comparison import ALONG_WALL_DEG, EXPERIMENT, broken
 from ...report.equivalence import equivalence_columns, margin_words
 from ...report.markdown import h_key, markdown_table
-from ..page import render, write_page
+from ...report.templates import render, write_page
 from .page import page_context
 from ...report.experiments import experiments, mean_sem
 from ...report.statistics import kaplan_meier, lifetimes

@@ -31,7 +31,7 @@ from ...report.comparison import broken
 from ...report import equivalence as eq
 from ...report.equivalence import equivalence_columns
 from ...report.markdown import h_key, markdown_table
-from ..page import render, write_page
+from ...report.templates import render, write_page
 from ...provenance import markdown_footer
 from ...validation import InputError
 from ...report.statistics import km_times, lifetimes

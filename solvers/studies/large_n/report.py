@@ -23,7 +23,7 @@ from ...provenance import markdown_footer
 from ...report import orientation
 from ...report.equivalence import MARGIN_FAILED, failed_difference_bound, margin_words
 from ...report.markdown import h_key, markdown_table
-from ..page import render, write_page
+from ...report.templates import render, write_page
 from ...validation import InputError
 from . import n_dependence as nd
 from . import page

@@ -61,7 +61,7 @@ CELLS = (
     # the paper's tolerance in the reciprocal sums.  Stage 3: after every cell before it
     _cell("ode113-pec_rtol1e-3_float64_reciprocal", "ode113-pec", "float64", Tolerance(), sums="reciprocal",
           stage=3),
-    # issue 42's mixed reciprocal sum (float32 tiles, rsqrt: cpu.wall_sum_reciprocal_tiles), a new arithmetic
+    # issue 42's mixed reciprocal sum (float32 tiles, rsqrt: cpu_tiles.wall_sum_reciprocal_tiles), a new arithmetic
     # beside the wall.  At the paper's tolerance its free-space drops are the mixed cell's (the same free sum,
     # the same keys: hence the detector variants); at the coarser tolerance a store of its own.  Stage 4
     _cell("ode113_rtol1e-3_mixed_reciprocal", "ode113", "mixed", Tolerance(), sums="reciprocal", sensitivity=True,

@@ -25,7 +25,7 @@ from ...report.cells import (COST_THREADS, FAMILY_ALPHA, UNRECORDED_CPU, VERDICT
                            equivalent, family_z, indistinguishable, not_equivalent_because, with_family_detectable)
 from ...report.equivalence import margin_words
 from ...report.markdown import markdown_table
-from ..page import render, write_page
+from ...report.templates import render, write_page
 from ...report.markdown import markdown_table as _markdown
 from .figures import _chart, _detail_chart
 from .cells import (BY_NAME, CELLS, FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL, REFERENCE, ROOT, STUDY_H, STUDY_ROUND,

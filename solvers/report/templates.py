@@ -1,4 +1,6 @@
-"""A study's documentation page, rendered whole from its template and its own tables (issue 44).
+"""A documentation page rendered whole from its template and its own tables (issue 44): each study's, and
+the paper comparison (report/page.md, filled by report/paper_page.py).  Here, below the studies, so that the
+report and every study render with one renderer.
 
 Each study package that has a page keeps it as `page.md` beside its report: Markdown with Jinja2 fields.
 Every number the prose quotes is a field filled from the tables the report computed in the same call, and
