@@ -14,7 +14,11 @@ from .paths import REPOSITORY as ROOT, committed
 from .report import paper_page
 from .report.markdown import markdown_table, update_readme
 from .studies.registry import STUDIES
-from .studies.work_precision.cells import FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL
+from .studies.finite_size.page import answer as finite_size_answer
+from .studies.ladder.answer import answer as ladder_answer
+from .studies.ladder.cells import LADDER_SEEDS
+from .studies.large_n.page import answer as large_n_answer
+from .studies.work_precision.answer import answer as wp_answer
 
 HELP_WIDTH = "100"  # argparse wraps --help to $COLUMNS: one width, so the page is the same on every terminal
 
@@ -106,55 +110,23 @@ def results_index(results: Path = ROOT / "results") -> str:
 ANSWER_MARKERS = ("<!-- studies:begin (written by python -m solvers docs) -->", "<!-- studies:end -->")
 
 
-def _interval(r) -> str:
-    return f"{r['value']:+.3f} [{r['lo95']:+.3f}, {r['hi95']:+.3f}], {r['direction']}"
-
-
 def study_answers(results: Path = ROOT / "results") -> str:
-    """One line per study, its answer read from the tables its report committed: the verdict and direction
-    words are the ones those tables carry (each study's declared rule chose them), nothing typed here."""
+    """One line per study, its answer read from the tables its report committed, in the words of the study's
+    own answer() (the same sentence tops its page): nothing typed here."""
     import pandas as pd  # deferred, as in results_index
 
-    lines = []
-    ver = pd.read_csv(results / "statistics" / "verdicts.csv")
-    nfev = pd.read_csv(results / "statistics" / "cells.csv").groupby("cell")["nfev_median"].mean()
-    paper = nfev.get(PAPER_CELL)
-    per = "; ".join(f"{r['method']}: {r['cheapest_equivalent']}" + (
-        f" ({nfev[r['cheapest_equivalent']] / paper:.2f} of the paper setting's median evaluations)"
-        if r["cheapest_equivalent"] in nfev and paper else "") for _, r in ver.iterrows())
-    lines.append(f"- [Which setting reproduces the statistics](docs/work_precision.md): the cheapest cell per method "
-                 f"equivalent to the reference within the declared margins (`verdicts.csv`): {per}.")
-    by_cell = pd.read_csv(results / "statistics" / "cell_verdicts.csv").set_index("cell")
-    presets = []
-    for preset, cell in (("paper", PAPER_PRESET_CELL), ("fast", FAST_CELL)):
-        if cell in by_cell.index:
-            v = by_cell.loc[cell]
-            presets.append(f"`{preset}` runs `{cell}`: {v['verdict']} from the reference and {v['equivalence']} "
-                           f"within the margins (closest test {v['closest_test']}, family-adjusted p "
-                           f"{v['family_adjusted_p']:.2g})")
-    if presets:
-        lines.append("  The presets' settings, by the same verdicts (`cell_verdicts.csv`): " + "; ".join(presets) + ".")
+    wp = results / "statistics"
     lad = pd.read_csv(results / "model_ladder" / "cells.csv")
-    ok = lad[lad["verdict"] == "equivalent"]
-    lines.append(f"- [Which model a scene needs](docs/model_ladder.md): {len(ok)} of {len(lad)} (rung, h/D) cells "
-                 "below full images equivalent within the margins (`cells.csv`)"
-                 + (": " + ", ".join(f"{r['rung']} at h/D {r['h_over_d']:g}" for _, r in ok.iterrows()) if len(ok)
-                    else ", so every distance keeps Blake's images") + ".")
-    meet = pd.read_csv(results / "large_n" / "meets_experiments.csv")
-    lines.append("- [Toward the experiments' particle count](docs/large_n.md): between which sizes the model "
-                 "passes the experiments (`meets_experiments.csv`): " + "; ".join(
-                     f"{r['quantity']} at h/D {r['h_over_d']}: {r['passes_between_sizes']}" for _, r in meet.iterrows())
-                 + ".")
-    eff = pd.read_csv(results / "finite_size" / "balanced_effects.csv")
-    top = eff[eff["n_particles"] == eff["n_particles"].max()]
-    parts = []
-    for (h, q), g in top.groupby(["h_over_d", "quantity"], sort=False):
-        e = g.set_index("effect")
-        parts.append(f"h/D {h}, {q}: start " + _interval(e.loc["start hard vs uniform"]) + "; size "
-                     + _interval(e.loc["model spheres I vs point forces"]) + "; interaction "
-                     + _interval(e.loc["interaction"]))
-    lines.append(f"- [Finite size](docs/finite_size.md): the start x model design at N = {int(top['n_particles'].max())} "
-                 f"(`balanced_effects.csv`, 95 %): " + " | ".join(parts) + ".")
+    lines = [
+        f"- [The paper comparison](docs/paper.md): {paper_page.reference_answer(results.parent)}",
+        "- [Which setting reproduces the statistics](docs/work_precision.md): " + wp_answer(
+            pd.read_csv(wp / "verdicts.csv"), pd.read_csv(wp / "cells.csv"), pd.read_csv(wp / "cell_verdicts.csv")),
+        f"- [Which model a scene needs](docs/model_ladder.md): {ladder_answer(lad, LADDER_SEEDS)}",
+        "- [Toward the experiments' particle count](docs/large_n.md): "
+        + large_n_answer(pd.read_csv(results / "large_n" / "meets_experiments.csv")),
+        "- [Finite size](docs/finite_size.md): "
+        + finite_size_answer(pd.read_csv(results / "finite_size" / "balanced_effects.csv")),
+    ]
     return "\n".join(lines)
 
 

@@ -175,3 +175,26 @@ def test_equivalence_bounds_a_replica_within_the_margins_and_not_a_shifted_cell(
     assert rep["L_lo90"] < rep["L_shift"] < rep["L_hi90"] and rep["T_lo90"] < rep["T_shift"] < rep["T_hi90"]
     assert equivalent(rep) and rep["equivalent"]
     assert not slow["T_equivalent"] and not equivalent(slow)
+
+
+def _row(L=(0.0, -0.05, 0.05), T=(0.0, -0.05, 0.05), failures_ok=True, cpu=10.0, h=1.0):
+    return {"L_shift": L[0], "L_lo90": L[1], "L_hi90": L[2], "T_shift": T[0], "T_lo90": T[1], "T_hi90": T[2],
+            "failures_within_margin": failures_ok, "cpu_seconds_mean_any_cpu": cpu, "h_over_d": h}
+
+
+def test_what_would_decide_a_cell_scales_its_widest_interval_to_the_margin():
+    from solvers.report.equivalence import MARGIN_TIME, seeds_to_decide, what_would_decide
+
+    inside = _row()
+    assert math.isnan(seeds_to_decide(inside, 300))  # already equivalent: nothing to decide
+    # T's 90 % interval +-0.16 about no shift: it fits +-MARGIN_TIME at (0.16 / MARGIN_TIME)^2 times the seeds
+    wide = _row(T=(0.0, -0.16, 0.16))
+    assert seeds_to_decide(wide, 300) == math.ceil(300 * (0.16 / MARGIN_TIME) ** 2)
+    # a measured shift at the margin: no number of drops shows it equivalent
+    assert seeds_to_decide(_row(T=(MARGIN_TIME, 0.05, 0.2)), 300) is None
+    words = what_would_decide([wide], 300, {1.0: 20.0})
+    need = seeds_to_decide(wide, 300)
+    assert words.startswith(f"{need} seeds per h/D ({need - 300} more")
+    assert f"{(need - 300) * 30.0 / 3600:.2g} CPU-hours" in words  # its drops and the reference's, per h/D
+    assert what_would_decide([_row(T=(MARGIN_TIME, 0.05, 0.2))], 300, {}).startswith("no number of drops")
+    assert "only the failures" in what_would_decide([_row(failures_ok=False)], 300, {})

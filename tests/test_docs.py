@@ -113,3 +113,18 @@ def test_every_nested_list_on_the_site_nests_as_written():
             if re.match(r"^ {4,}[-*] ", line) and i and not lines[i - 1].strip():
                 bad.append(f"{page.relative_to(ROOT)}:{i + 1}: nested list after a blank line")
     assert bad == []
+
+
+def test_each_page_opens_with_the_answer_the_readme_gives_for_it():
+    """One sentence per study, decided once (each study's answer()): the README's line and the top of its
+    page are the same words."""
+    from solvers.docs_pages import ANSWER_MARKERS
+
+    begin, end = ANSWER_MARKERS
+    block = (ROOT / "README.md").read_text().split(begin, 1)[1].split(end, 1)[0]
+    lines = re.findall(r"^- \[[^\]]+\]\((docs/\w+\.md)\): (.*)$", block, flags=re.M)
+    assert len(lines) >= 5
+    for page, said in lines:
+        top = re.search(r"^\*\*Answer:\*\* (.*)$", (ROOT / page).read_text(), flags=re.M)
+        assert top is not None, f"{page} does not open with its answer"
+        assert top.group(1).startswith(said), f"{page}'s answer is not the README's"

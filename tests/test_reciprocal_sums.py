@@ -101,18 +101,14 @@ def test_the_tile_plan_covers_every_unordered_pair_once_and_balances_the_chunks(
     from solvers.mobility.cpu_tiles import TILE_CHUNKS, tile_plan
 
     plan = tile_plan(n)
-    seen = np.zeros((n, n), dtype=np.int64)
-    work = []
-    for chunk in plan:
-        w = 0
-        for a0, a1, b0, b1 in chunk:
-            for a in range(a0, a1):
-                lo = max(a + 1, b0)
-                seen[a, lo:b1] += 1
-                w += max(0, b1 - lo)
-        work.append(w)
-    assert plan.shape[0] == TILE_CHUNKS
-    assert np.array_equal(seen, np.triu(np.ones((n, n), dtype=np.int64), 1))
+    # each tile (a0, a1, b0, b1) holds the pairs a in [a0, a1), b in [max(a + 1, b0), b1): they tile the upper
+    # triangle exactly when every block pair (I <= J) appears once and the pairs add up to n(n - 1)/2
+    tiles = [tuple(t) for chunk in plan for t in chunk if t[1] > t[0]]
+    edges = sorted({t[0] for t in tiles} | {n})
+    blocks = [(edges[i], edges[i + 1]) for i in range(len(edges) - 1)]
+    assert sorted(tiles) == sorted((a0, a1, b0, b1) for i, (a0, a1) in enumerate(blocks) for b0, b1 in blocks[i:])
+    work = [sum(max(0, b1 - max(a + 1, b0)) for a0, a1, b0, b1 in chunk for a in range(a0, a1)) for chunk in plan]
+    assert plan.shape[0] == TILE_CHUNKS and sum(work) == n * (n - 1) // 2
     if n >= 7100:  # many tiles: the chunks carry near-equal work, so two threads share it evenly
         assert max(work) <= 1.05 * min(work)
 

@@ -130,6 +130,9 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame, cpu: str = UNRECORDED_CPU) -
         # for totals: what is left to run
         "cpu_seconds_mean": float(cpu_seconds.mean()) if len(cpu_seconds) else float("nan"),
         "cpu_seconds_drops": len(cpu_seconds), "cost_cpu": cpu,
+        # every drop's CPU seconds, whatever CPU ran it: for what more drops would cost, never to rank cells
+        "cpu_seconds_mean_any_cpu": float(_measured(cell, "cpu_seconds").mean()) if len(_measured(cell, "cpu_seconds"))
+        else float("nan"),
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
     row["min_detectable_length_pct"], row["min_detectable_time_pct"] = detectable_shift(

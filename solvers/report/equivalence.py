@@ -53,6 +53,64 @@ def log_interval(a: np.ndarray, b: np.ndarray, z: float = TOST_Z) -> tuple[float
     return math.expm1(d), math.expm1(d - z * sd), math.expm1(d + z * sd)
 
 
+DECIDE_CAP = 100.0  # beyond this many times the drops, "what would decide it" says only that it is out of reach
+
+
+def seeds_to_decide(row, seeds: int):
+    """What would decide a cell that is not shown equivalent: the seeds per h/D, for the cell and its
+    reference alike, at which its L and T 90 % intervals would lie inside their margins, were the measured
+    shift and spread to stay (each side of an interval narrows as 1/sqrt(seeds)).  None where a measured shift
+    is at or beyond its margin (no number of drops shows that equivalent), nan where the row already is, inf
+    beyond DECIDE_CAP times the seeds.  row: a cells.csv row (L_shift, L_lo90, L_hi90, and T_)."""
+    factor = 1.0
+    for q, margin in (("L", MARGIN_LENGTH), ("T", MARGIN_TIME)):
+        shift, lo, hi = (float(row[f"{q}_{c}"]) for c in ("shift", "lo90", "hi90"))
+        if not all(map(math.isfinite, (shift, lo, hi))):
+            return math.nan
+        if within(lo, hi, margin):
+            continue
+        if abs(shift) >= margin:
+            return None
+        # each side of the interval against its own margin (the intervals of T are not symmetric)
+        factor = max(factor, ((hi - shift) / (margin - shift)) ** 2, ((shift - lo) / (margin + shift)) ** 2)
+    if factor == 1.0:
+        return math.nan
+    return math.inf if factor > DECIDE_CAP else math.ceil(seeds * factor)
+
+
+def what_would_decide(rows, seeds: int, reference_cpu: dict) -> str:
+    """One cell not shown equivalent (its cells.csv rows, one per h/D), in words: the seeds per h/D that would
+    decide it (seeds_to_decide, the widest h/D) and what they cost, the cell's extra drops and its
+    reference's at their mean CPU seconds per drop (reference_cpu: {h/D: seconds}; any CPU model)."""
+    failures = any(not bool(r["failures_within_margin"]) for r in rows)
+    tail = "; its failures outside their margin too" if failures else ""
+    if any(not all(math.isfinite(float(r[f"{q}_shift"])) for q in ("L", "T")) for r in rows):
+        return "no shift to extrapolate: its L or T is not measured (too few broken drops)"
+    need = [seeds_to_decide(r, seeds) for r in rows]
+    if any(n is None for n in need):
+        return "no number of drops: a measured shift is at its margin" + tail
+    need = [n for n in need if not (isinstance(n, float) and math.isnan(n))]
+    if not need:
+        return ("L and T within their margins, only the failures outside theirs (more drops decide that only "
+                "if the excess is below the margin)") if failures else "already decided"
+    most = max(need)
+    if math.isinf(most):
+        return f"more than {DECIDE_CAP:g} times the drops" + tail
+    extra = most - seeds
+    own = sum(extra * float(r["cpu_seconds_mean_any_cpu"]) for r in rows)
+    ref = sum(extra * reference_cpu.get(r["h_over_d"], math.nan) for r in rows)
+    def h(seconds):  # two significant figures, never in exponent notation
+        return f"{seconds / 3600:.2g}" if seconds < 360000 else f"{seconds / 3600:.0f}"
+
+    if math.isfinite(own + ref):
+        hours = f", about {h(own + ref)} CPU-hours with the reference's"
+    elif math.isfinite(own):
+        hours = f", about {h(own)} CPU-hours for its own drops, the reference's besides"
+    else:
+        hours = ""
+    return f"{most} seeds per h/D ({extra} more{hours})" + tail
+
+
 def within(lo: float, hi: float, margin: float) -> bool:
     """TOST: the 90 % interval [lo, hi] lies inside (-margin, +margin)."""
     return bool(-margin < lo and hi < margin)

@@ -70,6 +70,26 @@ def _main(rows: list[dict]) -> dict:
     return next(r for r in rows if r["detector"] == "main")
 
 
+def answer(t4: list[dict], lean: dict, seeds: int) -> str:
+    """The comparison's answer in one sentence (table4.csv and lean.csv's main row of the reference): the
+    README's line (docs_pages.study_answers) and the top of the page, decided once, here."""
+    rows = [r for r in t4 if r["in_paper"]]
+    z = [lean["ln_time_shift_sigma"], lean["length_shift_sigma"]]
+    word = "significant" if any(abs(v) > POOLED_Z for v in z) else "not significant"
+    return (f"of the paper's {len(rows)} Table IV rows, {_within(rows, 'length_diff_sigma')} in L and "
+            f"{_within(rows, 'time_diff_sigma')} in T lie within {NEAR_SIGMA:g} combined errors of our {seeds}-drop "
+            f"reference (`table4.csv`); pooled over them, ln T is shifted {z[0]:+.2f} σ and L {z[1]:+.2f} σ, "
+            f"{word} at {POOLED_Z:g} σ (`lean.csv`).")
+
+
+def reference_answer(root: Path = ROOT) -> str:
+    """answer() from the reference's committed tables."""
+    root = Path(root)
+    report = json.loads((root / REFERENCE / "report.json").read_text())
+    t4 = _rows(root / REFERENCE / "table4.csv")
+    return answer(t4, _main(_rows(root / REFERENCE / "lean.csv")), report["drops"] // len(t4))
+
+
 def page_context(root: Path = ROOT) -> dict:
     root = Path(root)
     ref, like = REFERENCE, LIKE_FOR_LIKE
@@ -94,7 +114,7 @@ def page_context(root: Path = ROOT) -> dict:
     fits = {r["fit"]: r for r in _rows(root / like / "fits.csv")}
     counts = _rows(root / like / "breakup_counts.csv")
     return dict(
-        NEAR_SIGMA=NEAR_SIGMA, POOLED_Z=POOLED_Z, ALPHA=ALPHA,
+        NEAR_SIGMA=NEAR_SIGMA, POOLED_Z=POOLED_Z, ALPHA=ALPHA, answer=reference_answer(root),
         reference_block=_block(root, ref), like_block=_block(root, like),
         drops=report["drops"], rows=len(t4), seeds=report["drops"] // len(t4), paper_rows=len(paper_rows),
         settings=report["settings"], like_seeds=like_report["drops"] // len(_rows(root / like / "table4.csv")),

@@ -76,3 +76,21 @@ def page_context(table: pd.DataFrame, shifts: pd.DataFrame, balanced_tables: tup
             "overlap_ratio": overlap.get("II_N700", float("nan")) / overlap.get("I_N700", float("nan")),
             "tost": tost, "rho": rho, "pair_rho": pair_rho,
             "crossings": sum(crossings.values()), "phases_run": sorted(table["phase"].unique())}
+
+
+def _interval(r) -> str:
+    return f"{r['value']:+.3f} [{r['lo95']:+.3f}, {r['hi95']:+.3f}], {r['direction']}"
+
+
+def answer(effects: pd.DataFrame) -> str:
+    """The study's answer in one sentence (balanced_effects.csv as the report computes it), at the largest N of
+    the start x model design: the README's line (docs_pages.study_answers) and the top of the page."""
+    top = effects[effects["n_particles"] == effects["n_particles"].max()]
+    parts = []
+    for (h, q), g in top.groupby(["h_over_d", "quantity"], sort=False):
+        e = g.set_index("effect")
+        parts.append(f"h/D {h}, {q}: start " + _interval(e.loc["start hard vs uniform"]) + "; size "
+                     + _interval(e.loc["model spheres I vs point forces"]) + "; interaction "
+                     + _interval(e.loc["interaction"]))
+    return (f"the start x model design at N = {int(top['n_particles'].max())} (`balanced_effects.csv`, 95 %): "
+            + " | ".join(parts) + ".")

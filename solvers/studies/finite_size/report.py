@@ -43,7 +43,7 @@ from ...report.comparison import ALONG_WALL_DEG, EXPERIMENT, broken
 from ...report.equivalence import equivalence_columns, margin_words
 from ...report.markdown import h_key, markdown_table
 from ...report.templates import render, write_page
-from .page import page_context
+from .page import answer, page_context
 from ...report.experiments import experiments, mean_sem
 from ...report.statistics import kaplan_meier, lifetimes
 from ...scene import ball_points
@@ -352,8 +352,9 @@ def report(root: Path, command: str, readme: Path | None = None, write: bool = T
     computed = balanced.tables(root)
     text = block(table, shifts, root)
     # a root with no drops has no page to read, only the block that says so
+    said = answer(computed[1]) if computed else "not yet answered: no N holds the start x model design's four cells"
     page = text if table.empty else render(__package__, block=text, begin=README_MARKERS[0], end=README_MARKERS[1],
-                                           **page_context(table, shifts, computed, root))
+                                           answer=said, **page_context(table, shifts, computed, root))
     if not write:
         return {"models": table, "shifts": shifts, "page": page}
     root.mkdir(parents=True, exist_ok=True)

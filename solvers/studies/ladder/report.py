@@ -32,15 +32,13 @@ from ...report import equivalence as eq
 from ...report.equivalence import equivalence_columns
 from ...report.markdown import h_key, markdown_table
 from ...report.templates import render, write_page
+from .answer import EQUIVALENT, NOT_JUDGED, NOT_SHOWN, answer
 from ...provenance import markdown_footer
 from ...validation import InputError
 from ...report.statistics import km_times, lifetimes
 
 README_MARKERS = ("<!-- ladder:begin (written by python -m solvers study ladder report --readme docs/model_ladder.md) -->",
                   "<!-- ladder:end -->")
-EQUIVALENT = "equivalent"
-NOT_SHOWN = "not shown equivalent"
-NOT_JUDGED = "not judged: cell still filling"
 
 
 def frames(seeds: int, root: Path, rungs=study.RUNGS, reference: Path = study.REFERENCE_STORE):
@@ -321,7 +319,7 @@ def report(seeds: int, root: Path = study.ROOT, command: str = "", readme: Path 
     cells, ref = frames(seeds, root)
     lost = lost_drops(table, cells, ref)
     page = render(__package__, block=text, begin=README_MARKERS[0], end=README_MARKERS[1],
-                  **page_context(table, lost, cells, root))
+                  answer=answer(table, seeds), **page_context(table, lost, cells, root))
     if not write:
         return {"cells": table, "lost_drops": lost, "page": page}
     root.mkdir(parents=True, exist_ok=True)

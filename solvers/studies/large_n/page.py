@@ -262,3 +262,10 @@ def page_context(table: pd.DataFrame, laws: pd.DataFrame, lab: pd.DataFrame, dip
             "reading": EXPERIMENT_T_READING, "along_wall": ALONG_WALL_EXPERIMENT,
             "largest_drops": {h: int(t.loc[(sizes[-1], h), "drops"]) for h in table["h_over_d"].unique()
                               if (sizes[-1], h) in t.index}}
+
+
+def answer(meet: pd.DataFrame) -> str:
+    """The study's answer in one sentence (meets_experiments.csv as the report computes it): the README's line
+    (docs_pages.study_answers) and the top of the page, decided once, here."""
+    return ("between which sizes the model passes the experiments (`meets_experiments.csv`): " + "; ".join(
+        f"{r['quantity']} at h/D {r['h_over_d']}: {r['passes_between_sizes']}" for _, r in meet.iterrows()) + ".")

@@ -107,7 +107,7 @@ def report(sizes=SIZES, root: Path = ROOT, command: str = "", base: Path | None 
                         + " drops" for n, df in sorted(data.items()))
     text = page.readme_block(table, laws, lab, meet, held_vs, dip) + "\n" + orient_line
     rendered = render(__package__, block=text, begin=page.README_MARKERS[0], end=page.README_MARKERS[1],
-                      **page.page_context(table, laws, lab, dip))
+                      answer=page.answer(meet), **page.page_context(table, laws, lab, dip))
     if not write:
         return {"table": table, "power_laws": laws, "lab_frame": lab, "meets_experiments": meet,
                 "t_quantiles": dip, "page": rendered}

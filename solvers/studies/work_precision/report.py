@@ -30,6 +30,7 @@ from ...report.markdown import markdown_table as _markdown
 from .figures import _chart, _detail_chart
 from .cells import (BY_NAME, CELLS, FAST_CELL, PAPER_CELL, PAPER_PRESET_CELL, REFERENCE, ROOT, STUDY_H, STUDY_ROUND,
                     TRAJECTORY_WORK_PRECISION)
+from .answer import DIFFERENT, EQUIVALENT, NOT_JUDGED, NOT_SHOWN, SAME, answer
 from ...paths import committed
 from ...report import equivalence as eq
 from ...validation import InputError
@@ -63,9 +64,6 @@ def complete(table: pd.DataFrame, seeds: int) -> pd.Series:
     return table.groupby("cell")["drops"].agg(lambda d: len(d) == len(STUDY_H) and bool((d >= seeds).all()))
 
 
-SAME, DIFFERENT = "not distinguished", "distinguishable"  # the family of tests: a statement about power
-EQUIVALENT, NOT_SHOWN = "equivalent", "not shown equivalent"  # TOST against the declared margins
-NOT_JUDGED = "not judged: "  # the verdict column's prefix for a cell that has none yet
 
 
 def cell_verdicts(table: pd.DataFrame, seeds: int, reference: str = REFERENCE) -> pd.DataFrame:
@@ -323,7 +321,8 @@ def report(seeds: int, root: Path = ROOT, command: str = "", cells=CELLS, readme
     ver = verdicts(table, seeds)
     per_cell = cell_verdicts(table, seeds)
     page = render(__package__, block=readme_block(table, ver, seeds), begin=README_MARKERS[0],
-                  end=README_MARKERS[1], **page_context(table, ver, per_cell, seeds, root))
+                  end=README_MARKERS[1], answer=answer(ver, table, per_cell, seeds),
+                  **page_context(table, ver, per_cell, seeds, root))
     if not write:
         return {"cells": table, "verdicts": ver, "page": page}
     root.mkdir(parents=True, exist_ok=True)
