@@ -75,7 +75,7 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
     roof = _load(RESULTS / "roofline.json")
     kernel = {(r["impl"], r["scene"]): r["seconds_min"] for r in (kb or {}).get("rows", []) if r["n"] == 700}
     bound = {(r["geometry"], r["precision"]): r["bound_ns_per_pair"] * 1e-9
-             for r in (roof or {}).get("rows", []) if r["model"] == "point"}
+             for r in (roof or {}).get("rows", []) if r["model"] == "point" and "bound_ns_per_pair" in r}
     # the reciprocal wall sum's speed-up over the ordered one, measured in one run (bench/reciprocal_sums.py) at
     # N = 700 on 2 threads, as the kernel benchmark's rows are
     recip = {r["precision"]: r["ratio"] for r in (_load(RESULTS / "reciprocal_sums.json") or {}).get("rows", [])

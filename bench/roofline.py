@@ -177,6 +177,12 @@ def main(argv=None) -> int:
                     ("wall", WALL, "wall_sum", 2, N * N, "ordered"), *sums_rows):
                 pos = ball_points(N, 0) + [0.0, 0.0, 1.77]
                 for precision in ("float64", "mixed"):
+                    if sums == "reciprocal" and precision == "mixed":
+                        # its sum is cpu_tiles': two passes per row and rsqrt, which the count of one block's
+                        # packed square roots cannot read; said in the table, not dropped from it
+                        rows.append({"model": model_name, "geometry": geo_name, "precision": precision,
+                                     "not_counted": "mixed tiles (cpu_tiles): two passes, rsqrt; not counted yet"})
+                        continue
                     k = make_kernel(N, geo, model, precision, sums=sums)
                     counts = pair_loop_counts(compiled_asm(fn, pos, k), per_pair_sqrt)
                     out = np.empty_like(pos)
@@ -207,6 +213,10 @@ def main(argv=None) -> int:
     lines += ["", "| model | geometry | precision | flops/pair | FMA | mul | add | div | sqrt | cvt | float32 lanes | "
               "ns/pair | bound ns/pair | fraction of bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        if "not_counted" in r:
+            lines.append(f"| {r['model']} | {r['geometry']} | {r['precision']} | {r['not_counted']} |"
+                         + " |" * 10)
+            continue
         lines.append(f"| {r['model']} | {r['geometry']} | {r['precision']} | {r['per_pair_flops']:.1f} | "
                      f"{r['per_pair_fma']:.1f} | {r['per_pair_mul']:.1f} | {r['per_pair_add']:.1f} | "
                      f"{r['per_pair_div']:.2f} | {r['per_pair_sqrt']:.2f} | {r['per_pair_cvt']:.1f} | "
