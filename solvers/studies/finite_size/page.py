@@ -9,6 +9,7 @@ import pandas as pd
 
 from ...mobility import radius_for
 from ...protocol import PAPER_N
+from ...report.censored import NOT_DETECTABLY
 
 
 # The page's word rules (page.md), declared with the template before it was first rendered on the data
@@ -92,5 +93,26 @@ def answer(effects: pd.DataFrame) -> str:
         parts.append(f"h/D {h}, {q}: start " + _interval(e.loc["start hard vs uniform"]) + "; size "
                      + _interval(e.loc["model spheres I vs point forces"]) + "; interaction "
                      + _interval(e.loc["interaction"]))
-    return (f"the start x model design at N = {int(top['n_particles'].max())} (`balanced_effects.csv`, 95 %): "
+    text = (f"the start x model design at N = {int(top['n_particles'].max())} (`balanced_effects.csv`, 95 %): "
             + " | ".join(parts) + ".")
+    # what would decide an effect the interval cannot sign: the drops at which its 95 % interval would exclude
+    # zero, were the measured effect and spread to stay (the interval narrows as 1/sqrt(drops))
+    open_ = top[top["direction"] == NOT_DETECTABLY]
+    if len(open_):
+        text += (" What would sign each effect not detectably away from zero, at its measured value and spread: "
+                 + "; ".join(f"h/D {r['h_over_d']}, {r['quantity']}, {r['effect']}: " + _drops_to_sign(r)
+                             for _, r in open_.iterrows()) + ".")
+    return text
+
+
+SIGN_CAP = 100.0  # beyond this many times the drops, only that it is out of reach
+
+
+def _drops_to_sign(r) -> str:
+    half = (r["hi95"] - r["lo95"]) / 2
+    if not r["value"] or half <= 0:
+        return "no measured effect to extrapolate"
+    factor = (half / abs(r["value"])) ** 2
+    if factor > SIGN_CAP:
+        return f"more than {SIGN_CAP:g} times the drops"
+    return f"{int(-(-r['drops'] * factor // 1))} drops per cell ({r['drops']} now)"
