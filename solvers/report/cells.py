@@ -106,6 +106,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame, cpu: str = UNRECORDED_CPU) -
     # the worker's CPU time where the record has it at COST_THREADS on the cost CPU (older drops only have
     # their wall time, which on a busy machine includes waiting for a core: the two are never pooled)
     cpu_seconds = _measured(cell[_costed(cell, cpu)], "cpu_seconds")
+    every_cpu = _measured(cell, "cpu_seconds")
     wall = _measured(cell[_cpu_of(cell) == cpu], "wall_seconds")  # seconds, too, compare on one CPU model only
     row = {
         "drops": len(cell), "failed": int((cell["status"] < 0).sum()),
@@ -131,8 +132,7 @@ def cell_row(cell: pd.DataFrame, ref: pd.DataFrame, cpu: str = UNRECORDED_CPU) -
         "cpu_seconds_mean": float(cpu_seconds.mean()) if len(cpu_seconds) else float("nan"),
         "cpu_seconds_drops": len(cpu_seconds), "cost_cpu": cpu,
         # every drop's CPU seconds, whatever CPU ran it: for what more drops would cost, never to rank cells
-        "cpu_seconds_mean_any_cpu": float(_measured(cell, "cpu_seconds").mean()) if len(_measured(cell, "cpu_seconds"))
-        else float("nan"),
+        "cpu_seconds_mean_any_cpu": float(every_cpu.mean()) if len(every_cpu) else float("nan"),
         "wall_seconds_median": float(np.median(wall)) if len(wall) else float("nan"),
     }
     row["min_detectable_length_pct"], row["min_detectable_time_pct"] = detectable_shift(

@@ -75,7 +75,18 @@ def seeds_to_decide(row, seeds: int):
         factor = max(factor, ((hi - shift) / (margin - shift)) ** 2, ((shift - lo) / (margin + shift)) ** 2)
     if factor == 1.0:
         return math.nan
-    return math.inf if factor > DECIDE_CAP else math.ceil(seeds * factor)
+    return drops_at(seeds, factor)
+
+
+def drops_at(drops: int, factor: float) -> float:
+    """The drops at which an interval `factor`**0.5 times too wide would fit (it narrows as 1/sqrt(drops)):
+    inf beyond DECIDE_CAP times the drops, where the answer says only that it is out of reach."""
+    return math.inf if factor > DECIDE_CAP else math.ceil(drops * factor)
+
+
+def _hours(seconds: float) -> str:
+    """CPU-hours to two significant figures, never in exponent notation."""
+    return f"{seconds / 3600:.2g}" if seconds < 360000 else f"{seconds / 3600:.0f}"
 
 
 def what_would_decide(rows, seeds: int, reference_cpu: dict) -> str:
@@ -99,13 +110,10 @@ def what_would_decide(rows, seeds: int, reference_cpu: dict) -> str:
     extra = most - seeds
     own = sum(extra * float(r["cpu_seconds_mean_any_cpu"]) for r in rows)
     ref = sum(extra * reference_cpu.get(r["h_over_d"], math.nan) for r in rows)
-    def h(seconds):  # two significant figures, never in exponent notation
-        return f"{seconds / 3600:.2g}" if seconds < 360000 else f"{seconds / 3600:.0f}"
-
     if math.isfinite(own + ref):
-        hours = f", about {h(own + ref)} CPU-hours with the reference's"
+        hours = f", about {_hours(own + ref)} CPU-hours with the reference's"
     elif math.isfinite(own):
-        hours = f", about {h(own)} CPU-hours for its own drops, the reference's besides"
+        hours = f", about {_hours(own)} CPU-hours for its own drops, the reference's besides"
     else:
         hours = ""
     return f"{most} seeds per h/D ({extra} more{hours})" + tail

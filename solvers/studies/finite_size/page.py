@@ -3,6 +3,7 @@ already carries, and every number the prose quotes, from the tables the report c
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pandas as pd
@@ -10,6 +11,7 @@ import pandas as pd
 from ...mobility import radius_for
 from ...protocol import PAPER_N
 from ...report.censored import NOT_DETECTABLY
+from ...report.equivalence import DECIDE_CAP, drops_at
 
 
 # The page's word rules (page.md), declared with the template before it was first rendered on the data
@@ -105,14 +107,11 @@ def answer(effects: pd.DataFrame) -> str:
     return text
 
 
-SIGN_CAP = 100.0  # beyond this many times the drops, only that it is out of reach
-
-
 def _drops_to_sign(r) -> str:
     half = (r["hi95"] - r["lo95"]) / 2
     if not r["value"] or half <= 0:
         return "no measured effect to extrapolate"
-    factor = (half / abs(r["value"])) ** 2
-    if factor > SIGN_CAP:
-        return f"more than {SIGN_CAP:g} times the drops"
-    return f"{int(-(-r['drops'] * factor // 1))} drops per cell ({r['drops']} now)"
+    need = drops_at(int(r["drops"]), (half / abs(r["value"])) ** 2)
+    if math.isinf(need):
+        return f"more than {DECIDE_CAP:g} times the drops"
+    return f"{need} drops per cell ({r['drops']} now)"
