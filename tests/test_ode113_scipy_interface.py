@@ -58,3 +58,39 @@ def test_rtol_is_floored_at_100_eps_as_matlab_does():
     assert tiny.nfev == floor.nfev and np.array_equal(tiny.y, floor.y)
 
 
+
+
+def oscillator(t, y):
+    return np.array([y[1], -y[0]])
+
+
+@pytest.mark.parametrize("max_order", [0, 13, 2.5])
+def test_max_order_must_be_an_integer_within_the_methods_orders(max_order):
+    with pytest.raises(ValueError, match="max_order"):
+        ODE113(decay, 0.0, [1.0], 1.0, max_order=max_order)
+
+
+def test_a_max_order_caps_the_order_and_keeps_the_tolerance():
+    """Issue 42's order-limit lever: the order never passes the limit, the answer still meets rtol."""
+    def orders(**kw):
+        s = ODE113(oscillator, 0.0, np.array([1.0, 0.0]), 20.0, rtol=1e-8, atol=1e-10, **kw)
+        seen = []
+        while s.status == "running":
+            s.step()
+            seen.append(s.order)
+        return max(seen), s.y
+    top, _ = orders()
+    assert top > 4  # without a limit this problem climbs past it, so the limit below is tested
+    top, y = orders(max_order=4)
+    assert top == 4
+    assert np.allclose(y, [np.cos(20.0), -np.sin(20.0)], rtol=0, atol=1e-5)
+
+
+def test_the_ramp_controller_changes_the_steps_and_keeps_the_tolerance():
+    class Ramp(ODE113):
+        ramp = True
+    a = solve_ivp(oscillator, (0.0, 20.0), [1.0, 0.0], method=ODE113, rtol=1e-6, atol=1e-9)
+    b = solve_ivp(oscillator, (0.0, 20.0), [1.0, 0.0], method=Ramp, rtol=1e-6, atol=1e-9)
+    assert a.nfev != b.nfev
+    for sol in (a, b):
+        assert np.allclose(sol.y[:, -1], [np.cos(20.0), -np.sin(20.0)], rtol=0, atol=1e-4)

@@ -63,9 +63,13 @@ class ODE113(OdeSolver):
     """
 
     evaluate_corrected = True  # PECE: the slope at the accepted y enters the history (ODE113PEC: not)
+    # The step-size rule between "double" and "reduce" (issue 42's controller lever): Shampine & Gordon's, as
+    # MATLAB's, keeps h, so the Adams coefficients stay those of a constant step; "ramp" (ODE113Ramp) raises h
+    # to the step whose estimate meets the target, at most doubling it.
+    ramp = False
 
     def __init__(self, fun, t0, y0, t_bound, rtol=1e-3, atol=1e-6, max_step=np.inf,
-                 first_step=None, vectorized=False, **extraneous):
+                 first_step=None, vectorized=False, max_order=MAX_ORDER, **extraneous):
         if extraneous:  # as SciPy's explicit solvers do with jac= and the like: warn and ignore
             warnings.warn(f"The following arguments have no effect for ODE113: {', '.join(sorted(extraneous))}.",
                           stacklevel=3)
@@ -85,6 +89,9 @@ class ODE113(OdeSolver):
         if not (self.rtol > 0 and np.all(self.atol > 0)):
             raise ValueError("rtol and atol must be positive")
         self.threshold = self.atol / self.rtol
+        if not (isinstance(max_order, (int, np.integer)) and 1 <= max_order <= MAX_ORDER):
+            raise ValueError(f"max_order must be an integer from 1 to {MAX_ORDER}, got {max_order!r}")
+        self.max_order = int(max_order)  # MATLAB's is MAX_ORDER; lower ones are issue 42's order-limit lever
         self.max_step = float(max_step)
         if not self.max_step > 0:
             raise ValueError(f"max_step must be positive, got {max_step!r}")
@@ -249,7 +256,7 @@ class ODE113(OdeSolver):
         self.y = y_new
         self.yp = yp
         self.order = k
-        if knew == k - 1 or k == MAX_ORDER:
+        if knew == k - 1 or k == self.max_order:
             self.phase1 = False
         if self.phase1:
             k += 1
@@ -265,7 +272,7 @@ class ODE113(OdeSolver):
             elif erkm1 <= min(erk, erkp1):
                 k -= 1
                 erk = erkm1
-            elif k < MAX_ORDER and erkp1 < erk:
+            elif k < self.max_order and erkp1 < erk:
                 k += 1
                 erk = erkp1
         self.k = k
@@ -275,6 +282,8 @@ class ODE113(OdeSolver):
         elif 0.5 * rtol < erk:
             reduce = (0.5 * rtol / erk) ** (1.0 / (k + 1))
             absh = absh * max(SAFETY_LOW, min(SAFETY_HIGH, reduce))
+        elif self.ramp and erk > 0:
+            absh = absh * min(2.0, (0.5 * rtol / erk) ** (1.0 / (k + 1)))
         self.absh = absh
         return True, None
 
