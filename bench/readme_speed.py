@@ -223,14 +223,15 @@ def block() -> str:
     prof_path = RESULTS / "profile.json"
     prof = _load(prof_path)
     if prof:
-        lines += [f"Where one drop's time goes (cProfile, one process, 2 threads), from {_source(prof, prof_path)}:", "",
-                  "| scene | precision | variants | kernel | integrator + rest | detector | kernel [ms/eval] |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += [f"Where one drop's time goes (cProfile, one process on one Numba thread as an ensemble worker, "
+                  f"seed 0 in each preset's setting), from {_source(prof, prof_path)}:", "",
+                  "| preset | scene | variants | broke | kernel | integrator + rest | detector | kernel [ms/eval] "
+                  "| detector [ms/snapshot] |", "|---|---|---|---|---|---|---|---|---|"]
         for r in prof["rows"]:
             pct = (lambda k: f"{100 * r[k] / r['total_s']:.0f}%")
-            lines.append(f"| {r['scene']} | {r.get('precision', 'float64')} | {r['variants']} | {pct('kernel_s')} | "
+            lines.append(f"| {r['preset']} | {r['scene']} | {r['variants']} | {r['broke']} | {pct('kernel_s')} | "
                          f"{pct('integrator_and_rest_s')} | {pct('detector_s')} | "
-                         f"{1e3 * r['kernel_s'] / r['nfev']:.3f} |")
+                         f"{1e3 * r['kernel_s'] / r['nfev']:.3f} | {1e3 * r['detector_s'] / r['snapshots']:.3f} |")
         lines += ["", *_detector_goal_lines(prof["rows"])]
     return "\n".join(lines)
 
@@ -246,7 +247,7 @@ def _detector_goal_lines(profile_rows) -> list[str]:
     worst = max(with_variants, key=lambda r: r["detector_s"] / r["total_s"])
     share = worst["detector_s"] / worst["total_s"]
     line = (f"- The detector with its variants, against the goal of {100 * DETECTOR_GOAL:.0f} % of a drop: at most "
-            f"{100 * share:.0f} % in the profile ({worst['scene']}, {worst.get('precision', 'float64')}), "
+            f"{100 * share:.0f} % in the profile (`{worst['preset']}`, {worst['scene']}), "
             f"{'met' if share <= DETECTOR_GOAL else 'not met'}.")
     cost_path = RESULTS / "detector_cost.json"
     cost = _load(cost_path)

@@ -194,7 +194,7 @@ def test_grid_pairs_are_the_sweeps_pairs_with_the_same_bits(n, n_tail, link, see
     with a long tail (the shapes the detector sees): so the labels, and every record, are unchanged."""
     from reference.pair_sweep import close_pairs_sweep
 
-    from solvers.breakup import _HALF_SHELL, SnapshotGeometry, close_pairs_grid
+    from solvers.breakup import SnapshotGeometry, close_pairs_grid
 
     rng = np.random.default_rng(seed)
     pos = np.vstack([torus(rng, n), tail(rng, n_tail)])
@@ -202,9 +202,9 @@ def test_grid_pairs_are_the_sweeps_pairs_with_the_same_bits(n, n_tail, link, see
     r2 = (link * geo.median_nn) ** 2
     cap = 64 * len(pos) + 64
     found = []
-    for search, extra in ((close_pairs_sweep, ()), (close_pairs_grid, (_HALF_SHELL,))):
+    for search in (close_pairs_sweep, close_pairs_grid):
         pairs, d2 = np.empty((cap, 2), dtype=np.int64), np.empty(cap)
-        found.append(_pair_set(pairs, d2, search(geo.xs, geo.ys, geo.zs, geo.order, r2, *extra, pairs, d2)))
+        found.append(_pair_set(pairs, d2, search(geo.xs, geo.ys, geo.zs, geo.order, r2, pairs, d2)))
     assert found[0] == found[1]
     assert found[0]  # a link longer than the median nearest-neighbour distance always links someone
 
@@ -465,3 +465,17 @@ def test_the_bank_decides_as_each_detector_would_alone():
     for name, det in alone.items():
         run(det, seen)
         assert det.outcome.as_dict() == bank.variant_outcomes()[name].as_dict(), name
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 900), seed=st.integers(0, 2**32 - 1))
+def test_the_compiled_median_is_numpys_median_of_the_nearest_distances_bit_for_bit(n, seed):
+    """nearest_median replaced np.median(np.sqrt(nearest_sq(...))): the same bits, odd and even counts,
+    so every link length, and every record, is unchanged."""
+    from solvers.breakup import SnapshotGeometry, nearest_median, nearest_sq
+
+    rng = np.random.default_rng(seed)
+    geo = SnapshotGeometry(np.vstack([torus(rng, n), tail(rng, n // 10)]))
+    d2 = np.empty(len(geo.pos))
+    nearest_sq(geo.xs, geo.ys, geo.zs, d2)
+    assert nearest_median(geo.xs, geo.ys, geo.zs, np.empty(len(geo.pos))) == np.median(np.sqrt(d2))

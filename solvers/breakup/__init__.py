@@ -66,15 +66,16 @@ from __future__ import annotations
 
 # the package's face: every name its users import, from the module that does that job
 from .bending import BEND_MIN_PARTICLES, BEND_MIN_PIVOT, _bend_fit, bending_amplitude, body_centroid
-from .clusters import (CELL_SLACK, _HALF_SHELL, SnapshotGeometry, close_pairs_grid, clusters, component_labels,
-                       fragments, nearest_sq)
+from .clusters import (CELL_SLACK, SnapshotGeometry, close_pairs_grid, clusters, component_labels, fragments,
+                       nearest_median, nearest_sq)
 from .detector import BreakupDetector, Outcome, Snapshot
 from .parameters import (BEND, BEND_NOISE_SQRT_N, CONFIRM_TIME, LINK, MAX_GAP, MIN_FRAGMENT, MIN_VALID_N, PATH_DT,
                          PRE_ONSET, SNAPSHOT_DT, VALID_BODY_FRACTION, DetectorParameters)
 from .variants import VARIANT_MARGIN, VARIANTS, DetectorBank, variant_parameters
 
 __all__ = ["BEND_MIN_PARTICLES", "BEND_MIN_PIVOT", "bending_amplitude", "body_centroid", "CELL_SLACK",
-           "SnapshotGeometry", "close_pairs_grid", "clusters", "component_labels", "fragments", "nearest_sq",
+           "SnapshotGeometry", "close_pairs_grid", "clusters", "component_labels", "fragments", "nearest_median",
+           "nearest_sq",
            "BreakupDetector", "Outcome", "Snapshot", "BEND", "BEND_NOISE_SQRT_N", "CONFIRM_TIME", "LINK", "MAX_GAP",
            "MIN_FRAGMENT", "MIN_VALID_N", "PATH_DT", "PRE_ONSET", "SNAPSHOT_DT", "VALID_BODY_FRACTION",
            "DetectorParameters", "VARIANT_MARGIN", "VARIANTS", "DetectorBank", "variant_parameters"]

@@ -73,25 +73,47 @@ def nearest_sq(xs, ys, zs, out):
         out[k] = best
 
 
-# The 13 neighbour cells "after" a cell in (x, y, z) order: each pair of adjacent cells is visited once.
-_HALF_SHELL = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
-                        if (a, b, c) > (0, 0, 0)], dtype=np.int64)
 CELL_SLACK = 1e-9  # cells a little wider than the link, so rounding in the cell index never parts a pair
 
 
 @kernel(fastmath=False)
-def close_pairs_grid(xs, ys, zs, order, r2, shell, pairs, d2):
+def nearest_median(xs, ys, zs, work):
+    """The median over the points of the distance to each one's nearest other point (nearest_sq), as
+    np.median(np.sqrt(d2)) gives it: the middle value, or for an even count the mean of the two middle
+    values, (a + b) / 2, which is what np.median's mean of two rounds to; NaN if any distance is NaN.
+    One compiled call instead of four numpy ones (a tenth of a snapshot's detector time at N = 700)."""
+    nearest_sq(xs, ys, zs, work)
+    n = work.shape[0]
+    for k in range(n):
+        work[k] = math.sqrt(work[k])
+    work.sort()
+    if np.isnan(work[n - 1]):
+        return np.nan
+    if n % 2 == 1:
+        return work[n // 2]
+    return (work[n // 2 - 1] + work[n // 2]) / 2.0
+
+
+@kernel(fastmath=False)
+def close_pairs_grid(xs, ys, zs, order, r2, pairs, d2):
     """Original indices of the pairs closer than sqrt(r2) (d^2 <= r2) into pairs, and each pair's d^2 into d2;
     their count, -1 if pairs is full.
 
     By cells of the link's width: a particle is compared only with those in its own and the 26 adjacent
     cells, not with the whole slab of the drop within a link along x as the sweep before it did
-    (reference/pair_sweep.py, the same pairs with d^2 rounded the same, tests/test_breakup.py).  The order
-    of the pairs is the cells'; no caller depends on it (the labels are numbered by smallest member).
+    (reference/pair_sweep.py, the same pairs with d^2 rounded the same, tests/test_breakup.py).  Each pair
+    of adjacent cells is visited once, from the lower key: its 13 "later" neighbours, in the key
+    (ix * ny + iy) * nz + iz, lie in five runs of consecutive keys (dz = +1; dy = +1 with dz = -1..1; dx = +1
+    with dy = -1, 0, 1, each with dz = -1..1), and as the cells go up in key each run's start only moves up,
+    so five pointers walk the occupied cells once instead of a binary search per neighbour cell.  The
+    coordinates are copied in cell order first, so the inner loop reads them contiguously.  The order of
+    the pairs is the cells'; no caller depends on it (the labels are numbered by smallest member).
     The pairs within a shorter link are exactly those of this list whose d2 is within its r2:
     SnapshotGeometry filters one search at the widest link instead of searching again for each.
     """
     n = xs.shape[0]
+    if n == 0:
+        return 0
     width = math.sqrt(r2) * (1.0 + CELL_SLACK)
     x0, y0, z0 = xs.min(), ys.min(), zs.min()
     ny = int((ys.max() - y0) / width) + 3  # one empty cell each side: a neighbour's key never wraps
@@ -103,41 +125,60 @@ def close_pairs_grid(xs, ys, zs, order, r2, shell, pairs, d2):
         iz = int((zs[k] - z0) / width) + 1
         keys[k] = (ix * ny + iy) * nz + iz
     by_cell = np.argsort(keys, kind="mergesort")
-    sorted_keys = keys[by_cell]
+    cx = np.empty(n)
+    cy = np.empty(n)
+    cz = np.empty(n)
+    ci = np.empty(n, dtype=np.int64)
+    cells = np.empty(n, dtype=np.int64)  # the occupied cells' keys, ascending, and where each starts
+    first = np.empty(n + 1, dtype=np.int64)
+    u = 0
+    for p in range(n):
+        b = by_cell[p]
+        cx[p] = xs[b]
+        cy[p] = ys[b]
+        cz[p] = zs[b]
+        ci[p] = order[b]
+        if p == 0 or keys[b] != cells[u - 1]:
+            cells[u] = keys[b]
+            first[u] = p
+            u += 1
+    first[u] = n
+    lo_off = np.array([1, nz - 1, (ny - 1) * nz - 1, ny * nz - 1, (ny + 1) * nz - 1], dtype=np.int64)
+    span = np.array([0, 2, 2, 2, 2], dtype=np.int64)  # each run: keys lo_off .. lo_off + span
+    ptr = np.zeros(5, dtype=np.int64)
     m = 0
-    start = 0
-    while start < n:
-        key = sorted_keys[start]
-        stop = start
-        while stop < n and sorted_keys[stop] == key:
-            stop += 1
-        for s in range(-1, shell.shape[0]):
-            if s < 0:
+    for c in range(u):
+        key = cells[c]
+        start, stop = first[c], first[c + 1]
+        for r in range(-1, 5):
+            if r < 0:
                 lo, hi = start, stop  # the cell itself: each pair once
             else:
-                other = key + (shell[s, 0] * ny + shell[s, 1]) * nz + shell[s, 2]
-                lo = np.searchsorted(sorted_keys, other)
-                hi = lo
-                while hi < n and sorted_keys[hi] == other:
-                    hi += 1
-                if lo == hi:
+                want = key + lo_off[r]
+                j = ptr[r]
+                while j < u and cells[j] < want:
+                    j += 1
+                ptr[r] = j
+                e = j
+                while e < u and cells[e] <= want + span[r]:
+                    e += 1
+                if e == j:
                     continue
+                lo, hi = first[j], first[e]
             for p in range(start, stop):
-                a = by_cell[p]
-                for q in range(lo if s >= 0 else p + 1, hi):
-                    b = by_cell[q]
-                    dx = xs[b] - xs[a]
-                    dy = ys[b] - ys[a]
-                    dz = zs[b] - zs[a]
+                xa, ya, za = cx[p], cy[p], cz[p]
+                for q in range(lo if r >= 0 else p + 1, hi):
+                    dx = cx[q] - xa
+                    dy = cy[q] - ya
+                    dz = cz[q] - za
                     dd = dx * dx + dy * dy + dz * dz
                     if dd <= r2:
                         if m == pairs.shape[0]:
                             return -1
-                        pairs[m, 0] = order[a]
-                        pairs[m, 1] = order[b]
+                        pairs[m, 0] = ci[p]
+                        pairs[m, 1] = ci[q]
                         d2[m] = dd
                         m += 1
-        start = stop
     return m
 
 
@@ -180,9 +221,7 @@ class SnapshotGeometry:
     @property
     def median_nn(self) -> float:
         if self._d_nn is None:
-            d2 = np.empty(len(self.pos))
-            nearest_sq(self.xs, self.ys, self.zs, d2)
-            self._d_nn = float(np.median(np.sqrt(d2)))
+            self._d_nn = float(nearest_median(self.xs, self.ys, self.zs, np.empty(len(self.pos))))
         return self._d_nn
 
     def _close_pairs(self, r2: float) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +229,7 @@ class SnapshotGeometry:
         while True:
             pairs = np.empty((capacity, 2), dtype=np.int64)
             d2 = np.empty(capacity)
-            m = close_pairs_grid(self.xs, self.ys, self.zs, self.order, r2, _HALF_SHELL, pairs, d2)
+            m = close_pairs_grid(self.xs, self.ys, self.zs, self.order, r2, pairs, d2)
             if m >= 0:
                 return pairs[:m], d2[:m]
             capacity *= 4  # a dense cluster: more than 8 links per particle
