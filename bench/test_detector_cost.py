@@ -63,10 +63,10 @@ def test_detector_cost_per_snapshot(benchmark, n):
     def bank():
         DetectorBank(n, x0=0.0)(0.0, y)
 
-    widest = DetectorBank(n, x0=0.0).widest_link
+    links = DetectorBank(n, x0=0.0).links
 
-    def neighbours():  # the bank's floor in this design: nearest neighbours, close pairs, labels at one link
-        SnapshotGeometry(pos, widest).labels(widest)
+    def neighbours():  # the bank's floor in this design: nearest neighbours, close pairs, labels at its links
+        SnapshotGeometry(pos, links).labels(links[-1])
 
     benchmark.group = f"detector N={n}"
     benchmark.pedantic(main_detector, rounds=3, iterations=1, warmup_rounds=1)
@@ -89,7 +89,7 @@ def report(results_dir):
              "Minimum over rounds; one snapshot of a torus-shaped drop, against one mixed-precision wall kernel "
              f"evaluation at the same N. A snapshot is taken every {SNAPSHOT_DT:g} tau. Held: the positions a drop "
              "may keep at once for its stored event (float32). Neighbours: what the bank cannot skip in this design, the "
-             "nearest-neighbour scale, the close pairs at the widest link and their labels.", "",
+             "nearest-neighbour scale, the close pairs at the widest link and the labels at every link.", "",
              "| N | detector [ms] | with variants [ms] | of which neighbours [ms] | kernel [ms] | detector / kernel | "
              "variants / kernel | held positions [MiB] |", "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['n']} | {1e3 * r['detector_s']:.2f} | {1e3 * r['bank_s']:.2f} | {1e3 * r['neighbours_s']:.2f} | "

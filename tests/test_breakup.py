@@ -439,13 +439,15 @@ def test_a_bend_from_the_first_snapshot_is_noise_and_never_puts_t_at_zero():
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), links=st.lists(st.floats(1.0, 4.0), min_size=1, max_size=4))
 def test_one_scan_at_the_widest_link_gives_every_shorter_links_labels_bit_for_bit(seed, links):
+    """The bank's geometry: one search at the widest link, one union-find adding the pairs link by link
+    (and a filter of that search for a shorter link not asked for): each link's labels as if alone."""
     from solvers.breakup import SnapshotGeometry
 
     rng = np.random.default_rng(seed)
     pos = np.vstack([torus(rng, 300, bend=rng.uniform(0, 2)), blob(rng, 150, np.array([0.5, 1.5, 5.0])),
                      tail(rng, 40)])
-    shared = SnapshotGeometry(pos, widest_link=max(links))
-    for link in links:
+    shared = SnapshotGeometry(pos, links=links)
+    for link in [*links, 0.9 * min(links)]:
         alone = SnapshotGeometry(pos).labels(link)
         labels, length = shared.labels(link)
         assert length == alone[1] and np.array_equal(labels, alone[0])

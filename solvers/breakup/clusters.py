@@ -182,6 +182,41 @@ def close_pairs_grid(xs, ys, zs, order, r2, pairs, d2):
     return m
 
 
+@kernel()
+def nested_component_labels(pairs, d2, r2s, labels):
+    """labels[j] = component_labels of the graph on the pairs with d2 <= r2s[j], for r2s ascending: one
+    union-find for every level, each level's pairs added to the last level's forest, each level numbered
+    as component_labels numbers it (the smaller index as root, so a root is its component's smallest
+    member, and components in order of it).  Components are sets, so each level's labels are those of
+    its own pairs alone, bit for bit; returns nothing, the counts being each row's max + 1."""
+    levels, n = labels.shape
+    m = pairs.shape[0]
+    level = np.empty(m, dtype=np.int64)
+    for k in range(m):
+        j = 0
+        while j < levels and d2[k] > r2s[j]:
+            j += 1
+        level[k] = j  # == levels: within none (not asked for)
+    parent = np.arange(n)
+    for j in range(levels):
+        for k in range(m):
+            if level[k] == j:
+                a = _root(parent, pairs[k, 0])
+                b = _root(parent, pairs[k, 1])
+                if a < b:
+                    parent[b] = a
+                elif b < a:
+                    parent[a] = b
+        count = 0
+        for i in range(n):
+            r = _root(parent, i)
+            if r == i:
+                labels[j, i] = count
+                count += 1
+            else:
+                labels[j, i] = labels[j, r]
+
+
 class SnapshotGeometry:
     """What the detectors measure on one snapshot, each piece computed once.
 
@@ -200,14 +235,16 @@ class SnapshotGeometry:
     (close_pairs_grid): the same pairs as a sweep, at a third of its cost from
     N = 2800 on, where the slab a sweep scans holds many more particles than a
     link's neighbourhood.
-    widest_link: the longest link any detector will ask for; the pairs are then
-    found once, at that link, and every shorter link's are a filter of them (the
-    same pairs in the same order, so the same labels).
+    links: the links the detectors will ask for (None: each searched alone); the
+    pairs are then found once, at the widest, and every link's labels come from
+    one union-find that adds the pairs level by level (nested_component_labels:
+    the same components, so the same labels, as each link's pairs alone).
     """
 
-    def __init__(self, pos: np.ndarray, widest_link: float | None = None):
+    def __init__(self, pos: np.ndarray, links=None):
         self.pos = pos
-        self.widest_link = widest_link
+        self.links = tuple(sorted(set(links))) if links else ()
+        self.widest_link = self.links[-1] if self.links else None
         self._pairs = None  # (pairs, d2) at widest_link
         self.order = np.argsort(pos[:, 0], kind="stable")
         s = pos[self.order]
@@ -237,20 +274,34 @@ class SnapshotGeometry:
     def labels(self, link: float) -> tuple[np.ndarray, float]:
         """Single-linkage labels at link x median nearest-neighbour distance, and that length."""
         if link not in self._labels:
+            if link in self.links:
+                self._all_links()
+                return self._labels[link]
             length = link * self.median_nn
-            r2 = length * length
-            if self.widest_link is not None and link <= self.widest_link:
-                if self._pairs is None:
-                    wide = self.widest_link * self.median_nn
-                    self._pairs = self._close_pairs(wide * wide)
-                pairs, d2 = self._pairs
-                pairs = pairs if link == self.widest_link else pairs[d2 <= r2]
+            if self.widest_link is not None and link <= self.widest_link:  # a filter of the one search
+                pairs, d2 = self._widest_pairs()
+                pairs = pairs[d2 <= length * length]
             else:
-                pairs, _ = self._close_pairs(r2)
+                pairs, _ = self._close_pairs(length * length)
             labels = np.empty(len(self.pos), dtype=np.int32)
             component_labels(pairs, labels)
             self._labels[link] = (labels, length)
         return self._labels[link]
+
+    def _widest_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._pairs is None:
+            wide = self.widest_link * self.median_nn
+            self._pairs = self._close_pairs(wide * wide)
+        return self._pairs
+
+    def _all_links(self) -> None:
+        """Every asked-for link's labels from the one search and one union-find."""
+        lengths = [link * self.median_nn for link in self.links]
+        pairs, d2 = self._widest_pairs()
+        labels = np.empty((len(self.links), len(self.pos)), dtype=np.int32)
+        nested_component_labels(pairs, d2, np.array([x * x for x in lengths]), labels)
+        for j, link in enumerate(self.links):
+            self._labels[link] = (labels[j], lengths[j])
 
     def fragments(self, link: float, min_size: int) -> list[np.ndarray]:
         """Index arrays of the clusters with at least min_size particles, largest first."""

@@ -49,7 +49,8 @@ class DetectorBank:
         self.main = BreakupDetector(n_particles, x0, params, keep_snapshots=keep_snapshots)
         self.variants = {name: BreakupDetector(n_particles, x0, replace(self.main.params, **change))
                          for name, change in (variants or VARIANTS).items()}
-        self.widest_link = max(d.params.link for d in (self.main, *self.variants.values()))
+        self.links = tuple(sorted({d.params.link for d in (self.main, *self.variants.values())}))
+        self.widest_link = self.links[-1]
 
     @property
     def outcome(self):
@@ -67,7 +68,7 @@ class DetectorBank:
         return self.main.history
 
     def __call__(self, t: float, y: np.ndarray) -> bool:
-        geometry = SnapshotGeometry(y.reshape(self.main.n, 3), self.widest_link)
+        geometry = SnapshotGeometry(y.reshape(self.main.n, 3), self.links)
         main_done = self.main(t, y, geometry)
         all_done = all([d(t, y, geometry) for d in self.variants.values()])
         if not main_done:
