@@ -72,7 +72,8 @@ class DropSpec:
         object.__setattr__(self, "precision", check_precision(self.precision))
         object.__setattr__(self, "backend", check_backend(self.backend, here=False))
         object.__setattr__(self, "model", self._checked_model(self.model))
-        object.__setattr__(self, "sums", sums_for(self.sums, self.scene.wall, self.model, self.backend))
+        object.__setattr__(self, "sums", sums_for(self.sums, self.scene.wall, self.model, self.backend,
+                                                  self.precision))
 
     def _checked_model(self, model) -> PointForces | FiniteSize:
         if isinstance(model, str):

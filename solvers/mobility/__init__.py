@@ -31,7 +31,8 @@ from .drift import DriftSum
 __all__ = ["make_kernel", "drop_scale", "FreeSpace", "Wall", "FREE_SPACE", "WALL", "geometry_for", "PointForces",
            "POINT_FORCES", "WALL_MODELS", "DEFAULT_WALL_MODEL", "FiniteSize", "SIZES", "SIZE_RULES", "POINT_SIZE", "check_size",
            "radius_for", "v0_in_d_per_tau", "model_for", "PRECISIONS", "Precision", "BACKENDS", "Backend", "check_backend",
-           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for", "has_reciprocal_sum", "BackendPlugin",
+           "check_precision", "check_wall_model", "NEAR", "Sums", "SUMS", "check_sums", "sums_for", "has_reciprocal_sum", "has_tile_sum",
+           "BackendPlugin",
            "backend_provider_of"]
 
 # name -> "module:class" of its pair sum, imported on first use (the CUDA target needs numba-cuda and a GPU)
@@ -131,11 +132,27 @@ def has_reciprocal_sum(model, backend: str = "cpu") -> bool:
     return isinstance(model, PointForces) and backend == "cpu"
 
 
-def sums_for(sums, has_wall: bool, model, backend: str = "cpu") -> Sums:
+def has_tile_sum(model, precision: str, backend: str = "cpu") -> bool:
+    """Whether the "tiles" sums exist for this model, arithmetic and backend: the CPU's float32 tiles, for point
+    forces in mixed precision.  The one rule: sums_for refuses them outside it."""
+    return isinstance(model, PointForces) and check_precision(precision) == Precision.MIXED and backend == "cpu"
+
+
+def sums_for(sums, has_wall: bool, model, backend: str = "cpu", precision: str = "float64") -> Sums:
     """The order a kernel of this model sums its pairs in (precision.Sums), decided here once for make_kernel and
-    DropSpec: two orders exist only for the full-image wall sum, so free space and the free-space rungs (none,
-    drift) take the one they have; the reciprocal order only where has_reciprocal_sum says."""
+    DropSpec: the ordered and reciprocal orders differ only in the full-image wall sum, so free space and the
+    free-space rungs (none, drift) take the one they have; the reciprocal order only where has_reciprocal_sum
+    says.  The tiles are a sum of their own in free space too (free_sum_tiles), for the full-image wall and free
+    space only, where has_tile_sum says."""
     sums = check_sums(sums)
+    if sums == Sums.TILES:
+        if not has_tile_sum(model, precision, backend):
+            raise InputError("sums 'tiles' is the CPU's mixed-precision sum of point forces; got "
+                             f"{model!r} in {precision} on backend {backend!r}: use sums 'ordered' or 'reciprocal'")
+        if has_wall and model.images != DEFAULT_WALL_MODEL:
+            raise InputError(f"sums 'tiles' sums free space or every image (model 'blake'); the rung "
+                             f"{model.images!r} has no tile sum: use sums 'ordered'")
+        return sums
     if not has_wall or (isinstance(model, PointForces) and model.images != DEFAULT_WALL_MODEL):
         return Sums.ORDERED
     if sums == Sums.RECIPROCAL and not has_reciprocal_sum(model, backend):
@@ -168,13 +185,13 @@ def make_kernel(n: int, geometry=FREE_SPACE, model: PointForces | FiniteSize = P
         raise InputError(f"geometry must be FreeSpace() or Wall(), got {geometry!r}")
     pair_sum = _backend_sum(backend, precision)
     scale = drop_scale(n) if scale is None else _finite_nonzero(scale, "scale")
-    sums = sums_for(sums, geometry.has_wall, model, backend)
+    sums = sums_for(sums, geometry.has_wall, model, backend, precision)
     if isinstance(model, FiniteSize):
         return pair_sum(n, "wall" if geometry.has_wall else "free", precision, scale, radius=model.radius)
     images = model.images if geometry.has_wall else "none"
     if images == "blake":
         return pair_sum(n, "wall", precision, scale, **({"sums": sums} if sums != Sums.ORDERED else {}))
-    free = pair_sum(n, "free", precision, scale)
+    free = pair_sum(n, "free", precision, scale, **({"sums": sums} if sums == Sums.TILES else {}))
     if images == "none":
         return free
     return DriftSum(free, scale)

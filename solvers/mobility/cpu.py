@@ -20,7 +20,7 @@ import numpy as np
 from numba import prange, uint64
 
 from .._jit import kernel
-from .cpu_tiles import TILE, TILE_CHUNKS, tile_plan, wall_sum_reciprocal_tiles
+from .cpu_tiles import TILE, TILE_CHUNKS, free_sum_tiles, tile_plan, wall_sum_reciprocal_tiles
 from .pairs import (blake_pair_both_x, damped, free_pair, low_part, pair_diff, row_end, rpy_constants,
                     wall_pair)
 from ..validation import InputError
@@ -242,15 +242,17 @@ class CpuSum:
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
         self.layout = Layout(self.n, precision)
         self.one = self.layout.one
-        # the wall's pairs visited once each (point forces only; make_kernel checks), into the same scratch
-        self.reciprocal = pairs == "wall" and sums == "reciprocal" and radius is None
-        self.tiled = self.reciprocal and self.layout.mixed
+        # the wall's pairs visited once each (point forces only; make_kernel checks), into the same scratch; the
+        # "tiles" sums are the reciprocal wall sum (tiled in mixed precision) and free space's tiles
+        self.reciprocal = pairs == "wall" and sums in ("reciprocal", "tiles") and radius is None
+        self.free_tiled = pairs == "free" and sums == "tiles" and radius is None and self.layout.mixed
+        self.tiled = (self.reciprocal and self.layout.mixed) or self.free_tiled
         chunks = TILE_CHUNKS if self.tiled else CHUNKS
         self.part = np.empty((chunks, 3, self.n)) if pairs == "free" or self.reciprocal else None
         if self.tiled:  # the tile plan and each chunk's tile scratch, once
             self.plan = tile_plan(self.n)
             self.col = np.empty((TILE_CHUNKS, 3, TILE), dtype=type(self.one))
-            self.buf = np.empty((TILE_CHUNKS, 5, TILE), dtype=type(self.one))
+            self.buf = np.empty((TILE_CHUNKS, 4 if self.free_tiled else 5, TILE), dtype=type(self.one))
         self.c = None if radius is None else rpy_constants(radius, type(self.one))
         self.lift = WallLift(self.n, radius, type(self.one)) if radius is not None and pairs == "wall" else None
 
@@ -264,7 +266,9 @@ class CpuSum:
         if self.lift is not None:
             p, w = self.lift(p), self.lift.w
         x, xl, y, yl, z, zl, zabs = self.layout(p)
-        if self.tiled:
+        if self.free_tiled:
+            free_sum_tiles(x, xl, y, yl, z, zl, self.one, self.scale, self.plan, self.col, self.buf, self.part, o)
+        elif self.tiled:
             wall_sum_reciprocal_tiles(x, xl, y, yl, z, zl, zabs, self.one, self.scale, self.plan, self.col,
                                       self.buf, self.part, o)
         elif self.reciprocal:

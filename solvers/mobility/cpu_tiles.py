@@ -1,4 +1,5 @@
-"""The CPU's mixed-precision reciprocal wall sum, over square tiles of pairs (issue 42).
+"""The CPU's mixed-precision tile sums, over square tiles of pairs (issue 42): the reciprocal wall sum, and
+free space's sum in the "tiles" sums (precision.Sums.TILES).
 
 In mixed precision the reciprocal sum runs over square tiles of pairs
 (wall_sum_reciprocal_tiles): float32 terms summed in float32 within a tile
@@ -7,6 +8,10 @@ then in float64; each row's pass split in two, the inverse square roots
 first (rsqrt with a Newton step: RSQRT_FASTMATH), the rest of the pair
 second, so that no pass waits on one long chain of dependent operations
 (results/reciprocal_sums.md measures it against the untiled form).
+free_sum_tiles is the same plan for the Oseen pairs of free space: there the
+sum already took each pair once (cpu.free_space_sum), but accumulated each
+column's float32 terms in float64, four lanes at a time; the tiles keep them in
+float32 up to the flush, eight lanes wide.
 """
 from __future__ import annotations
 
@@ -143,3 +148,78 @@ def wall_sum_reciprocal_tiles(x, xl, y, yl, z, zl, zabs, one, scale, plan, col, 
                 _wall_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, zabs, one, col[c], buf[c], pc)
     for a in prange(n):
         chunk_total(part, a, -0.75 / float(zabs[a]), scale, out)  # from the wall self term -3/(4h)
+
+
+@kernel(fastmath=RSQRT_FASTMATH)
+def _free_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, one, col, buf, pc):
+    """The pairs (a, b > a) of one tile in free space, point forces: the Oseen x-column, even in r, so the same
+    term for both particles (as cpu._free_row), added to the chunk's float64 partials pc.  col (3, TILE) and
+    buf (4, TILE): as _wall_tile's, buf holding a row's differences and inverse distances."""
+    zero = one - one
+    for k in range(b1 - b0):
+        col[0, k] = zero
+        col[1, k] = zero
+        col[2, k] = zero
+    for a in range(a0, a1):
+        xa, xla = x[a], low_part(xl, a)
+        ya, yla = y[a], low_part(yl, a)
+        za, zla = z[a], low_part(zl, a)
+        first = b0 + (a + 1 - b0) // 8 * 8 if a + 1 > b0 else b0  # whole vectors, as in _wall_tile
+        for b in range(uint64(first), uint64(b1)):
+            k = b - uint64(b0)
+            dx = pair_diff(xa, xla, x, xl, b)
+            dy = pair_diff(ya, yla, y, yl, b)
+            dz = pair_diff(za, zla, z, zl, b)
+            buf[0, k] = dx
+            buf[1, k] = dy
+            buf[2, k] = dz
+            buf[3, k] = one / np.sqrt(dx * dx + dy * dy + dz * dz)
+        for b in range(first, min(a + 1, b1)):  # the pairs (a, b <= a): no term at all
+            k = b - b0
+            buf[0, k] = zero
+            buf[1, k] = zero
+            buf[2, k] = zero
+            buf[3, k] = zero
+        ux = zero
+        uy = zero
+        uz = zero
+        for b in range(uint64(first), uint64(b1)):
+            k = b - uint64(b0)
+            dx, dy, dz, ir = buf[0, k], buf[1, k], buf[2, k], buf[3, k]
+            c = dx * ir * ir * ir
+            gx = ir + dx * c
+            gy = dy * c
+            gz = dz * c
+            ux += gx
+            uy += gy
+            uz += gz
+            col[0, k] += gx
+            col[1, k] += gy
+            col[2, k] += gz
+        pc[0, a] += ux
+        pc[1, a] += uy
+        pc[2, a] += uz
+        if (a - a0) % TILE_FLUSH == TILE_FLUSH - 1 or a == a1 - 1:
+            for k in range(b1 - b0):
+                pc[0, b0 + k] += col[0, k]
+                pc[1, b0 + k] += col[1, k]
+                pc[2, b0 + k] += col[2, k]
+                col[0, k] = zero
+                col[1, k] = zero
+                col[2, k] = zero
+
+
+@kernel(parallel=True)
+def free_sum_tiles(x, xl, y, yl, z, zl, one, scale, plan, col, buf, part, out):
+    """cpu.free_space_sum's sum of point forces in the "tiles" sums, over the tiles of tile_plan (as
+    wall_sum_reciprocal_tiles, without the wall's self term): bit-identical on any thread count."""
+    n = x.shape[0]
+    for c in prange(plan.shape[0]):
+        pc = part[c]
+        pc[:] = 0.0
+        for k in range(plan.shape[1]):
+            a0, a1, b0, b1 = plan[c, k, 0], plan[c, k, 1], plan[c, k, 2], plan[c, k, 3]
+            if a1 > a0:
+                _free_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, one, col[c], buf[c], pc)
+    for a in prange(n):
+        chunk_total(part, a, 0.0, scale, out)

@@ -42,9 +42,14 @@ class Sums(StrEnum):
     "ordered": every ordered pair (a, b), row by row (cpu.wall_sum): every stored drop before issue 42.
     "reciprocal": each unordered pair once, its two terms from one pass (the full Blake tensor is reciprocal:
     pairs.blake_pair_both_x; cpu.wall_sum_reciprocal), point forces on the CPU only.  In free space both are
-    the same sum (free_space_sum already visits each pair once), so a free-space drop is the same drop."""
+    the same sum (free_space_sum already visits each pair once), so a free-space drop is the same drop.
+    "tiles": mixed precision's float32 tile sums everywhere (cpu_tiles): beside the wall the reciprocal sum
+    (which in mixed precision is already tiled, so the same drop bits, under another key), in free space
+    free_sum_tiles, another rounding than free_space_sum's; point forces, mixed precision, on the CPU only
+    (mobility.has_tile_sum)."""
     ORDERED = "ordered"
     RECIPROCAL = "reciprocal"
+    TILES = "tiles"
 
 
 SUMS = tuple(s.value for s in Sums)

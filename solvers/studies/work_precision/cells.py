@@ -68,6 +68,11 @@ CELLS = (
           free_from="results/ensemble_300", stage=4),
     _cell("ode113_rtol2e-3_mixed_reciprocal", "ode113", "mixed", Tolerance(2e-3, 2e-6), sums="reciprocal",
           stage=4),
+    # issue 42's float32 tiles in free space too (the "tiles" sums: cpu_tiles.free_sum_tiles), at the paper's
+    # tolerance.  Beside the wall the tiles are the mixed reciprocal sum, so its h/D = 1 drops must repeat
+    # ode113_rtol1e-3_mixed_reciprocal's bit for bit (hence the same detector variants); the new arithmetic is
+    # its free space.  Stage 5
+    _cell("ode113_rtol1e-3_mixed_tiles", "ode113", "mixed", Tolerance(), sums="tiles", sensitivity=True, stage=5),
 )
 REFERENCE = CELLS[0].name
 BY_NAME = {c.name: c for c in CELLS}
