@@ -60,6 +60,14 @@ NEW_OVER_OLD = ((f"{SITTING}/paper", f"{SITTING}/paper_ordered", "paper"), (f"{S
 ONE_DROP_RUN = f"{SITTING}/n7100"  # free space has one sum: the old and the new default are the same drop
 ONE_DROP_COMMAND = ("python -m solvers tables --n-particles 7100 --h-over-d inf --seeds 1 --precision mixed "
                     "--no-sensitivity --workers 1 --allow-large --out results/" + SITTING + "/n7100")
+# issue 42's free-space tiles: the same drop in the ordered and the tiles sums, back to back, idle, one sitting
+TILES_SITTING = "timing/zen3_2026-12-23_tiles"
+TILES_RUNS = {  # store: (what it is, the command)
+    f"{TILES_SITTING}/n7100": ("the ordered sums (free_space_sum); first", ONE_DROP_COMMAND.replace(SITTING, TILES_SITTING)),
+    f"{TILES_SITTING}/n7100_tiles": ("the tiles (`--sums tiles`, free_sum_tiles); second",
+                                     ONE_DROP_COMMAND.replace(SITTING + "/n7100", TILES_SITTING + "/n7100_tiles")
+                                     + " --sums tiles"),
+}
 
 
 GOAL = {"paper": 600.0, "fast": 300.0}  # issue 33: on 2 AVX2 cores
@@ -79,7 +87,7 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
     # the reciprocal wall sum's speed-up over the ordered one, measured in one run (bench/reciprocal_sums.py) at
     # N = 700 on 2 threads, as the kernel benchmark's rows are
     recip = {r["precision"]: r["ratio"] for r in (_load(RESULTS / "reciprocal_sums.json") or {}).get("rows", [])
-             if r["n"] == 700 and r["threads"] == 2}
+             if r["n"] == 700 and r["threads"] == 2 and r.get("geometry", "wall") == "wall"}
     out = []
     for store, rep in by_store.items():
         run = run_summary(RESULTS / store)
@@ -220,6 +228,19 @@ def block() -> str:
                   f"{int(sec // 60)} min {sec % 60:.0f} s, {one.get('nfev_sum', 0):,} velocity evaluations "
                   f"(`{ONE_DROP_COMMAND}`; {_source(one, RESULTS / ONE_DROP_RUN / 'report.json')}; "
                   f"{one['provenance']['machine'].get('cpu', '?')}).", ""]
+    tiles = [(store, what, cmd, _load(RESULTS / store / "report.json")) for store, (what, cmd) in TILES_RUNS.items()]
+    if all(rep and rep.get("elapsed_seconds_first_start_to_last_end") for *_, rep in tiles):
+        lines += ["The same N = 7100 drop in free space, mixed precision, in the ordered sums and in the tiles, back "
+                  "to back on one idle machine:", ""]
+        for store, what, cmd, rep in tiles:
+            sec = rep["elapsed_seconds_first_start_to_last_end"]
+            lines.append(f"- {what}: {int(sec // 60)} min {sec % 60:.0f} s, {rep.get('nfev_sum', 0):,} velocity "
+                         f"evaluations (`{cmd}`; {_source(rep, RESULTS / store / 'report.json')}; "
+                         f"{rep['provenance']['machine'].get('cpu', '?')}).")
+        (_, _, _, a), (_, _, _, b) = tiles
+        per = [r["elapsed_seconds_first_start_to_last_end"] / max(1, r.get("nfev_sum", 1)) for r in (a, b)]
+        lines += [f"- Per evaluation, the ordered sums' time over the tiles': {per[0] / per[1]:.2f} (the two drops "
+                  "part by chaos, so their evaluation counts differ).", ""]
     prof_path = RESULTS / "profile.json"
     prof = _load(prof_path)
     if prof:

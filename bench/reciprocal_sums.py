@@ -1,10 +1,13 @@
-"""The reciprocal wall sum against the ordered one, in one run (issue 42): cost per evaluation and the difference.
+"""The reciprocal wall sum against the ordered one, and free space's tiles against its sum, in one run (issue 42):
+cost per evaluation and the difference.
 
 For each N and precision, on the initial ball of seed 0 at h/D = 1: the ordered sum (every ordered pair,
 cpu.wall_sum) and the reciprocal one (each unordered pair once: cpu.wall_sum_reciprocal in float64, the float32
 tiles of cpu_tiles.wall_sum_reciprocal_tiles in mixed) timed in alternating
 rounds on one Numba thread (the protocol's workers run one thread each) and on all, the best of each, and their
-ratio; and the largest difference of the two velocities over the largest velocity.  Run it on an idle machine:
+ratio; and the largest difference of the two velocities over the largest velocity.  In free space, mixed
+precision: free_space_sum (the ordered sums) against the tiles (cpu_tiles.free_sum_tiles), the same way.
+Run it on an idle machine:
 
     python bench/reciprocal_sums.py [--n 700,1400,2800,7100]
 
@@ -21,7 +24,7 @@ import solvers  # noqa: F401  (first: fixes the JIT target)
 import numba
 import numpy as np
 
-from solvers.mobility import WALL, PointForces, make_kernel
+from solvers.mobility import FREE_SPACE, WALL, PointForces, make_kernel
 from solvers.provenance import markdown_footer, write_json
 from solvers.scene import ball_points
 
@@ -55,30 +58,34 @@ def main(argv=None) -> int:
     threads_all = numba.get_num_threads()
     for n in (int(v) for v in args.n.split(",")):
         p = ball_points(n, 0) + np.array([0.0, 0.0, 1.0])
-        for precision in ("float64", "mixed"):
-            ordered = make_kernel(n, WALL, PointForces(), precision, sums="ordered")
-            reciprocal = make_kernel(n, WALL, PointForces(), precision, sums="reciprocal")
+        for geometry, precision, new in (("wall", "float64", "reciprocal"), ("wall", "mixed", "reciprocal"),
+                                         ("free", "mixed", "tiles")):
+            where = WALL if geometry == "wall" else FREE_SPACE
+            ordered = make_kernel(n, where, PointForces(), precision, sums="ordered")
+            reciprocal = make_kernel(n, where, PointForces(), precision, sums=new)
             uo, ur = ordered(p, np.empty_like(p)), reciprocal(p, np.empty_like(p))
             diff = float(np.abs(ur - uo).max() / np.abs(uo).max())
             for threads in sorted({1, threads_all}):
                 numba.set_num_threads(threads)
                 oa, ob = np.empty_like(p), np.empty_like(p)
                 to, tr = interleaved(lambda: ordered(p, oa), lambda: reciprocal(p, ob))
-                rows.append({"n": n, "precision": precision, "threads": threads, "ordered_ms": 1e3 * to,
-                             "reciprocal_ms": 1e3 * tr, "ratio": to / tr, "max_rel_difference": diff})
-                print(f"N {n} {precision} {threads} thread(s): ordered {1e3 * to:.3f} ms, reciprocal {1e3 * tr:.3f} ms, "
-                      f"ratio {to / tr:.2f}, difference {diff:.1e}", file=sys.stderr)
+                rows.append({"n": n, "geometry": geometry, "precision": precision, "sums": new, "threads": threads,
+                             "ordered_ms": 1e3 * to, "reciprocal_ms": 1e3 * tr, "ratio": to / tr,
+                             "max_rel_difference": diff})
+                print(f"N {n} {geometry} {precision} {threads} thread(s): ordered {1e3 * to:.3f} ms, {new} "
+                      f"{1e3 * tr:.3f} ms, ratio {to / tr:.2f}, difference {diff:.1e}", file=sys.stderr)
             numba.set_num_threads(threads_all)
     write_json(OUT / "reciprocal_sums.json", {"rows": rows}, command)
-    lines = ["# The reciprocal wall sum against the ordered one", "",
-             "Point forces beside the wall, the initial ball of seed 0 at h/D = 1; the two sums timed in alternating "
-             f"rounds ({ROUNDS}), the best of each; ratio: ordered time over reciprocal time (above 1: the reciprocal "
-             "sum is faster). max_rel_difference: the largest difference of the two velocities over the largest "
-             "velocity (another summation order: rounding only).", "",
-             "| N | precision | threads | ordered ms | reciprocal ms | ratio | max_rel_difference |",
-             "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['n']} | {r['precision']} | {r['threads']} | {r['ordered_ms']:.3f} | {r['reciprocal_ms']:.3f} | "
-              f"{r['ratio']:.2f} | {r['max_rel_difference']:.1e} |" for r in rows]
+    lines = ["# The reciprocal wall sum against the ordered one, and free space's tiles", "",
+             "Point forces, the initial ball of seed 0 at h/D = 1; beside the wall the ordered and reciprocal sums, "
+             "in free space (mixed precision) free_space_sum and the tiles (`--sums tiles`); the two timed in "
+             f"alternating rounds ({ROUNDS}), the best of each; ratio: the ordered sum's time over the other's "
+             "(above 1: the new sum is faster). max_rel_difference: the largest difference of the two velocities "
+             "over the largest velocity (another summation order or float32 sums: rounding only).", "",
+             "| N | geometry | precision | sums | threads | ordered ms | new sum ms | ratio | max_rel_difference |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['n']} | {r['geometry']} | {r['precision']} | {r['sums']} | {r['threads']} | {r['ordered_ms']:.3f} | "
+              f"{r['reciprocal_ms']:.3f} | {r['ratio']:.2f} | {r['max_rel_difference']:.1e} |" for r in rows]
     (OUT / "reciprocal_sums.md").write_text("\n".join(lines) + "\n\n" + markdown_footer(command))
     print(f"written {OUT / 'reciprocal_sums.md'}")
     return 0

@@ -164,9 +164,10 @@ def add_tables_parser(sub) -> None:
                    help="kernel arithmetic (mixed: float32 pair arithmetic on float-float coordinates) "
                         "(default: float64; the fast preset's cell's)")
     t.add_argument("--sums", choices=SUMS, default=None,
-                   help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's) or "
+                   help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's), "
                         "reciprocal (each unordered pair once, both terms from one pass: about half the work; "
-                        "point forces with full images on the CPU; another rounding, so another drop) "
+                        "point forces with full images on the CPU; another rounding, so another drop) or tiles "
+                        "(mixed precision only: float32 tiles in free space too, another free-space drop) "
                         "(default: ordered; the paper and fast presets: their cell's, for point forces on the CPU in "
                         "its precision)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs and batch jobs)")

@@ -51,14 +51,14 @@ def test_readme_speed_refuses_a_kernel_file_with_missing_rows(tmp_path, monkeypa
 
 @pytest.mark.parametrize("detector_s, word", [(0.5, "not met"), (0.04, "met")])
 def test_readme_speed_states_the_detector_goal_from_the_worst_profiled_drop(tmp_path, monkeypatch, detector_s, word):
-    profile = [{"scene": "free", "precision": "mixed", "variants": True, "detector_s": detector_s, "total_s": 1.0},
-               {"scene": "h2.5", "precision": "mixed", "variants": True, "detector_s": detector_s / 2, "total_s": 1.0},
-               {"scene": "free", "precision": "mixed", "variants": False, "detector_s": 0.9, "total_s": 1.0}]
+    profile = [{"preset": "paper", "scene": "free", "variants": True, "detector_s": detector_s, "total_s": 1.0},
+               {"preset": "paper", "scene": "h2.5", "variants": True, "detector_s": detector_s / 2, "total_s": 1.0},
+               {"preset": "fast", "scene": "free", "variants": False, "detector_s": 0.9, "total_s": 1.0}]
     (tmp_path / "detector_cost.json").write_text(json.dumps({
         "rows": [{"n": 700, "bank_s": 2e-3, "neighbours_s": 1e-3, "kernel_s": 6e-4}],
         "provenance": {"machine": {}, "command": "c", "git_commit": "x", "date_utc": "2026-12-18"}}))
     monkeypatch.setattr(readme_speed, "RESULTS", tmp_path)
     monkeypatch.setattr(readme_speed, "ROOT", tmp_path)
     (line,) = readme_speed._detector_goal_lines(profile)
-    assert f"at most {100 * detector_s:.0f} % in the profile (free, mixed), {word}." in line
+    assert f"at most {100 * detector_s:.0f} % in the profile (`paper`, free), {word}." in line
     assert "the bank costs 2.00 ms, of which the neighbour search" in line and "is 1.00 ms" in line

@@ -17,6 +17,31 @@ def _root(parent, i):
     return i
 
 
+@kernel(inline="always")
+def _union(parent, i, j):
+    """Join i's and j's trees, the smaller root the root: so a root is its component's smallest member."""
+    a = _root(parent, i)
+    b = _root(parent, j)
+    if a < b:
+        parent[b] = a
+    elif b < a:
+        parent[a] = b
+
+
+@kernel(inline="always")
+def _number(parent, labels):
+    """Each node's component, numbered in order of the components' smallest members; returns the count."""
+    count = 0
+    for i in range(labels.shape[0]):
+        r = _root(parent, i)
+        if r == i:
+            labels[i] = count
+            count += 1
+        else:
+            labels[i] = labels[r]
+    return count
+
+
 @kernel()
 def component_labels(pairs, labels):
     """Connected components of the graph with edges `pairs` (k, 2) on len(labels) nodes; returns their count.
@@ -26,24 +51,10 @@ def component_labels(pairs, labels):
     gives, so fragment order among equal sizes is unchanged.  (It replaced a
     sparse matrix and csgraph, whose set-up cost 0.25 ms per snapshot.)
     """
-    n = labels.shape[0]
-    parent = np.arange(n)
+    parent = np.arange(labels.shape[0])
     for k in range(pairs.shape[0]):
-        a = _root(parent, pairs[k, 0])
-        b = _root(parent, pairs[k, 1])
-        if a < b:
-            parent[b] = a
-        elif b < a:
-            parent[a] = b
-    count = 0
-    for i in range(n):
-        r = _root(parent, i)
-        if r == i:
-            labels[i] = count
-            count += 1
-        else:
-            labels[i] = labels[r]
-    return count
+        _union(parent, pairs[k, 0], pairs[k, 1])
+    return _number(parent, labels)
 
 
 @kernel(fastmath=False)
@@ -201,20 +212,8 @@ def nested_component_labels(pairs, d2, r2s, labels):
     for j in range(levels):
         for k in range(m):
             if level[k] == j:
-                a = _root(parent, pairs[k, 0])
-                b = _root(parent, pairs[k, 1])
-                if a < b:
-                    parent[b] = a
-                elif b < a:
-                    parent[a] = b
-        count = 0
-        for i in range(n):
-            r = _root(parent, i)
-            if r == i:
-                labels[j, i] = count
-                count += 1
-            else:
-                labels[j, i] = labels[j, r]
+                _union(parent, pairs[k, 0], pairs[k, 1])
+        _number(parent, labels[j])
 
 
 class SnapshotGeometry:

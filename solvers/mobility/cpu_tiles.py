@@ -55,6 +55,43 @@ def tile_plan(n: int, tile: int = TILE, chunks: int = TILE_CHUNKS) -> np.ndarray
     return plan
 
 
+@kernel(inline="always")
+def _clear_columns(col, width, zero):
+    for k in range(width):
+        col[0, k] = zero
+        col[1, k] = zero
+        col[2, k] = zero
+
+
+@kernel(inline="always")
+def _flush_columns(pc, col, b0, width, zero):
+    """A tile's float32 column partials into the chunk's float64 ones, then cleared."""
+    for k in range(width):
+        pc[0, b0 + k] += col[0, k]
+        pc[1, b0 + k] += col[1, k]
+        pc[2, b0 + k] += col[2, k]
+        col[0, k] = zero
+        col[1, k] = zero
+        col[2, k] = zero
+
+
+@kernel(inline="always")
+def _row_end(pc, col, a, a0, a1, b0, b1, ux, uy, uz, zero):
+    """Row a's own sum into the chunk's float64 partials; the columns' every TILE_FLUSH rows and at the end."""
+    pc[0, a] += ux
+    pc[1, a] += uy
+    pc[2, a] += uz
+    if (a - a0) % TILE_FLUSH == TILE_FLUSH - 1 or a == a1 - 1:
+        _flush_columns(pc, col, b0, b1 - b0, zero)
+
+
+@kernel(inline="always")
+def _row_start(a, b0):
+    """Where row a's pass over a tile starts: a multiple of 8 columns into it, so that the passes run whole
+    vectors; the few pairs before a + 1 are zeroed in the buffer and add exactly nothing."""
+    return b0 + (a + 1 - b0) // 8 * 8 if a + 1 > b0 else b0
+
+
 @kernel(fastmath=RSQRT_FASTMATH)
 def _wall_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, zabs, one, col, buf, pc):
     """The pairs (a, b > a) of one tile beside the wall, point forces, both terms of each (as
@@ -63,18 +100,13 @@ def _wall_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, zabs, one, col, buf, pc):
     zero = one - one
     two = one + one
     six = two + two + two
-    for k in range(b1 - b0):
-        col[0, k] = zero
-        col[1, k] = zero
-        col[2, k] = zero
+    _clear_columns(col, b1 - b0, zero)
     for a in range(a0, a1):
         xa, xla = x[a], low_part(xl, a)
         ya, yla = y[a], low_part(yl, a)
         za, zla = z[a], low_part(zl, a)
         ha = zabs[a]
-        # from a multiple of 8 columns into the tile, so that the passes run whole vectors; the few pairs
-        # before a + 1 are zeroed below and add exactly nothing
-        first = b0 + (a + 1 - b0) // 8 * 8 if a + 1 > b0 else b0
+        first = _row_start(a, b0)
         for b in range(uint64(first), uint64(b1)):
             k = b - uint64(b0)
             dx = pair_diff(xa, xla, x, xl, b)
@@ -120,17 +152,7 @@ def _wall_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, zabs, one, col, buf, pc):
             col[0, k] += gx
             col[1, k] += gy
             col[2, k] += gzb
-        pc[0, a] += ux
-        pc[1, a] += uy
-        pc[2, a] += uz
-        if (a - a0) % TILE_FLUSH == TILE_FLUSH - 1 or a == a1 - 1:
-            for k in range(b1 - b0):
-                pc[0, b0 + k] += col[0, k]
-                pc[1, b0 + k] += col[1, k]
-                pc[2, b0 + k] += col[2, k]
-                col[0, k] = zero
-                col[1, k] = zero
-                col[2, k] = zero
+        _row_end(pc, col, a, a0, a1, b0, b1, ux, uy, uz, zero)
 
 
 @kernel(parallel=True)
@@ -156,15 +178,12 @@ def _free_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, one, col, buf, pc):
     term for both particles (as cpu._free_row), added to the chunk's float64 partials pc.  col (3, TILE) and
     buf (4, TILE): as _wall_tile's, buf holding a row's differences and inverse distances."""
     zero = one - one
-    for k in range(b1 - b0):
-        col[0, k] = zero
-        col[1, k] = zero
-        col[2, k] = zero
+    _clear_columns(col, b1 - b0, zero)
     for a in range(a0, a1):
         xa, xla = x[a], low_part(xl, a)
         ya, yla = y[a], low_part(yl, a)
         za, zla = z[a], low_part(zl, a)
-        first = b0 + (a + 1 - b0) // 8 * 8 if a + 1 > b0 else b0  # whole vectors, as in _wall_tile
+        first = _row_start(a, b0)
         for b in range(uint64(first), uint64(b1)):
             k = b - uint64(b0)
             dx = pair_diff(xa, xla, x, xl, b)
@@ -196,17 +215,7 @@ def _free_tile(a0, a1, b0, b1, x, xl, y, yl, z, zl, one, col, buf, pc):
             col[0, k] += gx
             col[1, k] += gy
             col[2, k] += gz
-        pc[0, a] += ux
-        pc[1, a] += uy
-        pc[2, a] += uz
-        if (a - a0) % TILE_FLUSH == TILE_FLUSH - 1 or a == a1 - 1:
-            for k in range(b1 - b0):
-                pc[0, b0 + k] += col[0, k]
-                pc[1, b0 + k] += col[1, k]
-                pc[2, b0 + k] += col[2, k]
-                col[0, k] = zero
-                col[1, k] = zero
-                col[2, k] = zero
+        _row_end(pc, col, a, a0, a1, b0, b1, ux, uy, uz, zero)
 
 
 @kernel(parallel=True)
