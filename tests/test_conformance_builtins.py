@@ -16,7 +16,10 @@ def test_every_builtin_method_conforms(name):
     assert {o.check.name for o in outcomes if o.word == "passed"} >= {"known_solution", "events", "backwards", "order"}
 
 
-@pytest.mark.parametrize("precision", ["float64", pytest.param("mixed", marks=pytest.mark.slow)])
+# both slow: the whole suite on the CPU backend is an end-to-end run (10 s in float64); the not-slow loop checks
+# the kernels against the dense reference and the closed forms directly (test_kernel_properties.py)
+@pytest.mark.parametrize("precision", [pytest.param("float64", marks=pytest.mark.slow),
+                                       pytest.param("mixed", marks=pytest.mark.slow)])
 def test_the_cpu_backend_conforms(precision):
     outcomes = check_backend("cpu", [precision])
     assert conforms(outcomes), table(f"cpu {precision}", outcomes)

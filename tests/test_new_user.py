@@ -369,6 +369,7 @@ def test_a_store_under_proc_or_a_non_store_is_one_line(capsys):
     refused(capsys, ["pictures", "--out", "/proc"], "not a results store")
 
 
+@pytest.mark.slow  # three end-to-end tables runs (5 s): the full suite holds it
 def test_a_wall_model_is_a_setting_per_distance_and_the_summary_names_it(tmp_path, capsys):
     args = ["--n-particles", "30", "--t-max", "10", "--seeds", "1", "--workers", "1", "--no-progress",
             "--snapshot-seeds", "0", "--out", str(tmp_path)]

@@ -171,6 +171,7 @@ def test_report_refuses_a_non_store_and_every_reader_takes_the_store_positionall
 
 # 2. a finite-size store is not reported as the paper's model: its size and start head the summary and mark
 # the sigma columns
+@pytest.mark.slow  # an end-to-end report over a whole committed store (5 s): the full suite holds it
 def test_a_finite_size_store_is_named_and_marked_off_protocol(tmp_path, capsys):
     import json
     import shutil
