@@ -92,7 +92,7 @@ def nearest_median(xs, ys, zs, work):
     """The median over the points of the distance to each one's nearest other point (nearest_sq), as
     np.median(np.sqrt(d2)) gives it: the middle value, or for an even count the mean of the two middle
     values, (a + b) / 2, which is what np.median's mean of two rounds to; NaN if any distance is NaN.
-    One compiled call instead of four numpy ones (a tenth of a snapshot's detector time at N = 700)."""
+    One compiled call instead of four numpy ones (issue 42: bench/test_profile.py measures the detector)."""
     nearest_sq(xs, ys, zs, work)
     n = work.shape[0]
     for k in range(n):
