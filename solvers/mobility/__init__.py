@@ -148,7 +148,8 @@ def sums_for(sums, has_wall: bool, model, backend: str = "cpu", precision: str =
     if sums == Sums.TILES:
         if not has_tile_sum(model, precision, backend):
             raise InputError("sums 'tiles' is the CPU's mixed-precision sum of point forces; got "
-                             f"{model!r} in {precision} on backend {backend!r}: use sums 'ordered' or 'reciprocal'")
+                             f"{model!r} in {str(precision)} precision on backend {str(backend)!r}: use precision "
+                             "'mixed', or sums 'ordered' or 'reciprocal'")
         if has_wall and model.images != DEFAULT_WALL_MODEL:
             raise InputError(f"sums 'tiles' sums free space or every image (model 'blake'); the rung "
                              f"{model.images!r} has no tile sum: use sums 'ordered'")
@@ -157,7 +158,7 @@ def sums_for(sums, has_wall: bool, model, backend: str = "cpu", precision: str =
         return Sums.ORDERED
     if sums == Sums.RECIPROCAL and not has_reciprocal_sum(model, backend):
         raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
-                         f"got {model!r} on backend {backend!r}: use sums 'ordered'")
+                         f"got {model!r} on backend {str(backend)!r}: use sums 'ordered'")
     return sums
 
 
