@@ -9,6 +9,7 @@ space and at h/D 2.5, the middle of the paper's wall distances.
 from __future__ import annotations
 
 import cProfile
+from dataclasses import replace
 import os
 import math
 import pstats
@@ -38,19 +39,19 @@ def _cum(stats, pred):
 def test_profile_one_drop(where, preset, tmp_path):
     setting = PRESETS[preset]
     cell, sensitivity = BY_NAME[setting["cell"]], setting["sensitivity"]
-    kw = {"method": cell.method, "control": cell.control, "precision": cell.precision, "sums": cell.sums,
-          "sensitivity": sensitivity}
-    spec = DropSpec(Scene(700, CASES[where], seed=0), **kw)
+    spec = DropSpec(Scene(700, CASES[where], seed=0), method=cell.method, control=cell.control,
+                    precision=cell.precision, sums=cell.sums, sensitivity=sensitivity)
     threads = numba.get_num_threads()
     numba.set_num_threads(1)  # the protocol's workers run one thread each (executors._init_worker)
     try:
-        _profile(spec, kw, where, preset, setting, sensitivity, tmp_path)
+        ROWS.append({"preset": preset, "cell": setting["cell"], "scene": where, **_profile(spec, tmp_path)})
     finally:
         numba.set_num_threads(threads)
 
 
-def _profile(spec, kw, where, preset, setting, sensitivity, tmp_path):
-    run_drop(DropSpec(Scene(20, CASES[where], seed=0, t_max=4.0), **kw))  # JIT warm-up outside
+def _profile(spec: DropSpec, tmp_path) -> dict:
+    """One drop under cProfile: its outcome, counts and where its time went."""
+    run_drop(replace(spec, scene=replace(spec.scene, n_particles=20, t_max=4.0)))  # JIT warm-up outside
     prof = cProfile.Profile()
     start = time.perf_counter()
     prof.enable()
@@ -61,15 +62,14 @@ def _profile(spec, kw, where, preset, setting, sensitivity, tmp_path):
     st = pstats.Stats(prof)
     # the velocity sum's call: the backend's pair sum (solvers/mobility/cpu.py), as the interface runs it
     kernel = _cum(st, lambda k: k[2] == "__call__" and k[0].endswith(os.path.join("mobility", "cpu.py")))
-    where_called = _detector_call(sensitivity)
+    where_called = _detector_call(spec.sensitivity)
     detector = _cum(st, lambda k: (k[0], k[1]) == where_called)
     assert detector > 0, f"the detector's __call__ ({where_called}) is not in the profile"
     io = _cum(st, lambda k: k[2] == "write" and k[0].endswith("store.py"))
-    rows = {"preset": preset, "cell": setting["cell"], "scene": where, "variants": sensitivity, "broke": rec.broke, "t_final": rec.run["t_final"],
-            "nfev": rec.run["nfev"], "snapshots": int(rec.run["t_final"] // spec.snapshot_dt) + 1, "total_s": total, "kernel_s": kernel, "detector_s": detector, "io_s": io,
-            "integrator_and_rest_s": total - kernel - detector - io}
-    ROWS.append(rows)
     assert rec.status >= 0
+    return {"variants": spec.sensitivity, "broke": rec.broke, "t_final": rec.run["t_final"], "nfev": rec.run["nfev"],
+            "snapshots": int(rec.run["t_final"] // spec.snapshot_dt) + 1, "total_s": total, "kernel_s": kernel,
+            "detector_s": detector, "io_s": io, "integrator_and_rest_s": total - kernel - detector - io}
 
 
 def _detector_call(sensitivity) -> tuple[str, int]:

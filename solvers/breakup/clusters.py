@@ -120,7 +120,8 @@ def close_pairs_grid(xs, ys, zs, order, r2, pairs, d2):
     coordinates are copied in cell order first, so the inner loop reads them contiguously.  The order of
     the pairs is the cells'; no caller depends on it (the labels are numbered by smallest member).
     The pairs within a shorter link are exactly those of this list whose d2 is within its r2:
-    SnapshotGeometry filters one search at the widest link instead of searching again for each.
+    SnapshotGeometry searches once at the widest link and labels every shorter one from that list
+    (nested_component_labels) instead of searching again for each.
     """
     n = xs.shape[0]
     if n == 0:
@@ -243,8 +244,6 @@ class SnapshotGeometry:
     def __init__(self, pos: np.ndarray, links=None):
         self.pos = pos
         self.links = tuple(sorted(set(links))) if links else ()
-        self.widest_link = self.links[-1] if self.links else None
-        self._pairs = None  # (pairs, d2) at widest_link
         self.order = np.argsort(pos[:, 0], kind="stable")
         s = pos[self.order]
         self.xs, self.ys, self.zs = (np.ascontiguousarray(s[:, k]) for k in range(3))
@@ -276,27 +275,17 @@ class SnapshotGeometry:
             if link in self.links:
                 self._all_links()
                 return self._labels[link]
-            length = link * self.median_nn
-            if self.widest_link is not None and link <= self.widest_link:  # a filter of the one search
-                pairs, d2 = self._widest_pairs()
-                pairs = pairs[d2 <= length * length]
-            else:
-                pairs, _ = self._close_pairs(length * length)
+            length = link * self.median_nn  # a link not asked for: a search of its own
+            pairs, _ = self._close_pairs(length * length)
             labels = np.empty(len(self.pos), dtype=np.int32)
             component_labels(pairs, labels)
             self._labels[link] = (labels, length)
         return self._labels[link]
 
-    def _widest_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._pairs is None:
-            wide = self.widest_link * self.median_nn
-            self._pairs = self._close_pairs(wide * wide)
-        return self._pairs
-
     def _all_links(self) -> None:
-        """Every asked-for link's labels from the one search and one union-find."""
+        """Every asked-for link's labels from one search at the widest and one union-find."""
         lengths = [link * self.median_nn for link in self.links]
-        pairs, d2 = self._widest_pairs()
+        pairs, d2 = self._close_pairs(lengths[-1] * lengths[-1])
         labels = np.empty((len(self.links), len(self.pos)), dtype=np.int32)
         nested_component_labels(pairs, d2, np.array([x * x for x in lengths]), labels)
         for j, link in enumerate(self.links):

@@ -64,8 +64,9 @@ class ODE113(OdeSolver):
 
     evaluate_corrected = True  # PECE: the slope at the accepted y enters the history (ODE113PEC: not)
     # The step-size rule between "double" and "reduce" (issue 42's controller lever): Shampine & Gordon's, as
-    # MATLAB's, keeps h, so the Adams coefficients stay those of a constant step; "ramp" (ODE113Ramp) raises h
-    # to the step whose estimate meets the target, at most doubling it.
+    # MATLAB's, keeps h, so the Adams coefficients stay those of a constant step; a subclass with ramp = True
+    # raises h to the step whose estimate meets the target, at most doubling it (bench/evaluation_levers.py
+    # counted it: no saving, so no method is registered with it).
     ramp = False
 
     def __init__(self, fun, t0, y0, t_bound, rtol=1e-3, atol=1e-6, max_step=np.inf,

@@ -24,7 +24,7 @@ from .cpu_tiles import TILE, TILE_CHUNKS, free_sum_tiles, tile_plan, wall_sum_re
 from .pairs import (blake_pair_both_x, damped, free_pair, low_part, pair_diff, row_end, rpy_constants,
                     wall_pair)
 from ..validation import InputError
-from .precision import Layout
+from .precision import Layout, Sums, check_sums
 
 BLOCK = 64  # pairs summed in the pair precision before adding to the float64 row sum
 CHUNKS = 16  # fixed partition of the free-space pairs: the sum order is the same on any thread count
@@ -244,8 +244,9 @@ class CpuSum:
         self.one = self.layout.one
         # the wall's pairs visited once each (point forces only; make_kernel checks), into the same scratch; the
         # "tiles" sums are the reciprocal wall sum (tiled in mixed precision) and free space's tiles
-        self.reciprocal = pairs == "wall" and sums in ("reciprocal", "tiles") and radius is None
-        self.free_tiled = pairs == "free" and sums == "tiles" and radius is None and self.layout.mixed
+        sums = check_sums(sums)
+        self.reciprocal = pairs == "wall" and sums.reciprocal_wall and radius is None
+        self.free_tiled = pairs == "free" and sums == Sums.TILES and radius is None and self.layout.mixed
         self.tiled = (self.reciprocal and self.layout.mixed) or self.free_tiled
         chunks = TILE_CHUNKS if self.tiled else CHUNKS
         self.part = np.empty((chunks, 3, self.n)) if pairs == "free" or self.reciprocal else None

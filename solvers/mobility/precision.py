@@ -51,6 +51,12 @@ class Sums(StrEnum):
     RECIPROCAL = "reciprocal"
     TILES = "tiles"
 
+    @property
+    def reciprocal_wall(self) -> bool:
+        """Whether the full-image wall sum takes each unordered pair once (the tiles' wall sum is the
+        reciprocal one)."""
+        return self in (Sums.RECIPROCAL, Sums.TILES)
+
 
 SUMS = tuple(s.value for s in Sums)
 
