@@ -3,10 +3,12 @@
     PYTHONPATH=. python bench/device_check.py --out DIR        (bench/device_check.sh wraps it)
 
 On a GPU machine, with the defaults, it
-- checks the CUDA kernels (free space and wall, float64 and mixed) against this machine's CPU kernels at
-  N = 700 and 7100: the largest difference over the largest velocity;
+- checks the CUDA kernels (free space and wall, float64 and mixed; the wall in the ordered and the reciprocal
+  sums) against this machine's CPU kernels at N = 700 and 7100: the largest difference over the largest
+  velocity;
 - times one evaluation at N = 700, 7100, 14,200 and 71,000 on the GPU (kernel alone, and with the
-  host-device copies of each call) beside the CPU kernel at the same N, with pair interactions per second;
+  host-device copies of each call) beside the CPU kernel at the same N, with pair interactions per second,
+  and the ordered wall sum's kernel time over the reciprocal one's in the same run;
 - times the integrator's own work per step at N = 700 (the step without the evaluations), which
   says whether batching drops per launch is the next step;
 - runs one N = 7100 drop (h/D = inf, seed 0, ode113 rtol 1e-3, mixed) to break-up on the GPU.
@@ -56,6 +58,23 @@ def gpu_info() -> dict:
     return info
 
 
+# (wall, sums): free space, and the wall in both orders of its pairs (mobility.Sums)
+SCENES = ((False, "ordered"), (True, "ordered"), (True, "reciprocal"))
+
+
+def _kernel(n: int, wall: bool, precision: str, backend: str, sums: str):
+    from solvers.mobility import POINT_FORCES, geometry_for, make_kernel
+
+    return make_kernel(n, geometry_for(wall), POINT_FORCES, precision, backend, sums=sums)
+
+
+def reciprocal_speedups(timing: list[dict]) -> list[dict]:
+    """Per N and precision, the ordered wall kernel's GPU time over the reciprocal one's (rows of one run)."""
+    by = {(r["n"], r["precision"], r["sums"]): r["gpu_s_kernel"] for r in timing if r["wall"]}
+    return [{"n": n, "precision": prec, "ordered_over_reciprocal": by[(n, prec, "ordered")] / t}
+            for (n, prec, sums), t in by.items() if sums == "reciprocal" and (n, prec, "ordered") in by]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True)
@@ -78,33 +97,31 @@ def main(argv=None) -> int:
 
     for n in [int(v) for v in args.check_sizes.split(",") if v]:
         p_ = ball_points(n, 0, (0.0, 0.0, 1.0))
-        for wall in (False, True):
-            ref = kernels.VelocityKernel(n, wall)(p_, np.empty_like(p_))
+        for wall, sums in SCENES:
+            ref = _kernel(n, wall, "float64", "cpu", sums)(p_, np.empty_like(p_))
             for prec in kernels.PRECISIONS:
-                g = kernels.VelocityKernel(n, wall, prec, backend="cuda")(p_, np.empty_like(p_))
-                report["check"].append({"n": n, "wall": wall, "precision": prec,
+                g = _kernel(n, wall, prec, "cuda", sums)(p_, np.empty_like(p_))
+                report["check"].append({"n": n, "wall": wall, "sums": sums, "precision": prec,
                                         "max_diff_over_max_velocity": float(np.abs(g - ref).max() / np.abs(ref).max())})
         dump()
     for n in [int(v) for v in args.sizes.split(",") if v]:
         p_ = ball_points(n, 0, (0.0, 0.0, 1.0))
         out = np.empty_like(p_)
-        for wall in (False, True):
+        for wall, sums in SCENES:
             for prec in kernels.PRECISIONS:
-                k = kernels.VelocityKernel(n, wall, prec, backend="cuda")
+                k = _kernel(n, wall, prec, "cuda", sums)
                 with_copies = best_of(lambda: k(p_, out))
                 from numba import cuda
 
-                from solvers.mobility.cuda import TILE
-
                 def launch():
-                    k._sum[k._blocks, TILE](k._device, k.one, k._c, k.scale, k._out)
+                    k.launch()
                     cuda.synchronize()
 
                 kernel_only = best_of(launch)
-                row = {"n": n, "wall": wall, "precision": prec, "gpu_s_with_copies": with_copies,
+                row = {"n": n, "wall": wall, "sums": sums, "precision": prec, "gpu_s_with_copies": with_copies,
                        "gpu_s_kernel": kernel_only, "gpu_pairs_per_s": n * n / kernel_only}
                 if n <= args.cpu_max_n:
-                    c = kernels.VelocityKernel(n, wall, prec)
+                    c = _kernel(n, wall, prec, "cpu", sums)
                     cpu_s = best_of(lambda: c(p_, out), budget_s=1.0, rounds_max=5)
                     row.update(cpu_s=cpu_s, cpu_pairs_per_s=n * n / cpu_s, gpu_speedup=cpu_s / with_copies)
                 report["timing"].append(row)
@@ -129,17 +146,21 @@ def main(argv=None) -> int:
     report["drop"]["wall_seconds"] = time.perf_counter() - t0
     dump()
     lines = ["# GPU check", "", f"GPU: {report['gpu']}", "", "## CUDA against CPU", "",
-             "| N | wall | precision | max diff / max velocity |", "|---|---|---|---|"]
-    lines += [f"| {r['n']} | {r['wall']} | {r['precision']} | {r['max_diff_over_max_velocity']:.2e} |"
+             "| N | wall | sums | precision | max diff / max velocity |", "|---|---|---|---|---|"]
+    lines += [f"| {r['n']} | {r['wall']} | {r['sums']} | {r['precision']} | {r['max_diff_over_max_velocity']:.2e} |"
               for r in report["check"]]
     lines += ["", "## One evaluation", "",
-              "| N | wall | precision | GPU kernel [ms] | GPU with copies [ms] | GPU pairs/s | CPU [ms] | speed-up |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| N | wall | sums | precision | GPU kernel [ms] | GPU with copies [ms] | GPU pairs/s | CPU [ms] | "
+              "speed-up |", "|---|---|---|---|---|---|---|---|---|"]
     for r in report["timing"]:
         cpu = f"{1e3 * r['cpu_s']:.3f}" if "cpu_s" in r else "n/a"
         sp = f"{r['gpu_speedup']:.1f}x" if "gpu_speedup" in r else "n/a"
-        lines.append(f"| {r['n']} | {r['wall']} | {r['precision']} | {1e3 * r['gpu_s_kernel']:.3f} | "
+        lines.append(f"| {r['n']} | {r['wall']} | {r['sums']} | {r['precision']} | {1e3 * r['gpu_s_kernel']:.3f} | "
                      f"{1e3 * r['gpu_s_with_copies']:.3f} | {r['gpu_pairs_per_s']:.3e} | {cpu} | {sp} |")
+    report["reciprocal_speedup"] = reciprocal_speedups(report["timing"])
+    dump()
+    lines += ["", "The wall sum's GPU kernel time, ordered over reciprocal, in this run:", ""]
+    lines += [f"- N = {r['n']}, {r['precision']}: {r['ordered_over_reciprocal']:.2f}x" for r in report["reciprocal_speedup"]]
     lines += ["", f"Integrator work per step at N = 700 (evaluations excluded): "
                   f"{1e3 * report['integrator_step_s_at_700']:.3f} ms", "",
               f"Drop N = {args.drop_n}: {report['drop']}", "", f"Provenance: {report['provenance']}"]

@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 BEGIN, END = "<!-- speed:begin (written by python bench/readme_speed.py) -->", "<!-- speed:end -->"
 SITTING = "timing/zen3_2026-12-23"  # issue 42: old and new defaults back to back, one machine, idle, in this order
+# the same two new defaults a day later, after the detector levers (no default changed), on the same host type, idle
+AFTER = "timing/zen3_2026-12-24"
 PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
     f"{SITTING}/paper": (
         "the `paper` preset, new default (float64, the reciprocal wall sum: `PAPER_PRESET_CELL`; h/D = 1.77 "
@@ -36,6 +38,13 @@ PROTOCOL_RUNS = {  # store: (what it is, the command that ran its drops)
         "of issue 33); fourth",
         "python -m solvers tables --preset fast --precision mixed --rtol 1e-3 --atol 1e-6 --workers 2 --out results/"
         + SITTING + "/fast_then"),
+    f"{AFTER}/paper": (
+        "the `paper` preset's default again, after issue 42's detector levers (the same drops' outcomes, less "
+        "detector time per snapshot); a later sitting's first run",
+        "python -m solvers tables --preset paper --no-sensitivity --workers 2 --out results/" + AFTER + "/paper"),
+    f"{AFTER}/fast": (
+        "the `fast` preset's default again, after the detector levers; that sitting's second",
+        "python -m solvers tables --preset fast --workers 2 --out results/" + AFTER + "/fast"),
     "protocol_mixed": (
         "the paper's protocol with h/D = 1.77 added (360 drops) plus the 11 detector variants, mixed precision, "
         "on a machine shared with the test suite for part of the run",
@@ -72,7 +81,9 @@ TILES_RUNS = {  # store: (what it is, the command)
 
 GOAL = {"paper": 600.0, "fast": 300.0}  # issue 33: on 2 AVX2 cores
 GOAL_SECONDS = {f"{SITTING}/paper": GOAL["paper"], f"{SITTING}/paper_ordered": GOAL["paper"],
-                f"{SITTING}/fast": GOAL["fast"], f"{SITTING}/fast_then": GOAL["fast"]}
+                f"{SITTING}/fast": GOAL["fast"], f"{SITTING}/fast_then": GOAL["fast"],
+                f"{AFTER}/paper": GOAL["paper"], f"{AFTER}/fast": GOAL["fast"]}
+AFTER_OVER_BEFORE = ((f"{AFTER}/paper", f"{SITTING}/paper", "paper"), (f"{AFTER}/fast", f"{SITTING}/fast", "fast"))
 
 
 def _floor_lines(by_store: dict, kb) -> list[str]:
@@ -111,6 +122,16 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
             words += f", at the roofline's bound {at_bound / 60:.1f} min ({prec} pairs, 2 cores)"
         out.append(words + ".")
     return out
+
+
+def _after_words(after: dict, before: dict, name: str) -> str:
+    """A preset's default timed again against its earlier sitting: both times, their ratio, the evaluations
+    (the same drops rerun the same trajectories only if these agree), and the goal's status."""
+    a, b = (r["elapsed_seconds_first_start_to_last_end"] for r in (after, before))
+    same = after.get("nfev_sum") == before.get("nfev_sum")
+    return (f"`{name}` {a / 60:.1f} min against {b / 60:.1f} min before, {b / a:.2f}x faster, "
+            f"{'the same' if same else 'other'} velocity evaluations ({after.get('nfev_sum', 0):,}); against the goal of "
+            f"{GOAL[name] / 60:.0f} min: {'met' if a <= GOAL[name] else 'not met'}")
 
 
 def _drops_cpu(store: Path, rep) -> str:
@@ -219,6 +240,11 @@ def block() -> str:
                 f"({sec[new] / 60:.1f} min against the goal of {GOAL[name] / 60:.0f} min: "
                 f"{'met' if sec[new] <= GOAL[name] else 'not met'})" for new, old, name in NEW_OVER_OLD) + "."]
             lines += ["", *_floor_lines(by_store, kb)]
+        after = {store: _load(RESULTS / store / "report.json") for store, _, _ in AFTER_OVER_BEFORE}
+        if all(after.values()) and all(by_store.values()):
+            lines += ["", "After the detector levers, the same defaults in a later idle sitting on the same host type: " +
+                      "; ".join(_after_words(after[new], by_store[before], name) for new, before, name in AFTER_OVER_BEFORE)
+                      + ".", "", *_floor_lines(after, kb)]
         lines.append("")
     one = _load(RESULTS / ONE_DROP_RUN / "report.json")
     if one and one.get("elapsed_seconds_first_start_to_last_end"):

@@ -106,11 +106,13 @@ def _settings(args) -> dict:
     for name in ("n_particles", "seeds"):
         if s[name] < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {s[name]!r}")
-    # a cell's wall sum was judged in its precision, and exists only where has_reciprocal_sum says: a run outside
-    # either takes the default order unless it names one
+    # a cell's wall sum was judged in its precision on its backend (another backend sums in another order: another
+    # arithmetic, not judged), and exists only where has_reciprocal_sum says: a run outside any of them takes the
+    # default order unless it names one
     if cell is not None and args.sums is None:
         model = model_for(DEFAULT_WALL_MODEL, args.size, s["n_particles"])
-        if s["precision"] != cell.precision or not has_reciprocal_sum(model, args.backend):
+        if (s["precision"] != cell.precision or args.backend != cell.backend
+                or not has_reciprocal_sum(model, args.backend)):
             s["sums"] = Sums.ORDERED.value
     s["h_values"] = _h_list(s["h_over_d"]) if isinstance(s["h_over_d"], str) else list(s["h_over_d"])
     if args.scheduler and args.workers is not None:
@@ -166,7 +168,7 @@ def add_tables_parser(sub) -> None:
     t.add_argument("--sums", choices=SUMS, default=None,
                    help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's), "
                         "reciprocal (each unordered pair once, both terms from one pass: about half the work; "
-                        "point forces with full images on the CPU; another rounding, so another drop) or tiles "
+                        "point forces with full images, on the cpu or cuda backend; another rounding, so another drop) or tiles "
                         "(mixed precision only: float32 tiles in free space too, another free-space drop) "
                         "(default: ordered; the paper and fast presets: their cell's, for point forces on the CPU in "
                         "its precision)")

@@ -46,6 +46,23 @@ def test_cuda_mixed_precision_within_the_cpu_mixed_tolerance(simulated):
 
 
 @pytest.mark.slow
+def test_the_cuda_reciprocal_wall_sum_equals_the_dense_reference_and_repeats_its_bits(simulated):
+    assert simulated["reciprocal_cases"] == 12
+    assert simulated["worst_reciprocal_float64_vs_dense"] <= 1.0
+    assert simulated["worst_reciprocal_float64_vs_cpu"] <= 1.0
+    assert simulated["worst_reciprocal_mixed_vs_dense"] <= 1.0
+    assert simulated["reciprocal_repeats_identical"]
+    assert not simulated["reciprocal_coincident_finite"]  # coincident point forces: never a finite velocity
+
+
+@pytest.mark.slow
+def test_a_reciprocal_drop_on_the_cuda_backend_follows_the_cpu_one(simulated):
+    assert simulated["reciprocal_drop_status"] == [0, 0]
+    assert simulated["reciprocal_drop_nfev"][0] == simulated["reciprocal_drop_nfev"][1]
+    assert simulated["reciprocal_drop_max_difference"] < 1e-10
+
+
+@pytest.mark.slow
 def test_a_drop_runs_end_to_end_on_the_cuda_backend(simulated):
     assert simulated["drop_status"] == [0, 0]
     assert simulated["drop_nfev"][0] == simulated["drop_nfev"][1]
@@ -88,8 +105,9 @@ def test_the_gpu_check_script_runs_under_the_simulator(tmp_path):
                          text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
     rep = json.loads((tmp_path / "device_check.json").read_text())
-    assert len(rep["check"]) == 4 and all(r["max_diff_over_max_velocity"] < 1e-5 for r in rep["check"])
-    assert len(rep["timing"]) == 4 and all(r["gpu_pairs_per_s"] > 0 for r in rep["timing"])
+    assert len(rep["check"]) == 6 and all(r["max_diff_over_max_velocity"] < 1e-5 for r in rep["check"])
+    assert len(rep["timing"]) == 6 and all(r["gpu_pairs_per_s"] > 0 for r in rep["timing"])
+    assert [(r["n"], r["precision"]) for r in rep["reciprocal_speedup"]] == [(24, "float64"), (24, "mixed")]
     assert rep["drop"]["status"] in (0, 1) and rep["integrator_step_s_at_700"] > 0
     assert "git_commit" in rep["provenance"] and (tmp_path / "device_check.md").exists()
 

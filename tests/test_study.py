@@ -184,3 +184,6 @@ def test_the_paper_preset_runs_the_papers_setting_in_the_sum_the_committed_verdi
         assert _settings(build_parser().parse_args(["tables", "--preset", "paper", *extra]))["sums"] == "ordered"
     assert _settings(build_parser().parse_args(["tables", "--preset", "paper", "--sums", "ordered"]))["sums"] == \
         "ordered"
+    # the CUDA backend has a reciprocal sum of its own, not judged by a cell: a flag away, never the preset's
+    assert _settings(build_parser().parse_args(["tables", "--preset", "paper", "--backend", "cuda", "--sums",
+                                                "reciprocal"]))["sums"] == "reciprocal"

@@ -127,9 +127,10 @@ def model_for(images: str, size: str, n: int):
 
 
 def has_reciprocal_sum(model, backend: str = "cpu") -> bool:
-    """Whether a reciprocal wall sum exists for this model on this backend: the CPU's, for point forces.  The one
-    rule: sums_for refuses a reciprocal sum outside it, and a preset that names one falls back to ordered."""
-    return isinstance(model, PointForces) and backend == "cpu"
+    """Whether a reciprocal wall sum exists for this model on this backend: the CPU's and the CUDA backend's, for
+    point forces.  The one rule: sums_for refuses a reciprocal sum outside it, and a preset that names one falls
+    back to ordered."""
+    return isinstance(model, PointForces) and backend in (Backend.CPU, Backend.CUDA)
 
 
 def has_tile_sum(model, precision: str, backend: str = "cpu") -> bool:
@@ -157,7 +158,8 @@ def sums_for(sums, has_wall: bool, model, backend: str = "cpu", precision: str =
     if not has_wall or (isinstance(model, PointForces) and model.images != DEFAULT_WALL_MODEL):
         return Sums.ORDERED
     if sums == Sums.RECIPROCAL and not has_reciprocal_sum(model, backend):
-        raise InputError("sums 'reciprocal' is the CPU's wall sum of point forces with every image (model 'blake'); "
+        raise InputError("sums 'reciprocal' is the cpu and cuda backends' wall sum of point forces with every image "
+                         "(model 'blake'); "
                          f"got {model!r} on backend {str(backend)!r}: use sums 'ordered'")
     return sums
 

@@ -26,6 +26,26 @@ pairs, set the time: batching drops per launch is the way past that.
 
 The state is copied host -> device and back at each evaluation (7 N numbers
 in, 3 N out: at N = 7100 about 0.4 MB in float64 each way).
+
+The reciprocal wall sum (sums "reciprocal", point forces: the CPU's
+wall_sum_reciprocal restructured for the GPU).  The full Blake tensor is
+reciprocal, so each unordered pair is computed once (pairs.blake_pair_both_x,
+the CPU's own formula) and written to both particles.  On a GPU the second
+write is the hard part: many threads would add into one source.  Atomics
+would make the sum's order, hence its rounding, change from run to run, so
+the sum is built in two fixed-order steps instead:
+  1. one block (one warp, RTILE threads) per pair of tiles (I, J), I <= J.
+     Thread t holds target I*RTILE + t in registers and tile J's sources
+     are in shared memory; at step s it takes source j = (t + s) mod RTILE,
+     so that at one step every thread adds into a different source's
+     shared accumulator, and a barrier ends each step.  The target's sum
+     over tile J and each source's sum over tile I go to part[J, :, a] and
+     part[I, :, b]: every entry of part is written by exactly one block.
+  2. out[a] = scale * (-3/(4 h_a) + part[0, :, a] + part[1, :, a] + ...).
+Both orders are fixed, so the sum is the same bits on every run (not the
+CPU's bits: another order of the terms, so another arithmetic, keyed by the
+backend).  Its speed against the ordered GPU sum is measured by
+bench/device_check.sh on a GPU; without one it is verified, not timed.
 """
 from __future__ import annotations
 
@@ -37,10 +57,12 @@ import numpy as np
 from ..validation import InputError
 from . import pairs
 from .pairs import rpy_constants
-from .precision import Layout
+from .precision import Layout, check_sums
 from .cpu import WallLift
 
 TILE = 128  # threads per block = sources per shared-memory tile
+RTILE = 32  # the reciprocal wall sum's tile: one warp per block, so each step's barrier is a warp's
+SOURCE_ROWS = 7  # x, xl, y, yl, z, zl, h: a source's coordinates as the reciprocal pair needs them
 
 
 try:  # a module global: the CUDA simulator swaps it inside kernels (NUMBA_ENABLE_CUDASIM=1)
@@ -177,6 +199,96 @@ def _build(wall: bool, mixed: bool, spheres: bool = False):
     return velocity_sum
 
 
+def _build_reciprocal(mixed: bool):
+    """Compile (once) the two kernels of the reciprocal wall sum of point forces (the module's docstring)."""
+    key = ("reciprocal", mixed)
+    if key in _COMPILED:
+        return _COMPILED[key]
+    cuda_module()
+    from numba import float32, float64
+
+    pair_t = float32 if mixed else float64
+    both = _device(pairs.blake_pair_both_x, np=math)
+
+    @cuda.jit(fastmath=False)
+    def tile_pair(coords, one, tiles, part):
+        # block k sums the pairs of tiles (I, J) = tiles[:, k]; I == J: the pairs (a, b > a) inside tile I
+        n = coords.shape[1]
+        ti = tiles[0, cuda.blockIdx.x]
+        tj = tiles[1, cuda.blockIdx.x]
+        t = cuda.threadIdx.x
+        src = cuda.shared.array((SOURCE_ROWS, RTILE), dtype=pair_t)
+        acc = cuda.shared.array((3, RTILE), dtype=pair_t)
+        zero = one - one
+        a = ti * RTILE + t
+        b = tj * RTILE + t
+        for k in range(SOURCE_ROWS):
+            src[k, t] = coords[k, b] if b < n else zero
+        acc[0, t] = zero
+        acc[1, t] = zero
+        acc[2, t] = zero
+        inside = a < n
+        xa = coords[0, a] if inside else zero
+        xla = coords[1, a] if inside else zero
+        ya = coords[2, a] if inside else zero
+        yla = coords[3, a] if inside else zero
+        za = coords[4, a] if inside else zero
+        zla = coords[5, a] if inside else zero
+        ha = coords[6, a] if inside else zero
+        ux = zero
+        uy = zero
+        uz = zero
+        cuda.syncthreads()
+        for s in range(RTILE):
+            j = (t + s) % RTILE  # one source per thread at this step: no two threads add into one acc[:, j]
+            if inside and tj * RTILE + j < n and (ti != tj or j > t):
+                dx = (xa - src[0, j]) + (xla - src[1, j])
+                dy = (ya - src[2, j]) + (yla - src[3, j])
+                dz = (za - src[4, j]) + (zla - src[5, j])
+                gx, gy, gza, gzb = both(dx, dy, dz, ha, src[6, j], one)
+                ux += gx
+                uy += gy
+                uz += gza
+                acc[0, j] += gx
+                acc[1, j] += gy
+                acc[2, j] += gzb
+            cuda.syncthreads()
+        if ti == tj:  # a's pairs with the later sources, then its pairs with the earlier ones
+            if inside:
+                part[ti, 0, a] = float64(ux) + float64(acc[0, t])
+                part[ti, 1, a] = float64(uy) + float64(acc[1, t])
+                part[ti, 2, a] = float64(uz) + float64(acc[2, t])
+        else:
+            if inside:
+                part[tj, 0, a] = float64(ux)
+                part[tj, 1, a] = float64(uy)
+                part[tj, 2, a] = float64(uz)
+            if b < n:
+                part[ti, 0, b] = float64(acc[0, t])
+                part[ti, 1, b] = float64(acc[1, t])
+                part[ti, 2, b] = float64(acc[2, t])
+
+    chunk_total = _device(pairs.chunk_total)
+
+    @cuda.jit(fastmath=False)
+    def tile_total(coords, part, scale, out):
+        # the wall self term -3/(4h), then the tiles' partial sums in tile order (the CPU tiles' own step)
+        a = cuda.grid(1)
+        if a < out.shape[0]:
+            chunk_total(part, a, -0.75 / float64(coords[6, a]), scale, out)
+
+    _COMPILED[key] = (tile_pair, tile_total)
+    return _COMPILED[key]
+
+
+def tile_pairs(n: int) -> np.ndarray:
+    """The reciprocal sum's blocks: every pair of RTILE-wide tiles (I, J) with I <= J, as rows (I, J) of an
+    int32 (2, T (T + 1) / 2) array, T the tile count."""
+    t = (int(n) + RTILE - 1) // RTILE
+    i, j = np.triu_indices(t)
+    return np.ascontiguousarray(np.stack([i, j]).astype(np.int32))
+
+
 class CudaSum:
     """One pair sum ("free" or "wall") on the GPU: the host centres and splits the coordinates (the CPU's
     Layout, and for spheres beside the wall the CPU's WallLift), the device sums.  A sibling of cpu.CpuSum
@@ -184,7 +296,8 @@ class CudaSum:
 
     backend = "cuda"
 
-    def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None):
+    def __init__(self, n: int, pairs: str, precision: str, scale: float, radius: float | None = None,
+                 sums: str = "ordered"):
         self._cuda = cuda_module()
         self.n, self.pairs, self.precision, self.scale = int(n), pairs, precision, float(scale)
         self.layout = Layout(self.n, precision)
@@ -199,8 +312,22 @@ class CudaSum:
         self._out = self._cuda.device_array((self.n, 3), dtype=np.float64)
         self._sum = _build(pairs == "wall", self.layout.mixed, radius is not None)
         self._blocks = (self.n + TILE - 1) // TILE
+        # each unordered wall pair once (point forces only; make_kernel checks, as for the CPU's)
+        self.reciprocal = pairs == "wall" and check_sums(sums).reciprocal_wall and radius is None
+        if self.reciprocal:
+            self._pair_kernels = _build_reciprocal(self.layout.mixed)
+            tiles = tile_pairs(self.n)
+            self._tiles = self._cuda.to_device(tiles)
+            self._part = self._cuda.device_array(((self.n + RTILE - 1) // RTILE, 3, self.n), dtype=np.float64)
 
     def __call__(self, pos: np.ndarray, out: np.ndarray) -> np.ndarray:
+        self.load(pos)
+        self.launch()
+        self._out.copy_to_host(out.reshape(self.n, 3))
+        return out
+
+    def load(self, pos: np.ndarray) -> None:
+        """The positions, centred and split on the host, into the device's coordinate rows."""
         p = pos.reshape(self.n, 3)
         if self.lift is not None:
             p = self.lift(p)
@@ -212,6 +339,13 @@ class CudaSum:
         if self.lift is not None:
             h[7] = self.lift.w
         self._device.copy_to_device(h)
-        self._sum[self._blocks, TILE](self._device, self.one, self._c, self.scale, self._out)
-        self._out.copy_to_host(out.reshape(self.n, 3))
-        return out
+
+    def launch(self) -> None:
+        """The sum of the loaded positions into the device's velocity array, without copies (asynchronous: a
+        timing synchronizes after it)."""
+        if self.reciprocal:
+            pair, total = self._pair_kernels
+            pair[self._tiles.shape[1], RTILE](self._device, self.one, self._tiles, self._part)
+            total[self._blocks, TILE](self._device, self._part, self.scale, self._out)
+        else:
+            self._sum[self._blocks, TILE](self._device, self.one, self._c, self.scale, self._out)

@@ -282,7 +282,8 @@ def _row_end(w, a, c, ux, uy, uz):
 @kernel(inline="always")
 def chunk_total(part, a, sx, scale, out):
     """out[a] = scale * (the chunks' partial sums of row a, added in chunk order to (sx, 0, 0)): the one fixed
-    order, whatever the thread count.  The count is part's own (the mixed tiles' TILE_CHUNKS).  Not for
+    order, whatever the thread count.  The count is part's own (the mixed tiles' TILE_CHUNKS; on the GPU the
+    reciprocal sum's tile count, cuda._build_reciprocal).  Not for
     cpu.py's sums: over their compile-time CHUNKS LLVM orders the adds otherwise, and their stored drops
     rerun bit for bit only with that order (cpu._chunk_total)."""
     sy = 0.0
