@@ -12,18 +12,17 @@ per unit of simulated time.  Writes results/detector_cost.{json,md}.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
-from common import publish
+from common import best_of, publish
 
 from solvers import kernels
 from solvers.breakup import PRE_ONSET, SNAPSHOT_DT, BreakupDetector, DetectorBank, SnapshotGeometry
 from solvers.scene import ball_points
 
 SIZES = (700, 1400, 2800, 7100, 14200)
-WINDOW = 0.3
+# each figure the best of calls over this many seconds (at least 5): 0.3 s moved them by up to 30 % run to run
+BUDGET_S = 1.5
 _ROWS: dict = {}
 
 
@@ -33,20 +32,6 @@ def torus(n: int, seed: int = 0) -> np.ndarray:
     phi = np.arctan2(p[:, 2], p[:, 1])
     ring = np.column_stack([0.6 * p[:, 0], (1.0 + 0.6 * p[:, 1]) * np.cos(phi), (1.0 + 0.6 * p[:, 1]) * np.sin(phi)])
     return ring + np.array([0.0, 0.0, 3.0])
-
-
-def _best(fn) -> float:
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    once = time.perf_counter() - t0
-    rounds = int(min(50, max(3, WINDOW / max(once, 1e-9))))
-    best = np.inf
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 @pytest.mark.parametrize("n", SIZES)
@@ -70,8 +55,8 @@ def test_detector_cost_per_snapshot(benchmark, n):
 
     benchmark.group = f"detector N={n}"
     benchmark.pedantic(main_detector, rounds=3, iterations=1, warmup_rounds=1)
-    t_main, t_bank, t_kernel = _best(main_detector), _best(bank), _best(lambda: kernel(pos, out))
-    t_neighbours = _best(neighbours)
+    t_main, t_bank = best_of(main_detector, BUDGET_S), best_of(bank, BUDGET_S)
+    t_kernel, t_neighbours = best_of(lambda: kernel(pos, out), BUDGET_S), best_of(neighbours, BUDGET_S)
     held = int(PRE_ONSET / SNAPSHOT_DT) + 4  # snapshots a drop may hold for its stored event
     _ROWS[n] = {"n": n, "detector_s": t_main, "bank_s": t_bank, "kernel_s": t_kernel, "neighbours_s": t_neighbours,
                 "detector_over_kernel": t_main / t_kernel, "bank_over_kernel": t_bank / t_kernel,
