@@ -97,9 +97,8 @@ def _device(fn, **names):
 def _build(wall: bool, mixed: bool, spheres: bool = False):
     """Compile (once) the kernel for a scene, a precision and a model (point forces or RPY spheres)."""
     key = (wall, mixed, spheres)
-    if key in _COMPILED:
+    if key in _COMPILED:  # built lazily: Numba compiles at the first launch (or cuda_ptx, for no device)
         return _COMPILED[key]
-    cuda_module()
     from numba import float32, float64
 
     pair_t = float32 if mixed else float64
@@ -149,7 +148,7 @@ def _build(wall: bool, mixed: bool, spheres: bool = False):
                     sh[k, t] = coords[k, b]
             cuda.syncthreads()
             if inside:
-                m = min(TILE, n - t0)
+                m = n - t0 if n - t0 < TILE else TILE  # not min(): the CUDA target's min of two ints fails to type
                 bx = zero
                 by = zero
                 bz = zero
@@ -204,7 +203,6 @@ def _build_reciprocal(mixed: bool):
     key = ("reciprocal", mixed)
     if key in _COMPILED:
         return _COMPILED[key]
-    cuda_module()
     from numba import float32, float64
 
     pair_t = float32 if mixed else float64
