@@ -98,7 +98,8 @@ def _floor_lines(by_store: dict, kb) -> list[str]:
     # the reciprocal wall sum's speed-up over the ordered one, measured in one run (bench/reciprocal_sums.py) at
     # N = 700 on 2 threads, as the kernel benchmark's rows are
     recip = {r["precision"]: r["ratio"] for r in (_load(RESULTS / "reciprocal_sums.json") or {}).get("rows", [])
-             if r["n"] == 700 and r["threads"] == 2 and r.get("geometry", "wall") == "wall"}
+             if r["n"] == 700 and r["threads"] == 2 and r.get("geometry", "wall") == "wall"
+             and r.get("sums", "reciprocal") == "reciprocal"}
     out = []
     for store, rep in by_store.items():
         run = run_summary(RESULTS / store)

@@ -6,8 +6,9 @@ cpu.wall_sum) and the reciprocal one (each unordered pair once: cpu.wall_sum_rec
 tiles of cpu_tiles.wall_sum_reciprocal_tiles in mixed) timed in alternating
 rounds on one Numba thread (the protocol's workers run one thread each) and on all, the best of each, and their
 ratio; and the largest difference of the two velocities over the largest velocity.  In free space, mixed
-precision: free_space_sum (the ordered sums) against the tiles (cpu_tiles.free_sum_tiles), the same way.
-Run it on an idle machine:
+precision: free_space_sum (the ordered sums) against the tiles (cpu_tiles.free_sum_tiles), the same way.  And one
+candidate that is no sums setting: the mixed tiles' plan (two passes per row, tile partials) run in float64, to
+say whether it would beat the one-pass float64 reciprocal sum (FLOAT64_TILES).  Run it on an idle machine:
 
     python bench/reciprocal_sums.py [--n 700,1400,2800,7100]
 
@@ -49,6 +50,27 @@ def interleaved(a, b, rounds: int = ROUNDS) -> tuple[float, float]:
     return best[0], best[1]
 
 
+FLOAT64_TILES = "float64 tiles (candidate)"  # not a drop setting: has_tile_sum keeps the tiles to mixed precision
+
+
+def float64_tiles(n: int):
+    """wall_sum_reciprocal_tiles called on float64 coordinates (no low parts), as a kernel(pos, out): the candidate
+    row.  In float64 its rsqrt fast-math flags leave a square root and a division (AVX2 has no packed double
+    rsqrt), so only the plan differs from cpu.wall_sum_reciprocal."""
+    from solvers.mobility.cpu_tiles import TILE, TILE_CHUNKS, tile_plan, wall_sum_reciprocal_tiles
+
+    k = make_kernel(n, WALL, PointForces(), "float64", sums="reciprocal")
+    plan, col = tile_plan(n), np.empty((TILE_CHUNKS, 3, TILE))
+    buf, part = np.empty((TILE_CHUNKS, 5, TILE)), np.empty((TILE_CHUNKS, 3, n))
+
+    def call(pos, out):
+        x, xl, y, yl, z, zl, zabs = k.layout(pos.reshape(n, 3))
+        wall_sum_reciprocal_tiles(x, xl, y, yl, z, zl, zabs, k.one, k.scale, plan, col, buf, part, out)
+        return out
+
+    return call
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", default="700,1400,2800,7100", help="comma list of N (default: 700,1400,2800,7100)")
@@ -59,10 +81,11 @@ def main(argv=None) -> int:
     for n in (int(v) for v in args.n.split(",")):
         p = ball_points(n, 0) + np.array([0.0, 0.0, 1.0])
         for geometry, precision, new in (("wall", "float64", "reciprocal"), ("wall", "mixed", "reciprocal"),
-                                         ("free", "mixed", "tiles")):
+                                         ("free", "mixed", "tiles"), ("wall", "float64", FLOAT64_TILES)):
             where = WALL if geometry == "wall" else FREE_SPACE
             ordered = make_kernel(n, where, PointForces(), precision, sums="ordered")
-            reciprocal = make_kernel(n, where, PointForces(), precision, sums=new)
+            reciprocal = float64_tiles(n) if new == FLOAT64_TILES else make_kernel(n, where, PointForces(), precision,
+                                                                                   sums=new)
             uo, ur = ordered(p, np.empty_like(p)), reciprocal(p, np.empty_like(p))
             diff = float(np.abs(ur - uo).max() / np.abs(uo).max())
             for threads in sorted({1, threads_all}):
