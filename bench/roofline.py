@@ -47,15 +47,7 @@ def _lanes(line: str) -> int:
 
 def pair_loop_counts(asm: str, sqrt_per_pair: int) -> dict:
     """Operations per pair by class, from the basic block of the assembly with the most packed square roots."""
-    blocks, current = [], []
-    for raw in asm.splitlines():
-        line = raw.strip().lower()
-        if re.match(r"^\.?l\w*:", line) or line.endswith(":"):
-            blocks.append(current)
-            current = []
-        elif line and not line.startswith((".", "#")):
-            current.append(line)
-    blocks.append(current)
+    blocks = _blocks(asm)
     best = max(blocks, key=lambda b: sum(1 for ln in b if re.match(CLASSES["sqrt"], ln)))
     lanes_of = {k: 0 for k in CLASSES}
     for ln in best:
@@ -72,6 +64,65 @@ def pair_loop_counts(asm: str, sqrt_per_pair: int) -> dict:
     ps = [ln for ln in best if re.match(r"^vsqrtps", ln)]
     per_pair["float32_lanes"] = max((_lanes(ln) for ln in ps), default=0)
     return per_pair
+
+
+def _blocks(asm: str) -> list[list[str]]:
+    """The assembly's basic blocks, each a list of its instructions (lower case, labels and directives out)."""
+    blocks, current = [], []
+    for raw in asm.splitlines():
+        line = raw.strip().lower()
+        if re.match(r"^\.?l\w*:", line) or line.endswith(":"):
+            blocks.append(current)
+            current = []
+        elif line and not line.startswith((".", "#")):
+            current.append(line)
+    blocks.append(current)
+    return blocks
+
+
+TILE_CLASSES = {**CLASSES, "rsqrt": r"^vrsqrtps"}
+_STORE = r"^vmovup[sd]\s+%[xyz]mm\d+, .*\("  # a vector register stored to memory
+
+
+def tile_pass_counts(asm: str, buf_rows: int) -> dict:
+    """Operations per pair of a cpu_tiles tile function, whose rows run in two passes: the inverse distances
+    (the block with the most rsqrt; it stores buf_rows vectors of buffer per vector of pairs) and the rest of
+    the pair (the other block with the most arithmetic; it adds 3 vectors into the column partials per
+    vector of pairs).  Each pass's pairs come from its stores; rsqrt counts as one flop (it issues on the FMA
+    side, not the divider)."""
+    blocks = _blocks(asm)
+    count = (lambda b, pat: sum(_lanes(ln) for ln in b if re.match(pat, ln)))
+    first = max(blocks, key=lambda b: count(b, TILE_CLASSES["rsqrt"]))
+    arith = (lambda b: sum(count(b, TILE_CLASSES[k]) for k in ("fma", "mul", "add")))
+    second = max((b for b in blocks if b is not first), key=arith)
+    per_pair = {k: 0.0 for k in TILE_CLASSES}
+    for block, rows in ((first, buf_rows), (second, 3)):
+        pairs = count(block, _STORE) / rows
+        if not pairs:
+            return {}
+        for k, pat in TILE_CLASSES.items():
+            per_pair[k] += count(block, pat) / pairs
+    per_pair["flops"] = sum(FLOPS.get(k, 1 if k == "rsqrt" else 0) * v for k, v in per_pair.items())
+    per_pair["float32_lanes"] = max((_lanes(ln) for ln in first if re.match(TILE_CLASSES["rsqrt"], ln)), default=0)
+    return per_pair
+
+
+def tile_asm(name: str, pos: np.ndarray, precision_kernel) -> str:
+    """A cpu_tiles tile function compiled afresh (no cache) with its own fast-math flags, run on one tile of
+    the kernel's own coordinates, and its assembly."""
+    from solvers.mobility import cpu_tiles
+
+    src = getattr(cpu_tiles, name)
+    fresh = _jit.kernel(fastmath=cpu_tiles.RSQRT_FASTMATH, cache=False)(src.py_func)
+    x, xl, y, yl, z, zl, zabs = precision_kernel.layout(pos)
+    one, n, t = precision_kernel.one, pos.shape[0], cpu_tiles.TILE
+    col, pc = np.zeros((3, t), dtype=type(one)), np.zeros((3, n))
+    b1 = min(n, 2 * t)
+    if name == "_wall_tile":
+        fresh(0, t, t, b1, x, xl, y, yl, z, zl, zabs, one, col, np.zeros((5, t), dtype=type(one)), pc)
+    else:
+        fresh(0, t, t, b1, x, xl, y, yl, z, zl, one, col, np.zeros((4, t), dtype=type(one)), pc)
+    return fresh.inspect_asm(fresh.signatures[0])
 
 
 def compiled_asm(name: str, pos: np.ndarray, kernel) -> str:
@@ -170,21 +221,23 @@ def main(argv=None) -> int:
     numba.set_num_threads(1)
     try:
         for model_name, model in (("point", PointForces()), ("spheres I", FiniteSize(radius_for("I", N)))):
-            sums_rows = (("wall reciprocal", WALL, "wall_sum_reciprocal", 2, N * (N - 1) / 2, "reciprocal"),) \
+            sums_rows = (("wall reciprocal", WALL, "wall_sum_reciprocal", 2, N * (N - 1) / 2, "reciprocal"),
+                         ("free tiles", FREE_SPACE, "free_sum_tiles", 1, N * (N - 1) / 2, "tiles")) \
                 if model_name == "point" else ()  # issue 42: each unordered pair once, both terms
             for geo_name, geo, fn, per_pair_sqrt, pairs, sums in (
                     ("free", FREE_SPACE, "free_space_sum", 1, N * (N - 1) / 2, "ordered"),
                     ("wall", WALL, "wall_sum", 2, N * N, "ordered"), *sums_rows):
                 pos = ball_points(N, 0) + [0.0, 0.0, 1.77]
                 for precision in ("float64", "mixed"):
-                    if sums == "reciprocal" and precision == "mixed":
-                        # its sum is cpu_tiles': two passes per row and rsqrt, which the count of one block's
-                        # packed square roots cannot read; said in the table, not dropped from it
-                        rows.append({"model": model_name, "geometry": geo_name, "precision": precision,
-                                     "not_counted": "mixed tiles (cpu_tiles): two passes, rsqrt; not counted yet"})
-                        continue
+                    if sums == "tiles" and precision == "float64":
+                        continue  # the tiles are mixed precision only (mobility.has_tile_sum)
                     k = make_kernel(N, geo, model, precision, sums=sums)
-                    counts = pair_loop_counts(compiled_asm(fn, pos, k), per_pair_sqrt)
+                    if precision == "mixed" and sums != "ordered":
+                        # cpu_tiles': two passes per row and rsqrt, each pass counted over its own pairs
+                        tile = "_wall_tile" if geo.has_wall else "_free_tile"
+                        counts = tile_pass_counts(tile_asm(tile, pos, k), 5 if geo.has_wall else 4)
+                    else:
+                        counts = pair_loop_counts(compiled_asm(fn, pos, k), per_pair_sqrt)
                     out = np.empty_like(pos)
                     seconds = best_of(lambda: k(pos, out))
                     typ = "float32" if precision == "mixed" else "float64"
@@ -192,7 +245,8 @@ def main(argv=None) -> int:
                     bound = max(counts.get("flops", 0) / pk["fma_flops"], counts.get("div", 0) / pk["div"],
                                 counts.get("sqrt", 0) / pk["sqrt"])
                     rows.append({"model": model_name, "geometry": geo_name, "precision": precision,
-                                 **{f"per_pair_{c}": counts.get(c, float("nan")) for c in (*CLASSES, "flops")},
+                                 **{f"per_pair_{c}": counts.get(c, 0.0 if c == "rsqrt" else float("nan"))
+                                    for c in (*TILE_CLASSES, "flops")},
                                  "float32_lanes": counts.get("float32_lanes", 0),
                                  "ns_per_pair": 1e9 * seconds / pairs, "bound_ns_per_pair": 1e9 * bound,
                                  "fraction_of_bound": bound / (seconds / pairs)})
@@ -207,19 +261,19 @@ def main(argv=None) -> int:
              "(flops at the FMA peak, divides, square roots), an optimistic bound. Time per pair: best of "
              f"repeated calls at N = {N} (h/D = 1.77 for the wall), pairs N(N-1)/2 in free space (each pair "
              "once), N^2 beside the wall, N(N-1)/2 for the reciprocal wall sum (each pair once, both terms: its per-pair "
-             "counts are for two terms).", "", "| type | FMA peak Gflop/s | sqrt G/s | div G/s |", "|---|---|---|---|"]
+             "counts are for two terms). The mixed reciprocal and free tiles sums (cpu_tiles) run each row in two "
+             "passes, the inverse distances by rsqrt and one Newton step, then the rest: each pass is counted over "
+             "its own pairs and the two added; an rsqrt counts as one flop.", "",
+             "| type | FMA peak Gflop/s | sqrt G/s | div G/s |", "|---|---|---|---|"]
     for t, pk in peaks.items():
         lines.append(f"| {t} | {pk['fma_flops'] / 1e9:.1f} | {pk['sqrt'] / 1e9:.2f} | {pk['div'] / 1e9:.2f} |")
-    lines += ["", "| model | geometry | precision | flops/pair | FMA | mul | add | div | sqrt | cvt | float32 lanes | "
-              "ns/pair | bound ns/pair | fraction of bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += ["", "| model | geometry | precision | flops/pair | FMA | mul | add | div | sqrt | rsqrt | cvt | float32 lanes | "
+              "ns/pair | bound ns/pair | fraction of bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        if "not_counted" in r:
-            lines.append(f"| {r['model']} | {r['geometry']} | {r['precision']} | {r['not_counted']} |"
-                         + " |" * 10)
-            continue
         lines.append(f"| {r['model']} | {r['geometry']} | {r['precision']} | {r['per_pair_flops']:.1f} | "
                      f"{r['per_pair_fma']:.1f} | {r['per_pair_mul']:.1f} | {r['per_pair_add']:.1f} | "
-                     f"{r['per_pair_div']:.2f} | {r['per_pair_sqrt']:.2f} | {r['per_pair_cvt']:.1f} | "
+                     f"{r['per_pair_div']:.2f} | {r['per_pair_sqrt']:.2f} | {r['per_pair_rsqrt']:.2f} | "
+                     f"{r['per_pair_cvt']:.1f} | "
                      f"{r['float32_lanes'] or ''} | {r['ns_per_pair']:.3f} | "
                      f"{r['bound_ns_per_pair']:.3f} | {r['fraction_of_bound']:.2f} |")
     (OUT / "roofline.md").write_text("\n".join(lines) + "\n" + markdown_footer(command))
