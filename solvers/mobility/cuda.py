@@ -46,6 +46,13 @@ Both orders are fixed, so the sum is the same bits on every run (not the
 CPU's bits: another order of the terms, so another arithmetic, keyed by the
 backend).  Its speed against the ordered GPU sum is measured by
 bench/device_check.sh on a GPU; without one it is verified, not timed.
+Expected before measuring: it does the ordered sum's two square roots and
+one division once per unordered pair instead of twice (results/cuda_static.md
+counts them in the PTX), at the price of three shared-memory adds and a
+one-warp barrier per pair; in float64, where the square root and division are
+long instruction sequences, that should be near 2x at large N; in mixed
+precision less, the barrier and the shared adds weighing more against float32
+arithmetic; at N = 700 neither fills the GPU.
 """
 from __future__ import annotations
 
