@@ -168,7 +168,8 @@ def add_tables_parser(sub) -> None:
     t.add_argument("--sums", choices=SUMS, default=None,
                    help="how the wall sum visits the pairs: ordered (every ordered pair, every stored drop's), "
                         "reciprocal (each unordered pair once, both terms from one pass: about half the work; "
-                        "point forces with full images, on the cpu or cuda backend; another rounding, so another drop) or tiles "
+                        "point forces with full images, on the cpu or cuda backend; another rounding, so another "
+                        "drop) or tiles "
                         "(mixed precision only: float32 tiles in free space too, another free-space drop) "
                         "(default: ordered; the paper and fast presets: their cell's, for point forces on the CPU in "
                         "its precision)")
