@@ -222,7 +222,7 @@ def main(argv=None) -> int:
     try:
         for model_name, model in (("point", PointForces()), ("spheres I", FiniteSize(radius_for("I", N)))):
             sums_rows = (("wall reciprocal", WALL, "wall_sum_reciprocal", 2, N * (N - 1) / 2, "reciprocal"),
-                         ("free tiles", FREE_SPACE, "free_sum_tiles", 1, N * (N - 1) / 2, "tiles")) \
+                         ("free tiles", FREE_SPACE, None, None, N * (N - 1) / 2, "tiles")) \
                 if model_name == "point" else ()  # issue 42: each unordered pair once, both terms
             for geo_name, geo, fn, per_pair_sqrt, pairs, sums in (
                     ("free", FREE_SPACE, "free_space_sum", 1, N * (N - 1) / 2, "ordered"),

@@ -245,7 +245,7 @@ class CpuSum:
         # the wall's pairs visited once each (point forces only; make_kernel checks), into the same scratch; the
         # "tiles" sums are the reciprocal wall sum (tiled in mixed precision) and free space's tiles
         sums = check_sums(sums)
-        self.reciprocal = pairs == "wall" and sums.reciprocal_wall and radius is None
+        self.reciprocal = sums.reciprocal_wall(pairs, radius)
         self.free_tiled = pairs == "free" and sums == Sums.TILES and radius is None and self.layout.mixed
         self.tiled = (self.reciprocal and self.layout.mixed) or self.free_tiled
         chunks = TILE_CHUNKS if self.tiled else CHUNKS

@@ -318,7 +318,7 @@ class CudaSum:
         self._sum = _build(pairs == "wall", self.layout.mixed, radius is not None)
         self._blocks = (self.n + TILE - 1) // TILE
         # each unordered wall pair once (point forces only; make_kernel checks, as for the CPU's)
-        self.reciprocal = pairs == "wall" and check_sums(sums).reciprocal_wall and radius is None
+        self.reciprocal = check_sums(sums).reciprocal_wall(pairs, radius)
         if self.reciprocal:
             self._pair_kernels = _build_reciprocal(self.layout.mixed)
             tiles = tile_pairs(self.n)

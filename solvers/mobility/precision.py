@@ -51,11 +51,11 @@ class Sums(StrEnum):
     RECIPROCAL = "reciprocal"
     TILES = "tiles"
 
-    @property
-    def reciprocal_wall(self) -> bool:
-        """Whether the full-image wall sum takes each unordered pair once (the tiles' wall sum is the
-        reciprocal one)."""
-        return self in (Sums.RECIPROCAL, Sums.TILES)
+    def reciprocal_wall(self, pairs: str, radius) -> bool:
+        """Whether a backend's `pairs` sum ("free" or "wall") under these sums takes each unordered wall pair once:
+        beside the wall, for point forces (radius None), in the reciprocal sums and the tiles (whose wall sum is
+        the reciprocal one).  The one rule for every backend's sum class; make_kernel has checked the rest."""
+        return pairs == "wall" and radius is None and self in (Sums.RECIPROCAL, Sums.TILES)
 
 
 SUMS = tuple(s.value for s in Sums)
